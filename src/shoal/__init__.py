@@ -1,0 +1,34 @@
+"""shoal: plan and simulate missions of robotic fish that swim in formation.
+
+The front door::
+
+    import shoal
+    scenario = shoal.load_scenario("examples/paper_2013.toml")
+
+References
+----------
+S. Shan, Z. Ji, J. Gao, "The Shortest Motion Path of Multi-robot Fish Formation Based on Ant
+Colony Algorithm and Fuzzy Control Mechanism", Scientific Journal of Control Engineering 3(5),
+2013, pp. 301-309.
+"""
+
+from __future__ import annotations
+
+from .errors import InfeasibleMissionError, ScenarioError, ShoalError
+from .geometry import Circle, Polygon
+from .scenario import Scenario, load_scenario, scenario_from_dict, scenario_to_dict
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Circle",
+    "InfeasibleMissionError",
+    "Polygon",
+    "Scenario",
+    "ScenarioError",
+    "ShoalError",
+    "__version__",
+    "load_scenario",
+    "scenario_from_dict",
+    "scenario_to_dict",
+]

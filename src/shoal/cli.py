@@ -1,0 +1,143 @@
+"""The ``shoal`` command line: ``validate``, ``plan``, ``run`` and ``paper``.
+
+Errors meant for the user print one line on stderr and set the exit code: 2 for bad input,
+1 for a mission that cannot be done, 0 for success.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from . import __version__
+from .errors import ShoalError
+from .scenario import Scenario, load_scenario
+
+__all__ = ["main"]
+
+
+def _plural(count: int, word: str) -> str:
+    return f"{count} {word}{'' if count == 1 else 's'}"
+
+
+def describe_scenario(scenario: Scenario) -> str:
+    """A one-paragraph summary of a scenario: bounds, obstacles, points, planner."""
+    world, mission, planner = scenario.world, scenario.mission, scenario.planner
+    unit = world.unit
+    xmin, ymin, xmax, ymax = world.bounds
+    circles = sum(1 for o in world.obstacles if hasattr(o, "radius"))
+    polygons = len(world.obstacles) - circles
+    obstacles = _plural(len(world.obstacles), "obstacle")
+    if world.obstacles:
+        obstacles += f" ({_plural(circles, 'circle')}, {_plural(polygons, 'polygon')})"
+    sx, sy = mission.start
+    tour = "a closed tour back to the start" if mission.return_to_start else "an open path"
+    return (
+        f"{scenario.name or 'scenario'} ({scenario.source}): a {xmax - xmin:g} x {ymax - ymin:g} "
+        f"{unit} world from ({xmin:g}, {ymin:g}) to ({xmax:g}, {ymax:g}) with {obstacles}; "
+        f"start ({sx:g}, {sy:g}) and {_plural(len(mission.targets), 'target')}, {tour}; "
+        f"planner: {planner.legs} legs, {planner.order} order, clearance {planner.clearance:g} "
+        f"{unit}; seed {scenario.seed}."
+    )
+
+
+def _validate(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario)
+    print(describe_scenario(scenario))
+    return 0
+
+
+def _not_yet(stage: str) -> Callable[[argparse.Namespace], int]:
+    def command(args: argparse.Namespace) -> int:
+        if getattr(args, "scenario", None) is not None:
+            load_scenario(args.scenario)
+        print(f"shoal: '{stage}' is not available in this version yet", file=sys.stderr)
+        return 1
+
+    return command
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``shoal`` command."""
+    parser = argparse.ArgumentParser(
+        prog="shoal",
+        description=(
+            "Plan and simulate missions of robotic fish that swim in formation: an ant colony "
+            "finds the shortest collision-free tour through the targets, and followers keep "
+            "formation behind the leader."
+        ),
+    )
+    parser.add_argument("--version", action="version", version=f"shoal {__version__}")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+
+    validate = commands.add_parser(
+        "validate",
+        help="check a scenario file and summarise it",
+        description="Read a scenario file, report the first problem in it or summarise it.",
+    )
+    validate.add_argument("scenario", type=Path, metavar="SCENARIO", help="a scenario TOML file")
+    validate.set_defaults(handler=_validate)
+
+    plan = commands.add_parser(
+        "plan",
+        help="plan the leader's shortest collision-free tour",
+        description=(
+            "Plan the shortest collision-free tour from the start through every target (and "
+            "back), print a summary and write DIR/plan.json."
+        ),
+    )
+    plan.add_argument("scenario", type=Path, metavar="SCENARIO", help="a scenario TOML file")
+    plan.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        default=Path("."),
+        help="folder for plan.json (default: the current folder)",
+    )
+    plan.set_defaults(handler=_not_yet("plan"))
+
+    run = commands.add_parser(
+        "run",
+        help="plan, then simulate the school swimming the mission",
+        description="Plan the tour, simulate the formation swimming it, write results and figures.",
+    )
+    run.add_argument("scenario", type=Path, metavar="SCENARIO", help="a scenario TOML file")
+    run.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        default=Path("."),
+        help="folder for result.json, trajectory.csv and figures",
+    )
+    run.set_defaults(handler=_not_yet("run"))
+
+    paper = commands.add_parser(
+        "paper",
+        help="reproduce the 2013 paper's experiment",
+        description="Run the paper's two-fish mission and write its figures and a report.",
+    )
+    paper.add_argument(
+        "--out",
+        type=Path,
+        metavar="DIR",
+        default=None,
+        help="output folder (default: a fresh folder named shoal-paper-N)",
+    )
+    paper.set_defaults(handler=_not_yet("paper"))
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    handler: Callable[[argparse.Namespace], int] = args.handler
+    try:
+        return handler(args)
+    except ShoalError as error:
+        print(f"shoal: error: {error}", file=sys.stderr)
+        return error.exit_code
+    except KeyboardInterrupt:
+        print("shoal: interrupted", file=sys.stderr)
+        return 130

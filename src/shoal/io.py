@@ -1,0 +1,50 @@
+"""Writing the files a user keeps: always atomically, so a crash never leaves half a file."""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import IO, Any
+
+__all__ = ["atomic_path", "write_json", "write_text"]
+
+
+@contextmanager
+def atomic_path(target: str | os.PathLike[str]) -> Iterator[Path]:
+    """Yield a temporary path beside ``target``; rename it onto ``target`` if the block succeeds.
+
+    The temporary file lives in the same folder, so the final ``os.replace`` is atomic on POSIX
+    and Windows. If the block raises, the temporary file is removed and ``target`` is untouched.
+    """
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    handle, name = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent)
+    os.close(handle)
+    temporary = Path(name)
+    try:
+        yield temporary
+        os.replace(temporary, target)
+    finally:
+        temporary.unlink(missing_ok=True)
+
+
+def _write_with(
+    target: str | os.PathLike[str], mode: str, writer: Callable[[IO[Any]], object]
+) -> None:
+    with atomic_path(target) as temporary, open(temporary, mode, encoding="utf-8", newline="") as f:
+        writer(f)
+
+
+def write_text(target: str | os.PathLike[str], text: str) -> None:
+    """Write ``text`` to ``target`` atomically (UTF-8)."""
+    _write_with(target, "w", lambda f: f.write(text))
+
+
+def write_json(target: str | os.PathLike[str], data: Any) -> None:
+    """Write ``data`` as indented JSON to ``target`` atomically; NaN and infinity are refused."""
+    text = json.dumps(data, indent=2, allow_nan=False) + "\n"
+    write_text(target, text)

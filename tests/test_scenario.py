@@ -1,0 +1,287 @@
+"""Scenario files: every bad input named in the foundation issue, and the round trip."""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from conftest import EXAMPLES, MINIMAL, run_cli
+from shoal import Circle, Polygon, ScenarioError, load_scenario, scenario_from_dict
+from shoal.scenario import ColonySettings, PlannerSettings, scenario_to_dict
+
+# Each case: (a change to the minimal scenario, words the one-line error must contain).
+BAD_INPUTS = [
+    pytest.param("[world\nbounds = [0, 0, 1, 1]\n", ["invalid TOML", "line 1"], id="toml-syntax"),
+    pytest.param(
+        MINIMAL.replace("targets =", "targetz ="),
+        ["mission.targetz", "did you mean 'targets'"],
+        id="unknown-key",
+    ),
+    pytest.param(
+        MINIMAL + "[planner]\nclearence = 0.1\n",
+        ["planner.clearence", "did you mean 'clearance'"],
+        id="unknown-planner-key",
+    ),
+    pytest.param(MINIMAL + "[fsh]\n", ["fsh", "unknown key"], id="unknown-table"),
+    pytest.param(
+        MINIMAL.replace("[1.0, 1.0]", '"here"'), ["mission.start", "point"], id="wrong-type"
+    ),
+    pytest.param(
+        MINIMAL.replace("[1.0, 1.0]", "[1.0, 1.0, 2.0]"),
+        ["mission.start", "point"],
+        id="wrong-shape",
+    ),
+    pytest.param(
+        MINIMAL.replace("radius = 1.0", "radius = -1.0"),
+        ["world.obstacles[0].radius", "> 0"],
+        id="negative-radius",
+    ),
+    pytest.param(
+        MINIMAL.replace("radius = 1.0", "radius = 0"),
+        ["world.obstacles[0].radius", "> 0"],
+        id="zero-radius",
+    ),
+    pytest.param(
+        MINIMAL.replace(
+            '{ shape = "circle", center = [5.0, 5.0], radius = 1.0 }',
+            '{ shape = "polygon", vertices = [[4, 4], [6, 4]] }',
+        ),
+        ["world.obstacles[0].vertices", "at least 3"],
+        id="polygon-two-vertices",
+    ),
+    pytest.param(
+        MINIMAL.replace(
+            '{ shape = "circle", center = [5.0, 5.0], radius = 1.0 }',
+            '{ shape = "polygon", vertices = [[4, 4], [6, 6], [6, 4], [4, 6]] }',
+        ),
+        ["world.obstacles[0].vertices", "not simple", "Self-intersection"],
+        id="bowtie",
+    ),
+    pytest.param(
+        MINIMAL.replace('"circle"', '"square"'),
+        ["world.obstacles[0].shape", "'circle', 'polygon'"],
+        id="unknown-shape",
+    ),
+    pytest.param(
+        MINIMAL.replace("[0.0, 0.0, 10.0, 10.0]", "[10.0, 0.0, 0.0, 10.0]"),
+        ["world.bounds", "xmin (10) must be less than xmax (0)"],
+        id="bounds-x",
+    ),
+    pytest.param(
+        MINIMAL.replace("[0.0, 0.0, 10.0, 10.0]", "[0.0, 5.0, 10.0, 5.0]"),
+        ["world.bounds", "ymin"],
+        id="bounds-y",
+    ),
+    pytest.param(
+        MINIMAL.replace("[9.0, 9.0]", "[19.0, 9.0]"),
+        ["mission.targets[0]", "target 0 (19, 9)", "outside the world bounds"],
+        id="target-outside",
+    ),
+    pytest.param(
+        MINIMAL.replace("[1.0, 1.0]\n", "[-1.0, 1.0]\n"),
+        ["mission.start", "outside"],
+        id="start-outside",
+    ),
+    pytest.param(
+        MINIMAL.replace("[1.0, 9.0]", "[5.2, 5.3]"),
+        ["mission.targets[1]", "target 1 (5.2, 5.3)", "world.obstacles[0]"],
+        id="target-in-obstacle",
+    ),
+    pytest.param(
+        MINIMAL.replace("[1.0, 9.0]", "[6.2, 5.0]") + "[planner]\nclearance = 0.5\n",
+        ["mission.targets[1]", "inflated by clearance 0.5"],
+        id="target-in-inflated-obstacle",
+    ),
+    pytest.param(
+        MINIMAL.replace("[1.0, 9.0]", "[0.2, 9.0]") + "[planner]\nclearance = 0.5\n",
+        ["mission.targets[1]", "wall"],
+        id="target-near-wall",
+    ),
+    pytest.param(
+        MINIMAL + "[planner]\nclearance = -0.5\n",
+        ["planner.clearance", ">= 0"],
+        id="negative-clearance",
+    ),
+    pytest.param(
+        MINIMAL + '[planner]\norder = "mmass"\n',
+        ["planner.order", "did you mean 'mmas'"],
+        id="unknown-choice",
+    ),
+    pytest.param(
+        MINIMAL + "[planner.colony]\nevaporation_rate = 1.5\n",
+        ["planner.colony.evaporation_rate", "<= 1"],
+        id="rho-above-one",
+    ),
+    pytest.param(
+        MINIMAL + "[planner.colony]\nants = 2.5\n",
+        ["planner.colony.ants", "integer"],
+        id="float-ants",
+    ),
+    pytest.param(
+        MINIMAL.replace("targets = [[9.0, 9.0], [1.0, 9.0]]", "targets = []"),
+        ["mission.targets", "at least one"],
+        id="no-targets",
+    ),
+    pytest.param(MINIMAL.split("[mission]")[0], ["mission", "required"], id="no-mission"),
+    pytest.param(
+        MINIMAL.replace('unit = "m"', "") + "[world.extra]\n",
+        ["world.extra", "unknown key"],
+        id="unknown-world-table",
+    ),
+    pytest.param("seed = -3\n" + MINIMAL, ["seed", ">= 0"], id="negative-seed"),
+    pytest.param(
+        MINIMAL.replace("[0.0, 0.0, 10.0, 10.0]", "[0.0, 0.0, 10.0, nan]"),
+        ["world.bounds", "finite"],
+        id="nan-bound",
+    ),
+]
+
+
+@pytest.mark.parametrize(("text", "words"), BAD_INPUTS)
+def test_bad_input_raises_one_line_error_naming_file_and_key(write_scenario, text, words):
+    path = write_scenario(text)
+    with pytest.raises(ScenarioError) as caught:
+        load_scenario(path)
+    message = str(caught.value)
+    assert "\n" not in message
+    assert message.startswith(str(path))
+    for word in words:
+        assert word in message
+
+
+@pytest.mark.parametrize(("text", "words"), BAD_INPUTS)
+def test_bad_input_through_the_cli_exits_2_with_one_line(write_scenario, tmp_path, text, words):
+    path = write_scenario(text)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    result = run_cli("validate", str(path))
+    assert result.returncode == 2
+    assert result.stdout == ""
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert "Traceback" not in result.stderr
+    for word in words:
+        assert word in lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing else happened
+
+
+def test_missing_file_is_a_clear_error(tmp_path):
+    result = run_cli("validate", str(tmp_path / "nope.toml"))
+    assert result.returncode == 2
+    assert "nope.toml: cannot read the file" in result.stderr
+
+
+def test_minimal_file_gets_every_documented_default(write_scenario):
+    scenario = load_scenario(write_scenario(MINIMAL))
+    assert scenario.planner == PlannerSettings()
+    assert scenario.planner.colony == ColonySettings(
+        ants=None,
+        iterations=50,
+        pheromone_weight=2.0,
+        heuristic_weight=2.0,
+        evaporation_rate=0.5,
+        deposit=0.5,
+        local_search="2-opt",
+    )
+    assert scenario.seed == 0
+    assert scenario.world.unit == "m"
+    assert scenario.mission.return_to_start is True
+    assert scenario.name == "scenario"  # the file's stem when no name is given
+    assert scenario.mission.points == ((1.0, 1.0), (9.0, 9.0), (1.0, 9.0))
+
+
+def test_array_of_tables_obstacles_load_the_same(write_scenario):
+    inline = load_scenario(
+        write_scenario(
+            MINIMAL.replace(
+                'obstacles = [{ shape = "circle", center = [5.0, 5.0], radius = 1.0 }]',
+                'obstacles = [{ shape = "circle", center = [5.0, 5.0], radius = 1.0 },'
+                ' { shape = "polygon", vertices = [[7, 1], [8, 1], [8, 2]] }]',
+            ),
+            name="a.toml",
+        )
+    )
+    tables = load_scenario(
+        write_scenario(
+            """
+        [world]
+        bounds = [0.0, 0.0, 10.0, 10.0]
+        [[world.obstacles]]
+        shape = "circle"
+        center = [5.0, 5.0]
+        radius = 1.0
+        [[world.obstacles]]
+        shape = "polygon"
+        vertices = [[7, 1], [8, 1], [8, 2]]
+        [mission]
+        start = [1.0, 1.0]
+        targets = [[9.0, 9.0], [1.0, 9.0]]
+        """,
+            name="a2.toml",
+        )
+    )
+    assert dataclasses.replace(tables, name="x") == dataclasses.replace(inline, name="x")
+    assert tables.world.obstacles == (
+        Circle(center=(5.0, 5.0), radius=1.0),
+        Polygon(vertices=((7.0, 1.0), (8.0, 1.0), (8.0, 2.0))),
+    )
+
+
+@pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*.toml")), ids=lambda p: p.stem)
+def test_round_trip_load_dict_load_is_identity(path: Path):
+    scenario = load_scenario(path)
+    again = scenario_from_dict(scenario_to_dict(scenario), source="again")
+    assert again == scenario
+    # and the dict survives TOML-compatible types: only dicts, lists, str, float, int, bool
+    data = scenario_to_dict(scenario)
+    assert scenario_from_dict(tomllib.loads(_to_toml(data))) == scenario
+
+
+def _toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{ " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + " }"
+    return repr(value)
+
+
+def _to_toml(data: dict, prefix: str = "") -> str:
+    """A tiny TOML writer for plain nested data, enough for the round trip test."""
+    scalars = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    text = (f"[{prefix}]\n" if prefix else "") + "\n".join(scalars) + "\n"
+    for key, value in data.items():
+        if isinstance(value, dict):
+            text += _to_toml(value, f"{prefix}.{key}" if prefix else key)
+    return text
+
+
+def test_validate_prints_a_summary_paragraph():
+    result = run_cli("validate", str(EXAMPLES / "paper_2013.toml"))
+    assert result.returncode == 0, result.stderr
+    summary = result.stdout.strip()
+    assert "\n" not in summary
+    for words in [
+        "25 x 12 dm",
+        "(-5, -2) to (20, 10)",
+        "4 obstacles (3 circles, 1 polygon)",
+        "start (0, 0)",
+        "3 targets",
+        "closed tour",
+    ]:
+        assert words in summary
+
+
+def test_version_and_help():
+    import shoal
+
+    assert run_cli("--version").stdout.strip() == f"shoal {shoal.__version__}"
+    for command in ["validate", "plan", "run", "paper"]:
+        result = run_cli(command, "--help")
+        assert result.returncode == 0
+        assert "usage: shoal " + command in result.stdout
