@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from .errors import InfeasibleMissionError, ScenarioError, ShoalError
 from .geometry import Circle, Polygon
+from .planning import Plan, plan
 from .scenario import Scenario, load_scenario, scenario_from_dict, scenario_to_dict
 
 __version__ = "0.1.0"
@@ -23,12 +24,14 @@ __version__ = "0.1.0"
 __all__ = [
     "Circle",
     "InfeasibleMissionError",
+    "Plan",
     "Polygon",
     "Scenario",
     "ScenarioError",
     "ShoalError",
     "__version__",
     "load_scenario",
+    "plan",
     "scenario_from_dict",
     "scenario_to_dict",
 ]

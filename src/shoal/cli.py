@@ -13,6 +13,8 @@ from pathlib import Path
 
 from . import __version__
 from .errors import ShoalError
+from .io import write_json
+from .planning import Plan, plan
 from .scenario import Scenario, load_scenario
 
 __all__ = ["main"]
@@ -46,6 +48,40 @@ def describe_scenario(scenario: Scenario) -> str:
 def _validate(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     print(describe_scenario(scenario))
+    return 0
+
+
+def describe_plan(scenario: Scenario, tour: Plan) -> str:
+    """A few lines on a plan: order, length, gap to the exact optimum, clearance, time."""
+    unit = scenario.world.unit
+    order = " -> ".join(str(int(i)) for i in tour.order)
+    lines = [
+        f"order: {order}   (0 = start, 1..{len(scenario.mission.targets)} = targets in file order)",
+        f"length: {tour.length:.4g} {unit}   ({tour.leg_method} legs, {tour.order_method} order)",
+    ]
+    if tour.optimum is not None and tour.gap_percent is not None:
+        lines.append(f"exact optimum: {tour.optimum:.4g} {unit}   gap {tour.gap_percent:.2f}%")
+    else:
+        lines.append("exact optimum: not computed (more than 12 mission points)")
+    if tour.tour.best_iteration:
+        lines.append(
+            f"colony: best found at iteration {tour.tour.best_iteration} of "
+            f"{len(tour.tour.best_history)}"
+        )
+    lines.append(
+        f"min clearance: {tour.min_clearance:.4g} {unit} (asked {scenario.planner.clearance:g})"
+    )
+    lines.append(f"time: {sum(tour.seconds.values()):.3f} s")
+    return "\n".join(lines)
+
+
+def _plan(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario)
+    tour = plan(scenario)
+    target = args.out / "plan.json"
+    write_json(target, tour.to_dict())
+    print(describe_plan(scenario, tour))
+    print(f"wrote {target}")
     return 0
 
 
@@ -96,7 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=Path("."),
         help="folder for plan.json (default: the current folder)",
     )
-    plan.set_defaults(handler=_not_yet("plan"))
+    plan.set_defaults(handler=_plan)
 
     run = commands.add_parser(
         "run",

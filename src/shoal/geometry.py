@@ -58,15 +58,19 @@ Bounds = tuple[float, float, float, float]
 _SAFETY = 1e-9
 
 
-def _outer_buffer(geometry: BaseGeometry, distance: float, segments: int) -> BaseGeometry:
+def _outer_buffer(
+    geometry: BaseGeometry, distance: float, segments: int, spread: float
+) -> BaseGeometry:
     """Buffer ``geometry`` by ``distance`` so that the result contains the exact offset region.
 
-    shapely approximates each round join with ``quad_segs`` chords per quarter turn whose end
-    points lie on the offset circle; raising the radius by ``1 / cos(pi / (4 quad_segs))`` moves
-    every chord outwards to at least ``distance``.
+    shapely approximates each round join with chords whose end points lie on the offset circle,
+    each spanning at most ``spread`` quarter-turn quanta ``pi / (2 quad_segs)``; raising the
+    radius by ``1 / cos(spread * pi / (4 quad_segs))`` moves every chord out to ``distance``.
+    A full circle's chords span exactly one quantum; GEOS rounds the number of chords of a
+    polygon's corner, so there a chord may span up to 1.5 quanta (2 is used, to be safe).
     """
     quad_segs = max(1, segments // 4)
-    radius = distance / math.cos(math.pi / (4 * quad_segs))
+    radius = distance / math.cos(spread * math.pi / (4 * quad_segs))
     return geometry.buffer(radius * (1 + _SAFETY) + _SAFETY, quad_segs=quad_segs)
 
 
@@ -89,11 +93,11 @@ def inflate_obstacle(obstacle: Obstacle, clearance: float, segments: int = 32) -
         Chords per full turn of a round edge; more is closer to the true shape and slower.
     """
     if isinstance(obstacle, Circle):
-        return _outer_buffer(Point(obstacle.center), obstacle.radius + clearance, segments)
+        return _outer_buffer(Point(obstacle.center), obstacle.radius + clearance, segments, 1.0)
     polygon = ShapelyPolygon(obstacle.vertices)
     if clearance <= 0.0:
         return polygon
-    return _outer_buffer(polygon, clearance, segments)
+    return _outer_buffer(polygon, clearance, segments, 2.0)
 
 
 def point_clearances(

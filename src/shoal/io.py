@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -47,4 +48,12 @@ def write_text(target: str | os.PathLike[str], text: str) -> None:
 def write_json(target: str | os.PathLike[str], data: Any) -> None:
     """Write ``data`` as indented JSON to ``target`` atomically; NaN and infinity are refused."""
     text = json.dumps(data, indent=2, allow_nan=False) + "\n"
-    write_text(target, text)
+    write_text(target, _compact_number_lists(text))
+
+
+_NUMBER_LIST = re.compile(r"\[\s*((?:-?[0-9.eE+-]+|null)(?:,\s*(?:-?[0-9.eE+-]+|null))*)\s*\]")
+
+
+def _compact_number_lists(text: str) -> str:
+    """Put each innermost list of numbers on one line: ``[x, y]`` rather than four lines."""
+    return _NUMBER_LIST.sub(lambda m: "[" + ", ".join(re.split(r",\s*", m.group(1))) + "]", text)

@@ -1,0 +1,266 @@
+"""Planning the leader's path: legs between mission points, then the order of the targets.
+
+The front door is :func:`plan`::
+
+    scenario = shoal.load_scenario("examples/paper_2013.toml")
+    tour = shoal.plan(scenario)
+    tour.order, tour.length, tour.waypoints
+
+Legs come from ``LEG_METHODS`` (``visibility``, ``grid-aco``, ``grid-astar``), the order from
+``ORDER_METHODS`` (``mmas``, ``acs``, ``ant-system``, ``exact``, ``nearest``); the scenario's
+``[planner]`` table chooses them.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import InfeasibleMissionError
+from ..geometry import FreeSpace, build_free_space, path_clearance
+from ..scenario import Scenario
+from .grid import GridWalk, build_grid, grid_aco_legs, grid_astar_legs
+from .legs import Legs, visibility_legs
+from .order import EXACT_MAX_POINTS, ORDER_METHODS, TourOrder, exact_order, order_tour
+
+__all__ = ["LEG_METHODS", "ORDER_METHODS", "Plan", "find_legs", "plan", "planner_rng"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+#: Up to this many mission points the exact optimum is computed beside every plan, to report
+#: the gap (Held-Karp takes about a millisecond at 12 points).
+OPTIMUM_MAX_POINTS = 12
+
+
+@dataclass(frozen=True)
+class LegResult:
+    """Legs as a leg method found them, with what the method knows beyond the lengths.
+
+    ``grid_lengths`` are the lengths on the grid before smoothing (grid methods only);
+    ``colonies`` each grid leg colony's best walk and history (``grid-aco`` only).
+    """
+
+    legs: Legs
+    grid_lengths: FloatArray | None = None
+    colonies: dict[tuple[int, int], GridWalk] = field(default_factory=dict)
+
+
+def _grid_spacing(scenario: Scenario) -> float:
+    xmin, ymin, xmax, ymax = scenario.world.bounds
+    return scenario.planner.grid.resolution or max(xmax - xmin, ymax - ymin) / 100.0
+
+
+def _visibility(
+    scenario: Scenario, free: FreeSpace, points: FloatArray, rng: np.random.Generator
+) -> LegResult:
+    return LegResult(visibility_legs(free, points))
+
+
+def _grid_astar(
+    scenario: Scenario, free: FreeSpace, points: FloatArray, rng: np.random.Generator
+) -> LegResult:
+    grid = build_grid(free, points, _grid_spacing(scenario))
+    legs, grid_lengths = grid_astar_legs(grid, free)
+    return LegResult(legs, grid_lengths)
+
+
+def _grid_aco(
+    scenario: Scenario, free: FreeSpace, points: FloatArray, rng: np.random.Generator
+) -> LegResult:
+    grid = build_grid(free, points, _grid_spacing(scenario))
+    legs, grid_lengths, colonies = grid_aco_legs(grid, free, scenario.planner.grid, rng)
+    return LegResult(legs, grid_lengths, colonies)
+
+
+#: The leg methods by name, all called as ``method(scenario, free, points, rng)``.
+LEG_METHODS: dict[str, Callable[[Scenario, FreeSpace, FloatArray, np.random.Generator], LegResult]]
+LEG_METHODS = {"visibility": _visibility, "grid-aco": _grid_aco, "grid-astar": _grid_astar}
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The leader's path: the order of the mission points and the polyline that joins them.
+
+    Attributes
+    ----------
+    order : ndarray of int
+        Mission point indices (0 = start, 1..n = targets in file order), from 0; a closed tour
+        ends with 0.
+    waypoints : (k, 2) ndarray
+        The final (smoothed) path from the start through each target (and back).
+    visits : ndarray of int
+        For each entry of ``order``, the row of ``waypoints`` where that point is reached.
+    length : float
+        Length of ``waypoints``, in world units.
+    min_clearance : float
+        Least distance from the path to any obstacle or wall (checked on the exact shapes).
+    leg_lengths : (n+1, n+1) ndarray
+        Shortest leg length between every pair of mission points found by the leg method.
+    tour : TourOrder
+        The order method's result, with the colony's best and mean length per iteration.
+    optimum : float or None
+        The exact optimum (visibility legs + Held-Karp order) when it was computed.
+    leg_result : LegResult
+    seconds : dict
+        Wall-clock time of each stage.
+    """
+
+    order: IntArray
+    waypoints: FloatArray
+    visits: IntArray
+    length: float
+    min_clearance: float
+    leg_lengths: FloatArray
+    tour: TourOrder
+    optimum: float | None
+    leg_method: str
+    order_method: str
+    leg_result: LegResult
+    seconds: dict[str, float]
+
+    @property
+    def gap_percent(self) -> float | None:
+        """How far ``length`` is above the exact optimum, in percent (None if not computed)."""
+        if self.optimum is None or self.optimum <= 0:
+            return None
+        gap = 100.0 * (self.length / self.optimum - 1.0)
+        return 0.0 if abs(gap) < 1e-9 else gap  # the same tour summed in another order
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for ``plan.json``."""
+        gap = self.gap_percent
+        return {
+            "order": [int(i) for i in self.order],
+            "waypoints": self.waypoints.tolist(),
+            "visits": [int(i) for i in self.visits],
+            "length": float(self.length),
+            "min_clearance": float(self.min_clearance),
+            "optimum": None if self.optimum is None else float(self.optimum),
+            "gap_percent": None if gap is None else float(gap),
+            "legs": {
+                "method": self.leg_method,
+                "lengths": [[_finite(v) for v in row] for row in self.leg_lengths],
+            },
+            "order_method": self.order_method,
+            "history": {
+                "best": self.tour.best_history.tolist(),
+                "mean": self.tour.mean_history.tolist(),
+                "best_iteration": int(self.tour.best_iteration),
+            },
+            "seconds": {k: round(v, 6) for k, v in self.seconds.items()},
+        }
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if np.isfinite(value) else None
+
+
+def planner_rng(scenario: Scenario) -> tuple[np.random.Generator, np.random.Generator]:
+    """The planner's two random streams (legs, order) from the scenario's seed."""
+    legs_seed, order_seed, _ = np.random.SeedSequence(scenario.seed).spawn(3)
+    return np.random.default_rng(legs_seed), np.random.default_rng(order_seed)
+
+
+def _check_reachable(scenario: Scenario, lengths: FloatArray) -> None:
+    unreachable = np.flatnonzero(~np.isfinite(lengths[0]))
+    if unreachable.size:
+        j = int(unreachable[0])
+        x, y = scenario.mission.points[j]
+        raise InfeasibleMissionError(
+            f"{scenario.source}: mission.targets[{j - 1}]: target {j - 1} ({x:g}, {y:g}) cannot "
+            f"be reached from the start: no collision-free path keeps the clearance "
+            f"{scenario.planner.clearance:g}"
+        )
+
+
+def find_legs(
+    scenario: Scenario, rng: np.random.Generator | None = None
+) -> tuple[FreeSpace, LegResult]:
+    """The free water and the legs between every pair of mission points, by the scenario's
+    leg method."""
+    planner = scenario.planner
+    free = build_free_space(
+        scenario.world.bounds, scenario.world.obstacles, planner.clearance, planner.circle_segments
+    )
+    points = np.asarray(scenario.mission.points, dtype=float)
+    legs_rng = rng if rng is not None else planner_rng(scenario)[0]
+    return free, LEG_METHODS[planner.legs](scenario, free, points, legs_rng)
+
+
+def plan(scenario: Scenario, rng: np.random.Generator | int | None = None) -> Plan:
+    """Plan the shortest collision-free tour of ``scenario``'s mission.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    rng : Generator, int or None
+        Source of randomness; by default two streams spawned from ``scenario.seed``, so the same
+        scenario gives the same plan bit for bit.
+
+    Raises
+    ------
+    InfeasibleMissionError
+        If a target cannot be reached from the start.
+    """
+    if rng is None:
+        legs_rng, order_rng = planner_rng(scenario)
+    else:
+        legs_rng = order_rng = np.random.default_rng(rng)
+    seconds: dict[str, float] = {}
+    started = time.perf_counter()
+    free, leg_result = find_legs(scenario, legs_rng)
+    lengths = leg_result.legs.lengths
+    seconds["legs"] = time.perf_counter() - started
+    _check_reachable(scenario, lengths)
+
+    started = time.perf_counter()
+    closed = scenario.mission.return_to_start
+    tour = order_tour(lengths, scenario.planner.order, scenario.planner.colony, order_rng, closed)
+    seconds["order"] = time.perf_counter() - started
+
+    pieces = [leg_result.legs.path(int(a), int(b)) for a, b in itertools.pairwise(tour.order)]
+    waypoints = (
+        np.concatenate([pieces[0]] + [p[1:] for p in pieces[1:]])
+        if pieces
+        else (np.asarray([scenario.mission.start], dtype=float))
+    )
+    visits = np.concatenate([[0], np.cumsum([len(p) - 1 for p in pieces])]).astype(np.int64)
+    length = float(np.hypot(*np.diff(waypoints, axis=0).T).sum())
+
+    started = time.perf_counter()
+    optimum = _optimum(scenario, free, leg_result, closed)
+    seconds["optimum"] = time.perf_counter() - started
+    return Plan(
+        order=tour.order,
+        waypoints=waypoints,
+        visits=visits,
+        length=length,
+        min_clearance=path_clearance(waypoints, scenario.world.bounds, scenario.world.obstacles),
+        leg_lengths=lengths,
+        tour=tour,
+        optimum=optimum,
+        leg_method=scenario.planner.legs,
+        order_method=scenario.planner.order,
+        leg_result=leg_result,
+        seconds=seconds,
+    )
+
+
+def _optimum(scenario: Scenario, free: FreeSpace, legs: LegResult, closed: bool) -> float | None:
+    """Visibility legs + Held-Karp order: the exact shortest tour, for small missions."""
+    n_points = len(scenario.mission.points)
+    if n_points > min(OPTIMUM_MAX_POINTS, EXACT_MAX_POINTS):
+        return None
+    exact_legs = (
+        legs.legs
+        if scenario.planner.legs == "visibility"
+        else visibility_legs(free, np.asarray(scenario.mission.points, dtype=float))
+    )
+    return exact_order(exact_legs.lengths, closed).length
