@@ -25,6 +25,10 @@ from .legs import Legs, graph_legs
 __all__ = ["Grid", "GridWalk", "build_grid", "grid_aco_legs", "grid_astar_legs", "smooth_path"]
 
 FloatArray = NDArray[np.float64]
+
+# The heuristic of the bounded rule is 1 / (detour + floor): the floor keeps the straight step
+# towards the goal from being infinitely attractive.
+_DETOUR_FLOOR = 0.03
 IntArray = NDArray[np.int64]
 
 
@@ -283,7 +287,7 @@ def grid_colony(
     ``settings.rule == "paper"``: eta_j = 1 / (distance from j to the goal), every ant that
     arrives deposits Q / L_k on its nodes, tau(0) = 1 everywhere.
     ``"bounded"``: eta is the inverse of the detour a step makes (its length plus the drop of the
-    straight-line distance to the goal, plus a tenth of a grid step), walks are shortcut on the
+    straight-line distance to the goal, plus 0.03 grid step), walks are shortcut on the
     grid, only the iteration's best walk deposits (the best so far every fifth iteration), and
     tau stays in MAX-MIN bounds [tau_max / (2 n_walk), tau_max], tau_max = Q / (rho L_best).
     """
@@ -295,7 +299,7 @@ def grid_colony(
         excess = to_goal[grid.indices] + 0.01 * grid.spacing
     else:
         detour = grid.weights + to_goal[grid.indices] - to_goal[rows]
-        excess = np.maximum(detour, 0.0) / grid.spacing + 0.1
+        excess = np.maximum(detour, 0.0) / grid.spacing + _DETOUR_FLOOR
     excess = np.ascontiguousarray(excess)
     bounded = settings.rule == "bounded"
     pheromone = np.ones(n_nodes)
