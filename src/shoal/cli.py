@@ -40,8 +40,10 @@ def describe_scenario(scenario: Scenario) -> str:
         f"{scenario.name or 'scenario'} ({scenario.source}): a {xmax - xmin:g} x {ymax - ymin:g} "
         f"{unit} world from ({xmin:g}, {ymin:g}) to ({xmax:g}, {ymax:g}) with {obstacles}; "
         f"start ({sx:g}, {sy:g}) and {_plural(len(mission.targets), 'target')}, {tour}; "
-        f"planner: {planner.legs} legs, {planner.order} order, clearance {planner.clearance:g} "
-        f"{unit}; seed {scenario.seed}."
+        f"planner: {planner.legs} legs, {planner.order} order, clearance "
+        f"{scenario.path_clearance:g} {unit}; {scenario.formation.followers + 1} fish in "
+        f"{scenario.formation.shape} formation, {scenario.controller.kind} controller; "
+        f"seed {scenario.seed}."
     )
 
 
@@ -69,7 +71,8 @@ def describe_plan(scenario: Scenario, tour: Plan) -> str:
             f"{len(tour.tour.best_history)}"
         )
     lines.append(
-        f"min clearance: {tour.min_clearance:.4g} {unit} (asked {scenario.planner.clearance:g})"
+        f"min clearance: {tour.min_clearance:.4g} {unit} (kept at least "
+        f"{scenario.path_clearance:g})"
     )
     lines.append(f"time: {sum(tour.seconds.values()):.3f} s")
     return "\n".join(lines)

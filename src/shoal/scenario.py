@@ -22,6 +22,7 @@ Errors are :class:`~shoal.errors.ScenarioError` with one line naming the file an
 from __future__ import annotations
 
 import difflib
+import itertools
 import math
 import os
 import tomllib
@@ -36,10 +37,17 @@ from shapely.geometry import Polygon as ShapelyPolygon
 from shapely.validation import explain_validity
 
 from .errors import ScenarioError
+from .fish import FishParams, pku_fish
+from .formation import Formation, build_formation, check_formation
 from .geometry import Circle, Obstacle, Polygon, inflate_obstacle
 
 __all__ = [
     "ColonySettings",
+    "ControllerSettings",
+    "FishSettings",
+    "FormationSettings",
+    "SimulationSettings",
+    "Slot",
     "GridSettings",
     "Mission",
     "PlannerSettings",
@@ -56,6 +64,10 @@ LegMethod = Literal["visibility", "grid-aco", "grid-astar"]
 OrderMethod = Literal["mmas", "acs", "ant-system", "exact", "nearest"]
 LocalSearch = Literal["2-opt", "none"]
 GridRule = Literal["bounded", "paper"]
+FishDrive = Literal["gears", "continuous"]
+FormationShape = Literal["column", "line", "wedge", "diamond", "custom"]
+ControllerKind = Literal["fuzzy", "l-psi"]
+DefuzzificationName = Literal["mom", "centroid", "bisector", "som", "lom"]
 
 #: Metres per unit of length, for each unit a scenario may use.
 METRES_PER_UNIT: dict[str, float] = {"m": 1.0, "dm": 0.1, "cm": 0.01}
@@ -178,15 +190,206 @@ class PlannerSettings:
 
 
 @dataclass(frozen=True)
+class FishSettings:
+    """The robotic fish (``[fish]``); every length in world units, unset keys from the preset.
+
+    Attributes
+    ----------
+    preset : {"pku"}
+        A PKU-class fish (:func:`shoal.fish.pku_fish`): 0.4 m long, top speed 0.3 m/s, yaw rate
+        0.75 rad/s at full rudder, lags 1.5 s and 0.5 s, collision radius 0.1 m, controlled
+        point 0.1 m ahead; converted to the world's unit.
+    length, radius, max_speed, control_offset : float, optional
+        Body length, collision disc radius, speed of gear 15, Desai's offset d.
+    max_turn_rate : float, optional
+        Yaw rate at direction gear +-7, rad/s.
+    speed_time_constant, turn_time_constant : float, optional
+        First-order lags of speed and yaw rate, s.
+    speed_gears : list of 16 floats, optional
+        Speed of each speed gear 0..15 (gear 0 = 0); default linear up to ``max_speed``.
+    turn_gears : list of 15 floats, optional
+        Yaw rate of each direction gear -7..7 (negative gears turn left, i.e. positive rate);
+        default linear up to ``max_turn_rate``.
+    drive : {"gears", "continuous"}
+        ``"gears"`` (default) quantises every command to the gears, as on the real fish.
+    """
+
+    preset: Literal["pku"] = "pku"
+    length: float | None = None
+    radius: float | None = None
+    max_speed: float | None = None
+    max_turn_rate: float | None = None
+    speed_time_constant: float | None = None
+    turn_time_constant: float | None = None
+    control_offset: float | None = None
+    speed_gears: tuple[float, ...] | None = None
+    turn_gears: tuple[float, ...] | None = None
+    drive: FishDrive = "gears"
+
+
+@dataclass(frozen=True)
+class Slot:
+    """A follower's place: ``distance`` l_d and ``bearing`` psi_d (degrees; 180 = straight
+    behind, positive counter-clockwise, i.e. to the reference's left) from fish ``reference``
+    (0 = the leader, k = follower k)."""
+
+    reference: int
+    distance: float
+    bearing: float
+
+
+@dataclass(frozen=True)
+class FormationSettings:
+    """The school's formation (``[formation]``).
+
+    Attributes
+    ----------
+    shape : {"column", "line", "wedge", "diamond", "custom"}
+        ``column`` (the paper's): each follower behind the one before; ``line``: abreast of the
+        leader, alternating right and left; ``wedge``: a V behind the leader; ``diamond``: a
+        diamond lattice behind the leader; ``custom``: the ``slots`` given.
+    followers : int
+        Number of followers (the school is followers + 1 fish); default 1. Ignored for custom.
+    spacing : float, optional
+        l_d between neighbours, in world units; default 1.5 body lengths.
+    angle : float
+        Half-angle of the wedge, degrees from straight behind (default 35).
+    slots : list of {reference, distance, bearing}
+        The followers' slots for ``custom``.
+    """
+
+    shape: FormationShape = "column"
+    followers: int = 1
+    spacing: float | None = None
+    angle: float = 35.0
+    slots: tuple[Slot, ...] = ()
+
+
+@dataclass(frozen=True)
+class ControllerSettings:
+    """How followers keep their slots (``[controller]``).
+
+    Attributes
+    ----------
+    kind : {"fuzzy", "l-psi"}
+        The paper's two Mamdani controllers (default), or Desai's separation-bearing law.
+    distance_gain, bearing_gain : float
+        a1 and a2 of the l-psi law (1/s), default 0.5 and 0.5.
+    defuzzification : {"mom", "centroid", "bisector", "som", "lom"}
+        Of the fuzzy controller; the paper's maximum membership is ``"mom"`` (default).
+    feedforward : bool
+        Fuzzy controller only: add the reference fish's own gears to the fuzzy correction
+        (default false, as in the paper, where the gears are absolute).
+    resolution : int
+        Samples of the fuzzy output universes (default 141, a tenth of a gear).
+    """
+
+    kind: ControllerKind = "fuzzy"
+    distance_gain: float = 0.5
+    bearing_gain: float = 0.5
+    defuzzification: DefuzzificationName = "mom"
+    feedforward: bool = False
+    resolution: int = 141
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """The simulation (``[simulation]``).
+
+    Attributes
+    ----------
+    dt : float
+        Fixed time step, s (default 0.1).
+    max_time : float, optional
+        Give up (status ``timeout``) after this many seconds; default three times the time the
+        leader needs for the plan at its cruise gear, plus a minute.
+    leader_gear : int
+        The leader's cruise speed gear (default 8, the fuzzy speed controller's middle set).
+    lookahead : float, optional
+        The leader's pure-pursuit look-ahead distance; default one body length.
+    target_radius : float, optional
+        The leader counts a target as visited within this distance; default half a body length.
+    safety_margin : float, optional
+        Extra distance on top of the fish radius that the path keeps from obstacles and walls,
+        and that the followers' slots keep when the safety layer squeezes them; default half
+        the fish radius.
+    safety : bool
+        Squeeze followers' slots that fall too close to obstacles or walls towards the
+        leader's trail (default true).
+    """
+
+    dt: float = 0.1
+    max_time: float | None = None
+    leader_gear: int = 8
+    lookahead: float | None = None
+    target_radius: float | None = None
+    safety_margin: float | None = None
+    safety: bool = True
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A whole mission as read from a scenario file."""
 
     world: World
     mission: Mission
     planner: PlannerSettings = field(default_factory=PlannerSettings)
+    fish: FishSettings = field(default_factory=FishSettings)
+    formation: FormationSettings = field(default_factory=FormationSettings)
+    controller: ControllerSettings = field(default_factory=ControllerSettings)
+    simulation: SimulationSettings = field(default_factory=SimulationSettings)
     name: str = ""
     seed: int = 0
     source: str = field(default="<dict>", compare=False)
+
+    @property
+    def fish_params(self) -> FishParams:
+        """The fish model in world units: the preset with the file's values over it."""
+        return fish_params(self.fish, self.world.metres_per_unit)
+
+    @property
+    def safety_margin(self) -> float:
+        """Distance beyond the fish radius that paths and slots keep from obstacles."""
+        margin = self.simulation.safety_margin
+        return 0.5 * self.fish_params.radius if margin is None else margin
+
+    @property
+    def school(self) -> Formation:
+        """The followers' slots, in world units and radians."""
+        return build_formation(self.formation, self.fish_params.length)
+
+    @property
+    def path_clearance(self) -> float:
+        """The clearance the leader's path keeps: the planner's, but at least the fish's radius
+        plus the safety margin, so that a fish on the path touches nothing."""
+        return max(self.planner.clearance, self.fish_params.radius + self.safety_margin)
+
+
+def fish_params(settings: FishSettings, metres_per_unit: float) -> FishParams:
+    """:class:`FishParams` from the ``[fish]`` table over its preset."""
+    preset = pku_fish(metres_per_unit)
+    speed_gears = settings.speed_gears
+    if speed_gears is None:
+        top = settings.max_speed if settings.max_speed is not None else preset.max_speed
+        speed_gears = tuple(top * g / 15.0 for g in range(16))
+    turn_gears = settings.turn_gears
+    if turn_gears is None:
+        top = settings.max_turn_rate if settings.max_turn_rate is not None else preset.max_turn_rate
+        turn_gears = tuple(-top * p / 7.0 for p in range(-7, 8))
+
+    def pick(value: float | None, default: float) -> float:
+        return default if value is None else value
+
+    return FishParams(
+        length=pick(settings.length, preset.length),
+        radius=pick(settings.radius, preset.radius),
+        speed_gears=tuple(speed_gears),
+        turn_gears=tuple(turn_gears),
+        speed_time_constant=pick(settings.speed_time_constant, preset.speed_time_constant),
+        turn_time_constant=pick(settings.turn_time_constant, preset.turn_time_constant),
+        control_offset=pick(settings.control_offset, preset.control_offset),
+        drive=settings.drive,
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -294,6 +497,17 @@ class _Table:
             listed = ", ".join(repr(o) for o in options)
             self.fail(f"must be one of {listed}, got {value!r}{hint}", name)
         return value
+
+    def optional_numbers(self, name: str, count: int) -> tuple[float, ...] | None:
+        self.used.add(name)
+        if not self.has(name):
+            return None
+        value = self.raw(name)
+        if not isinstance(value, list) or len(value) != count:
+            self.fail(f"must be a list of {count} numbers, got {_describe(value)}", name)
+        return tuple(
+            _as_number(v, lambda m, i=i: self.fail(m, f"{name}[{i}]")) for i, v in enumerate(value)
+        )
 
     def point(self, name: str) -> Point2:
         return _as_point(self.raw(name), lambda m: self.fail(m, name))
@@ -457,10 +671,127 @@ def _read_planner(table: _Table) -> PlannerSettings:
     return planner
 
 
+def _read_fish(table: _Table, metres_per_unit: float) -> FishSettings:
+    default = FishSettings()
+    settings = FishSettings(
+        preset=cast(Literal["pku"], table.choice("preset", ("pku",), default.preset)),
+        length=table.optional_number("length", above=0.0),
+        radius=table.optional_number("radius", above=0.0),
+        max_speed=table.optional_number("max_speed", above=0.0),
+        max_turn_rate=table.optional_number("max_turn_rate", above=0.0),
+        speed_time_constant=_optional_nonnegative(table, "speed_time_constant"),
+        turn_time_constant=_optional_nonnegative(table, "turn_time_constant"),
+        control_offset=table.optional_number("control_offset", above=0.0),
+        speed_gears=table.optional_numbers("speed_gears", 16),
+        turn_gears=table.optional_numbers("turn_gears", 15),
+        drive=cast(FishDrive, table.choice("drive", get_args(FishDrive), default.drive)),
+    )
+    if settings.speed_gears is not None:
+        gears = settings.speed_gears
+        if gears[0] != 0.0 or any(b < a for a, b in itertools.pairwise(gears)) or gears[-1] <= 0:
+            table.fail("must start at 0 and never decrease, up to a positive speed", "speed_gears")
+        if settings.max_speed is not None:
+            table.fail("give either speed_gears or max_speed, not both", "max_speed")
+    if settings.turn_gears is not None:
+        gears = settings.turn_gears
+        if gears[7] != 0.0 or any(b > a for a, b in itertools.pairwise(gears)) or gears[0] <= 0:
+            table.fail(
+                "must run from a positive (left) rate at gear -7 through 0 at gear 0 to a "
+                "negative (right) rate at gear 7, never increasing",
+                "turn_gears",
+            )
+        if settings.max_turn_rate is not None:
+            table.fail("give either turn_gears or max_turn_rate, not both", "max_turn_rate")
+    table.finish()
+    return settings
+
+
+def _optional_nonnegative(table: _Table, name: str) -> float | None:
+    table.used.add(name)
+    return table.number(name, minimum=0.0) if table.has(name) else None
+
+
+def _read_formation(table: _Table) -> FormationSettings:
+    default = FormationSettings()
+    shape = cast(FormationShape, table.choice("shape", get_args(FormationShape), default.shape))
+    slots: tuple[Slot, ...] = ()
+    table.used.add("slots")
+    if shape == "custom":
+        value = table.data.get("slots")
+        if not isinstance(value, list) or not value:
+            table.fail("a custom formation needs a list of slots", "slots")
+        items = []
+        for k, item in enumerate(value):
+            slot_table = _Table(item, f"{table.key('slots')}[{k}]", table.source)
+            reference = slot_table.integer("reference", 0, minimum=0)
+            if reference > k:
+                slot_table.fail(
+                    f"follower {k + 1} may follow the leader (0) or an earlier follower "
+                    f"(1..{k}), got {reference}", "reference"
+                )
+            items.append(Slot(
+                reference=reference,
+                distance=slot_table.number("distance", above=0.0),
+                bearing=slot_table.number("bearing", minimum=-360.0, maximum=360.0),
+            ))
+            slot_table.finish()
+        slots = tuple(items)
+    elif table.data.get("slots"):
+        table.fail(f"slots are for shape = \"custom\", not {shape!r}", "slots")
+    formation = FormationSettings(
+        shape=shape,
+        followers=len(slots) if shape == "custom" else table.integer(
+            "followers", default.followers, minimum=0
+        ),
+        spacing=table.optional_number("spacing", above=0.0),
+        angle=table.number("angle", default.angle, above=0.0, maximum=90.0),
+        slots=slots,
+    )
+    if shape == "custom" and "followers" in table.data and table.data["followers"] != len(slots):
+        table.fail(f"a custom formation has as many followers as slots ({len(slots)})",
+                   "followers")
+    table.used.add("followers")
+    table.finish()
+    return formation
+
+
+def _read_controller(table: _Table) -> ControllerSettings:
+    default = ControllerSettings()
+    controller = ControllerSettings(
+        kind=cast(ControllerKind, table.choice("kind", get_args(ControllerKind), default.kind)),
+        distance_gain=table.number("distance_gain", default.distance_gain, above=0.0),
+        bearing_gain=table.number("bearing_gain", default.bearing_gain, above=0.0),
+        defuzzification=cast(DefuzzificationName, table.choice(
+            "defuzzification", get_args(DefuzzificationName), default.defuzzification
+        )),
+        feedforward=table.boolean("feedforward", default.feedforward),
+        resolution=table.integer("resolution", default.resolution, minimum=11),
+    )
+    table.finish()
+    return controller
+
+
+def _read_simulation(table: _Table) -> SimulationSettings:
+    default = SimulationSettings()
+    simulation = SimulationSettings(
+        dt=table.number("dt", default.dt, above=0.0, maximum=1.0),
+        max_time=table.optional_number("max_time", above=0.0),
+        leader_gear=table.integer("leader_gear", default.leader_gear, minimum=1),
+        lookahead=table.optional_number("lookahead", above=0.0),
+        target_radius=table.optional_number("target_radius", above=0.0),
+        safety_margin=_optional_nonnegative(table, "safety_margin"),
+        safety=table.boolean("safety", default.safety),
+    )
+    if simulation.leader_gear > 15:
+        table.fail(f"must be a speed gear 1..15, got {simulation.leader_gear}", "leader_gear")
+    table.finish()
+    return simulation
+
+
 def _check_points(scenario: Scenario, table: _Table) -> None:
     """Every mission point must lie in the water, clear of the walls and inflated obstacles."""
     world, mission = scenario.world, scenario.mission
-    clearance = scenario.planner.clearance
+    clearance = scenario.path_clearance
     xmin, ymin, xmax, ymax = world.bounds
     inflated = [
         inflate_obstacle(o, clearance, scenario.planner.circle_segments) for o in world.obstacles
@@ -468,6 +799,12 @@ def _check_points(scenario: Scenario, table: _Table) -> None:
     labelled = [("mission.start", "start", mission.start)] + [
         (f"mission.targets[{i}]", f"target {i}", p) for i, p in enumerate(mission.targets)
     ]
+    why = ""
+    if clearance > scenario.planner.clearance:
+        why = (
+            f" (the fish radius {scenario.fish_params.radius:g} plus the safety margin "
+            f"{scenario.safety_margin:g})"
+        )
     for key, label, (x, y) in labelled:
         here = f"{label} ({x:g}, {y:g})"
         if not (xmin <= x <= xmax and ymin <= y <= ymax):
@@ -477,13 +814,13 @@ def _check_points(scenario: Scenario, table: _Table) -> None:
             )
         if min(x - xmin, xmax - x, y - ymin, ymax - y) < clearance:
             raise ScenarioError(
-                f"{table.source}: {key}: {here} is closer than the clearance {clearance:g} "
+                f"{table.source}: {key}: {here} is closer than the clearance {clearance:g}{why} "
                 "to a wall"
             )
         inside = shapely.covers(inflated, shapely.points(x, y)) if inflated else []
         for j, hit in enumerate(inside):
             if hit:
-                what = f"obstacle inflated by clearance {clearance:g}" if clearance else "obstacle"
+                what = f"obstacle inflated by clearance {clearance:g}{why}" if clearance else "obstacle"
                 raise ScenarioError(
                     f"{table.source}: {key}: {here} lies inside world.obstacles[{j}] ({what})"
                 )
@@ -512,12 +849,17 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
         world=world,
         mission=mission,
         planner=_read_planner(root.table("planner")),
+        fish=_read_fish(root.table("fish"), world.metres_per_unit),
+        formation=_read_formation(root.table("formation")),
+        controller=_read_controller(root.table("controller")),
+        simulation=_read_simulation(root.table("simulation")),
         name=root.string("name", ""),
         seed=root.integer("seed", 0, minimum=0),
         source=source,
     )
     root.finish()
     _check_points(scenario, root)
+    check_formation(scenario.school, scenario.fish_params.radius, scenario.safety_margin, source)
     return scenario
 
 

@@ -176,7 +176,7 @@ def _check_reachable(scenario: Scenario, lengths: FloatArray) -> None:
         raise InfeasibleMissionError(
             f"{scenario.source}: mission.targets[{j - 1}]: target {j - 1} ({x:g}, {y:g}) cannot "
             f"be reached from the start: no collision-free path keeps the clearance "
-            f"{scenario.planner.clearance:g}"
+            f"{scenario.path_clearance:g}"
         )
 
 
@@ -187,7 +187,10 @@ def find_legs(
     leg method."""
     planner = scenario.planner
     free = build_free_space(
-        scenario.world.bounds, scenario.world.obstacles, planner.clearance, planner.circle_segments
+        scenario.world.bounds,
+        scenario.world.obstacles,
+        scenario.path_clearance,
+        planner.circle_segments,
     )
     points = np.asarray(scenario.mission.points, dtype=float)
     legs_rng = rng if rng is not None else planner_rng(scenario)[0]
