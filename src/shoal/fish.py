@@ -182,8 +182,16 @@ def step(
     new_speed = np.empty_like(speed)
     new_turn = np.empty_like(turn_rate)
     _advance(
-        pose, speed, turn_rate, v_c, w_c,
-        _decay(dt, fish.speed_time_constant), _decay(dt, fish.turn_time_constant), dt,
-        new_pose, new_speed, new_turn,
+        pose,
+        speed,
+        turn_rate,
+        v_c,
+        w_c,
+        _decay(dt, fish.speed_time_constant),
+        _decay(dt, fish.turn_time_constant),
+        dt,
+        new_pose,
+        new_speed,
+        new_turn,
     )
     return new_pose, new_speed, new_turn

@@ -41,8 +41,9 @@ class Formation:
     def followers(self) -> int:
         return len(self.reference)
 
-    def nominal_positions(self, leader_pose: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                          control_offset: float = 0.0) -> FloatArray:
+    def nominal_positions(
+        self, leader_pose: tuple[float, float, float] = (0.0, 0.0, 0.0), control_offset: float = 0.0
+    ) -> FloatArray:
         """Body centres of all fish (leader first) when every fish holds its slot and swims
         with the leader's heading: shape (m + 1, 2)."""
         x, y, heading = leader_pose
@@ -57,10 +58,10 @@ class Formation:
             )
         return points
 
-    def trail_distances(self, control_offset: float = 0.0) -> FloatArray:
+    def trail_distances(self) -> FloatArray:
         """How far behind the leader, along its trail, each follower sits when squeezed into
         single file: followers in order of their distance behind, one spacing apart."""
-        behind = -self.nominal_positions(control_offset=control_offset)[1:, 0]
+        behind = -self.nominal_positions()[1:, 0]
         order = np.argsort(behind, kind="stable")
         spacing = float(np.min(self.distance)) if self.followers else 0.0
         out = np.empty(self.followers)

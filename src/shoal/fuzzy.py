@@ -170,7 +170,7 @@ def _defuzzify(
             total += area
             moment += (x2 - x1) * (y1 * (2.0 * x1 + x2) + y2 * (x1 + 2.0 * x2)) / 6.0
         if total <= 0.0:
-            return 0.5 * (universe[0] + universe[k - 1])
+            return float(0.5 * (universe[0] + universe[k - 1]))
         if method == 0:
             return moment / total
         half = 0.5 * total
@@ -185,16 +185,16 @@ def _defuzzify(
                 width = x2 - x1
                 slope = (y2 - y1) / width
                 if abs(slope) < 1e-15:
-                    return x1 + need / y1 if y1 > 0 else x1
+                    return float(x1 + need / y1 if y1 > 0 else x1)
                 # y1 t + slope t^2 / 2 = need
                 disc = y1 * y1 + 2.0 * slope * need
                 t = (-y1 + math.sqrt(max(disc, 0.0))) / slope
-                return x1 + min(max(t, 0.0), width)
+                return float(x1 + min(max(t, 0.0), width))
             running += area
-        return universe[k - 1]
+        return float(universe[k - 1])
     peak = curve.max()
     if peak <= 0.0:
-        return 0.5 * (universe[0] + universe[k - 1])
+        return float(0.5 * (universe[0] + universe[k - 1]))
     total = 0.0
     count = 0
     smallest = np.inf
@@ -214,13 +214,12 @@ def _defuzzify(
 
 def defuzzify(universe: FloatArray, curve: FloatArray, method: Defuzzification) -> float:
     """Defuzzify the membership ``curve`` sampled on ``universe`` by ``method``."""
-    return float(
-        _defuzzify(
-            np.ascontiguousarray(universe, dtype=float),
-            np.ascontiguousarray(curve, dtype=float),
-            DEFUZZIFICATION_METHODS.index(method),
-        )
+    value: float = _defuzzify(
+        np.ascontiguousarray(universe, dtype=float),
+        np.ascontiguousarray(curve, dtype=float),
+        DEFUZZIFICATION_METHODS.index(method),
     )
+    return float(value)
 
 
 @numba.njit(cache=True)
@@ -374,7 +373,7 @@ class MamdaniSystem:
         if x.shape[1] != len(self.inputs):
             raise ValueError(f"{self.name}: expected {len(self.inputs)} inputs, got {x.shape[1]}")
         out = np.empty(len(x))
-        _infer(x, *self._arrays(), out)  # type: ignore[arg-type]
+        _infer(x, *self._arrays(), out)  # type: ignore[call-arg, arg-type]
         return out
 
     def __call__(self, *values: float) -> float:
@@ -427,8 +426,13 @@ class QueryTable:
 # ---------------------------------------------------------------------------------------------
 # MATLAB .fis files
 
-_DEFUZZ_FROM_FIS = {"centroid": "centroid", "bisector": "bisector", "mom": "mom", "som": "som",
-                    "lom": "lom"}
+_DEFUZZ_FROM_FIS = {
+    "centroid": "centroid",
+    "bisector": "bisector",
+    "mom": "mom",
+    "som": "som",
+    "lom": "lom",
+}
 
 
 def _format_number(value: float) -> str:
@@ -510,7 +514,9 @@ def _fis_variable(lines: list[str], source: str, title: str) -> FuzzyVariable:
         for s in range(int(data["NumMFs"])):
             match = re.fullmatch(r"'([^']*)'\s*:\s*'(\w+)'\s*,\s*\[([^\]]*)\]", data[f"MF{s + 1}"])
             if not match:
-                raise ScenarioError(f"{source}: [{title}] MF{s + 1}: cannot read {data[f'MF{s + 1}']!r}")
+                raise ScenarioError(
+                    f"{source}: [{title}] MF{s + 1}: cannot read {data[f'MF{s + 1}']!r}"
+                )
             name, shape, numbers = match.groups()
             if shape not in _SHAPES:
                 raise ScenarioError(
@@ -570,9 +576,7 @@ def read_fis(path: str | os.PathLike[str], resolution: int = 101) -> MamdaniSyst
         numbers = [int(v) for v in antecedents.split()]
         if any(v < 0 for v in numbers) or int(consequent) <= 0:
             raise ScenarioError(f"{source}: [Rules]: negated sets are not supported: {line!r}")
-        rules.append(
-            Rule(tuple(v - 1 for v in numbers), int(consequent) - 1, float(weight))
-        )
+        rules.append(Rule(tuple(v - 1 for v in numbers), int(consequent) - 1, float(weight)))
     return MamdaniSystem(
         name=_unquote(system.get("Name", Path(path).stem)),
         inputs=inputs,

@@ -46,12 +46,12 @@ __all__ = [
     "ControllerSettings",
     "FishSettings",
     "FormationSettings",
-    "SimulationSettings",
-    "Slot",
     "GridSettings",
     "Mission",
     "PlannerSettings",
     "Scenario",
+    "SimulationSettings",
+    "Slot",
     "World",
     "load_scenario",
     "scenario_from_dict",
@@ -277,9 +277,6 @@ class ControllerSettings:
         a1 and a2 of the l-psi law (1/s), default 0.5 and 0.5.
     defuzzification : {"mom", "centroid", "bisector", "som", "lom"}
         Of the fuzzy controller; the paper's maximum membership is ``"mom"`` (default).
-    feedforward : bool
-        Fuzzy controller only: add the reference fish's own gears to the fuzzy correction
-        (default false, as in the paper, where the gears are absolute).
     resolution : int
         Samples of the fuzzy output universes (default 141, a tenth of a gear).
     """
@@ -288,7 +285,6 @@ class ControllerSettings:
     distance_gain: float = 0.5
     bearing_gain: float = 0.5
     defuzzification: DefuzzificationName = "mom"
-    feedforward: bool = False
     resolution: int = 141
 
 
@@ -727,29 +723,31 @@ def _read_formation(table: _Table) -> FormationSettings:
             if reference > k:
                 slot_table.fail(
                     f"follower {k + 1} may follow the leader (0) or an earlier follower "
-                    f"(1..{k}), got {reference}", "reference"
+                    f"(1..{k}), got {reference}",
+                    "reference",
                 )
-            items.append(Slot(
-                reference=reference,
-                distance=slot_table.number("distance", above=0.0),
-                bearing=slot_table.number("bearing", minimum=-360.0, maximum=360.0),
-            ))
+            items.append(
+                Slot(
+                    reference=reference,
+                    distance=slot_table.number("distance", above=0.0),
+                    bearing=slot_table.number("bearing", minimum=-360.0, maximum=360.0),
+                )
+            )
             slot_table.finish()
         slots = tuple(items)
     elif table.data.get("slots"):
-        table.fail(f"slots are for shape = \"custom\", not {shape!r}", "slots")
+        table.fail(f'slots are for shape = "custom", not {shape!r}', "slots")
     formation = FormationSettings(
         shape=shape,
-        followers=len(slots) if shape == "custom" else table.integer(
-            "followers", default.followers, minimum=0
-        ),
+        followers=len(slots)
+        if shape == "custom"
+        else table.integer("followers", default.followers, minimum=0),
         spacing=table.optional_number("spacing", above=0.0),
         angle=table.number("angle", default.angle, above=0.0, maximum=90.0),
         slots=slots,
     )
     if shape == "custom" and "followers" in table.data and table.data["followers"] != len(slots):
-        table.fail(f"a custom formation has as many followers as slots ({len(slots)})",
-                   "followers")
+        table.fail(f"a custom formation has as many followers as slots ({len(slots)})", "followers")
     table.used.add("followers")
     table.finish()
     return formation
@@ -761,10 +759,10 @@ def _read_controller(table: _Table) -> ControllerSettings:
         kind=cast(ControllerKind, table.choice("kind", get_args(ControllerKind), default.kind)),
         distance_gain=table.number("distance_gain", default.distance_gain, above=0.0),
         bearing_gain=table.number("bearing_gain", default.bearing_gain, above=0.0),
-        defuzzification=cast(DefuzzificationName, table.choice(
-            "defuzzification", get_args(DefuzzificationName), default.defuzzification
-        )),
-        feedforward=table.boolean("feedforward", default.feedforward),
+        defuzzification=cast(
+            DefuzzificationName,
+            table.choice("defuzzification", get_args(DefuzzificationName), default.defuzzification),
+        ),
         resolution=table.integer("resolution", default.resolution, minimum=11),
     )
     table.finish()
@@ -820,7 +818,11 @@ def _check_points(scenario: Scenario, table: _Table) -> None:
         inside = shapely.covers(inflated, shapely.points(x, y)) if inflated else []
         for j, hit in enumerate(inside):
             if hit:
-                what = f"obstacle inflated by clearance {clearance:g}{why}" if clearance else "obstacle"
+                what = (
+                    f"obstacle inflated by clearance {clearance:g}{why}"
+                    if clearance
+                    else "obstacle"
+                )
                 raise ScenarioError(
                     f"{table.source}: {key}: {here} lies inside world.obstacles[{j}] ({what})"
                 )

@@ -29,7 +29,15 @@ from .grid import GridWalk, build_grid, grid_aco_legs, grid_astar_legs
 from .legs import Legs, visibility_legs
 from .order import EXACT_MAX_POINTS, ORDER_METHODS, TourOrder, exact_order, order_tour
 
-__all__ = ["LEG_METHODS", "ORDER_METHODS", "Plan", "find_legs", "plan", "planner_rng"]
+__all__ = [
+    "LEG_METHODS",
+    "ORDER_METHODS",
+    "Plan",
+    "find_legs",
+    "plan",
+    "plan_from_waypoints",
+    "planner_rng",
+]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -253,6 +261,33 @@ def plan(scenario: Scenario, rng: np.random.Generator | int | None = None) -> Pl
         order_method=scenario.planner.order,
         leg_result=leg_result,
         seconds=seconds,
+    )
+
+
+def plan_from_waypoints(scenario: Scenario, waypoints: FloatArray) -> Plan:
+    """A plan that follows the given polyline, from its first point to its last.
+
+    For tests and for users who bring their own path: no legs are planned and no order is
+    sought; the polyline's first point stands for the start and its last for the one target.
+    """
+    waypoints = np.asarray(waypoints, dtype=float).reshape(-1, 2)
+    length = float(np.hypot(*np.diff(waypoints, axis=0).T).sum())
+    empty = np.zeros(0)
+    order = np.array([0, 1], dtype=np.int64)
+    legs = Legs(lengths=np.array([[0.0, length], [length, 0.0]]), path=lambda i, j: waypoints)
+    return Plan(
+        order=order,
+        waypoints=waypoints,
+        visits=np.array([0, len(waypoints) - 1], dtype=np.int64),
+        length=length,
+        min_clearance=path_clearance(waypoints, scenario.world.bounds, scenario.world.obstacles),
+        leg_lengths=legs.lengths,
+        tour=TourOrder(order, length, empty, empty, 0),
+        optimum=None,
+        leg_method="given",
+        order_method="given",
+        leg_result=LegResult(legs),
+        seconds={},
     )
 
 

@@ -1,0 +1,111 @@
+"""Formation controllers: how a follower holds its slot (l_d, psi_d) behind a reference fish.
+
+Every controller is built once (``CONTROLLERS[name](settings, fish, metres_per_unit)``) and then
+called on all followers at once with one signature::
+
+    command, memory = controller(observation, memory, dt)
+
+``observation`` holds arrays over the followers; ``memory`` is whatever the controller carries
+from one step to the next (the fuzzy controller's previous errors), owned by the simulation
+loop so that the controller itself stays a pure function.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..fish import FishParams
+from ..scenario import ControllerSettings
+
+__all__ = ["CONTROLLERS", "Command", "Controller", "Observation", "relative_state"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What every follower knows at one step; each array has one row per follower.
+
+    Attributes
+    ----------
+    pose : (m, 3)
+        Follower x, y, heading.
+    reference_pose : (m, 3)
+        Pose of each follower's reference fish (the leader or another follower).
+    reference_speed, reference_turn_rate : (m,)
+        v_L and w_L of the reference fish.
+    reference_speed_gear, reference_direction_gear : (m,) int
+        The reference fish's current gears (for feed-forward).
+    desired_distance, desired_bearing : (m,)
+        l_d and psi_d (radians) of each follower's slot, this step.
+    desired_heading : (m,)
+        The direction the slot moves in (the leader's trail there), radians.
+    """
+
+    pose: FloatArray
+    reference_pose: FloatArray
+    reference_speed: FloatArray
+    reference_turn_rate: FloatArray
+    reference_speed_gear: IntArray
+    reference_direction_gear: IntArray
+    desired_distance: FloatArray
+    desired_bearing: FloatArray
+    desired_heading: FloatArray
+
+
+@dataclass(frozen=True)
+class Command:
+    """What the controllers ask of the followers: (v, w), and gears when they chose gears."""
+
+    speed: FloatArray
+    turn_rate: FloatArray
+    speed_gear: IntArray | None = None
+    direction_gear: IntArray | None = None
+
+
+class Controller(Protocol):
+    """A formation controller built for one fish type."""
+
+    def initial_memory(self, followers: int) -> FloatArray: ...
+
+    def __call__(
+        self, observation: Observation, memory: FloatArray, dt: float
+    ) -> tuple[Command, FloatArray]: ...
+
+
+def relative_state(
+    pose: FloatArray, reference_pose: FloatArray, offset: float
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Desai et al.'s (l, psi, gamma) of each follower relative to its reference.
+
+    With the controlled point P_f = (x_f + d cos th_f, y_f + d sin th_f):
+    l = |P_f - p_L|, psi = atan2(P_f - p_L) - th_L, gamma = th_L + psi - th_f (both wrapped).
+    """
+    heading = pose[:, 2]
+    px = pose[:, 0] + offset * np.cos(heading) - reference_pose[:, 0]
+    py = pose[:, 1] + offset * np.sin(heading) - reference_pose[:, 1]
+    distance = np.hypot(px, py)
+    bearing = _wrap(np.arctan2(py, px) - reference_pose[:, 2])
+    gamma = _wrap(reference_pose[:, 2] + bearing - heading)
+    return distance, bearing, gamma
+
+
+def _wrap(angle: FloatArray) -> FloatArray:
+    return np.asarray(np.pi - np.mod(np.pi - angle, 2.0 * np.pi))
+
+
+def _registry() -> dict[str, Callable[[ControllerSettings, FishParams, float], Controller]]:
+    from .fuzzy import create_fuzzy_controller
+    from .lpsi import create_lpsi_controller
+
+    return {"l-psi": create_lpsi_controller, "fuzzy": create_fuzzy_controller}
+
+
+#: The controllers by name; each builds a :class:`Controller` for one fish type.
+CONTROLLERS: dict[str, Callable[[ControllerSettings, FishParams, float], Controller]] = _registry()

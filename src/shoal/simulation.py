@@ -1,0 +1,627 @@
+"""Simulating the school: the leader swims the plan, the followers keep formation.
+
+Fixed step ``dt``; all fish are advanced together as arrays by :func:`shoal.fish.step`, and the
+whole run is recorded in preallocated arrays. Each step:
+
+1. the leader's command from pure pursuit along the plan's waypoints (it must pass within
+   ``target_radius`` of each target in order before it may look past it);
+2. each follower's slot, from its reference fish; with ``safety`` on, a slot that falls within
+   the fish radius plus the safety margin of an obstacle or wall is squeezed towards the
+   leader's trail (the planned path behind the leader, which keeps the path clearance) until it
+   is clear: the formation narrows to single file where the water is narrow, and widens again;
+3. the controller's commands for all followers at once, quantised to gears on a gear-driven fish;
+4. the fish model's step, then exact collision checks: fish are discs of radius ``radius``;
+   touching an obstacle, a wall or another fish is a collision.
+
+The status is ``completed`` (the leader is back at the end of the plan), ``timeout`` or
+``collision`` (the run goes on after a collision, so that all of it can be seen; every new
+contact is counted).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from .controllers import CONTROLLERS, Observation
+from .fish import FishParams, command_to_gears, gears_to_command, step
+from .formation import Formation
+from .geometry import Circle, Obstacle
+from .planning import Plan
+from .scenario import Scenario
+
+__all__ = ["SimulationResult", "simulate"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """A whole run, recorded at every step.
+
+    Attributes
+    ----------
+    times : (T,)
+    poses : (T, n, 3)
+        x, y, heading of every fish (0 = the leader).
+    speeds, turn_rates : (T, n)
+        Actual forward speed and yaw rate.
+    speed_gears, direction_gears : (T, n) int
+        The gears each fish was driven with (for a continuously driven fish: the nearest).
+    desired_distance, desired_bearing : (T, m)
+        The slot each follower was asked to hold at each step (after the safety layer).
+    status : {"completed", "timeout", "collision"}
+    collisions : list of (time, fish, what)
+        Every new contact: ``what`` is ``"obstacle k"``, ``"wall"`` or ``"fish j"``.
+    target_times : (n_targets,)
+        When the leader passed each point of the plan's order after the start (NaN if never).
+    formation : Formation
+    fish : FishParams
+    """
+
+    times: FloatArray
+    poses: FloatArray
+    speeds: FloatArray
+    turn_rates: FloatArray
+    speed_gears: IntArray
+    direction_gears: IntArray
+    desired_distance: FloatArray
+    desired_bearing: FloatArray
+    status: str
+    collisions: list[tuple[float, int, str]]
+    target_times: FloatArray
+    formation: Formation
+    fish: FishParams
+
+
+# ---------------------------------------------------------------------------------------------
+# Obstacles as arrays, for exact distances in compiled code
+
+
+@dataclass(frozen=True)
+class _ObstacleArrays:
+    circles: FloatArray  # (C, 3): x, y, r
+    circle_index: IntArray  # obstacle index of each circle
+    edges: FloatArray  # (E, 4): x0, y0, x1, y1 of every polygon edge
+    edge_owner: IntArray  # polygon number (0..P-1) of each edge
+    polygon_index: IntArray  # obstacle index of each polygon
+    bounds: FloatArray  # xmin, ymin, xmax, ymax
+
+
+def _obstacle_arrays(bounds: tuple[float, ...], obstacles: tuple[Obstacle, ...]) -> _ObstacleArrays:
+    circles: list[tuple[float, float, float]] = []
+    circle_index: list[int] = []
+    edges: list[FloatArray] = []
+    owner: list[int] = []
+    polygon_index: list[int] = []
+    for k, obstacle in enumerate(obstacles):
+        if isinstance(obstacle, Circle):
+            circles.append((*obstacle.center, obstacle.radius))
+            circle_index.append(k)
+        else:
+            v = np.asarray(obstacle.vertices, dtype=float)
+            w = np.roll(v, -1, axis=0)
+            edges.append(np.hstack([v, w]))
+            owner.extend([len(polygon_index)] * len(v))
+            polygon_index.append(k)
+    return _ObstacleArrays(
+        circles=np.asarray(circles, dtype=float).reshape(-1, 3),
+        circle_index=np.asarray(circle_index, dtype=np.int64),
+        edges=np.vstack(edges) if edges else np.zeros((0, 4)),
+        edge_owner=np.asarray(owner, dtype=np.int64),
+        polygon_index=np.asarray(polygon_index, dtype=np.int64),
+        bounds=np.asarray(bounds, dtype=float),
+    )
+
+
+@numba.njit(cache=True)
+def _obstacle_gaps(
+    points: FloatArray,
+    circles: FloatArray,
+    edges: FloatArray,
+    edge_owner: IntArray,
+    n_polygons: int,
+    bounds: FloatArray,
+    gaps: FloatArray,
+    which: IntArray,
+) -> None:  # pragma: no cover - compiled
+    """Exact distance of each point to the nearest obstacle or wall (negative inside).
+
+    ``which`` gets the nearest thing: -1 a wall, c for circle c, C + p for polygon p.
+    """
+    n_circles = circles.shape[0]
+    inside = np.zeros(n_polygons, dtype=np.bool_)
+    for i in range(points.shape[0]):
+        x, y = points[i, 0], points[i, 1]
+        best = min(x - bounds[0], bounds[2] - x, y - bounds[1], bounds[3] - y)
+        nearest = -1
+        for c in range(n_circles):
+            d = math.hypot(x - circles[c, 0], y - circles[c, 1]) - circles[c, 2]
+            if d < best:
+                best = d
+                nearest = c
+        inside[:] = False
+        for e in range(edges.shape[0]):
+            x0, y0, x1, y1 = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
+            dx, dy = x1 - x0, y1 - y0
+            length2 = dx * dx + dy * dy
+            t = ((x - x0) * dx + (y - y0) * dy) / length2 if length2 > 0 else 0.0
+            t = min(max(t, 0.0), 1.0)
+            d = math.hypot(x - (x0 + t * dx), y - (y0 + t * dy))
+            p = edge_owner[e]
+            if d < best:
+                best = d
+                nearest = n_circles + p
+            if (y0 > y) != (y1 > y) and x < x0 + (y - y0) * dx / dy:
+                inside[p] = not inside[p]
+        for p in range(n_polygons):
+            if inside[p]:
+                best = -1e-12 if best > 0 else best
+                nearest = n_circles + p
+        gaps[i] = best
+        which[i] = nearest
+
+
+@numba.njit(cache=True)
+def _closest_pair(points: FloatArray) -> tuple[float, int, int]:  # pragma: no cover
+    best = np.inf
+    a = b = -1
+    n = points.shape[0]
+    for i in range(n):
+        for j in range(i + 1, n):
+            d = math.hypot(points[i, 0] - points[j, 0], points[i, 1] - points[j, 1])
+            if d < best:
+                best, a, b = d, i, j
+    return best, a, b
+
+
+@numba.njit(cache=True)
+def _touching_pairs(points: FloatArray, limit: float, out: NDArray[np.bool_]) -> None:
+    n = points.shape[0]  # pragma: no cover - compiled
+    for i in range(n):
+        for j in range(i + 1, n):
+            touching = math.hypot(points[i, 0] - points[j, 0], points[i, 1] - points[j, 1]) <= limit
+            out[i, j] = touching
+            out[j, i] = touching
+
+
+class _Distances:
+    """Distance from points to the nearest obstacle or wall, exact (compiled)."""
+
+    def __init__(self, arrays: _ObstacleArrays) -> None:
+        self.arrays = arrays
+        self.n_polygons = len(arrays.polygon_index)
+
+    def __call__(self, points: FloatArray) -> tuple[FloatArray, IntArray]:
+        points = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
+        gaps = np.empty(len(points))
+        which = np.empty(len(points), dtype=np.int64)
+        a = self.arrays
+        _obstacle_gaps(
+            points, a.circles, a.edges, a.edge_owner, self.n_polygons, a.bounds, gaps, which
+        )
+        return gaps, which
+
+    def describe(self, which: int) -> str:
+        if which < 0:
+            return "wall"
+        n_circles = len(self.arrays.circles)
+        if which < n_circles:
+            return f"obstacle {int(self.arrays.circle_index[which])}"
+        return f"obstacle {int(self.arrays.polygon_index[which - n_circles])}"
+
+
+# ---------------------------------------------------------------------------------------------
+# The leader's path
+
+
+@dataclass(frozen=True)
+class _Path:
+    """The plan's polyline with arc length, extended behind its start for the followers."""
+
+    points: FloatArray
+    arc: FloatArray
+    visit_index: IntArray  # row of ``points`` of each point of the order after the start
+    visit_arc: FloatArray  # and its arc length
+    closed: bool
+
+    @classmethod
+    def from_plan(cls, plan: Plan, closed: bool) -> _Path:
+        points = np.asarray(plan.waypoints, dtype=float)
+        arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+        visits = np.asarray(plan.visits[1:], dtype=np.int64)
+        return cls(points, arc, visits, arc[visits], closed)
+
+    @property
+    def length(self) -> float:
+        return float(self.arc[-1])
+
+    def at(self, s: FloatArray | float) -> FloatArray:
+        """Points at arc lengths ``s``, clamped at the end; before the start the path is
+        extended straight back along its first segment (where the school lines up)."""
+        s = np.atleast_1d(np.asarray(s, dtype=float))
+        if len(self.points) == 1:
+            return np.repeat(self.points[:1], len(s), axis=0)
+        out = np.empty((len(s), 2))
+        out[:, 0] = np.interp(s, self.arc, self.points[:, 0])
+        out[:, 1] = np.interp(s, self.arc, self.points[:, 1])
+        before = s < 0
+        if before.any():
+            direction = self.points[1] - self.points[0]
+            direction = direction / max(float(np.hypot(*direction)), 1e-12)
+            out[before] = self.points[0] + s[before, None] * direction
+        return out
+
+    def frame(self, s: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Points at arc lengths ``s`` and the unit left normals of the path there."""
+        here = self.at(s)
+        delta = 0.25 * max(self.length, 1e-9) / max(len(self.points), 1)
+        ahead = self.at(np.asarray(s) + delta)
+        behind = self.at(np.asarray(s) - delta)
+        tangent = ahead - behind
+        norm = np.maximum(np.hypot(tangent[:, 0], tangent[:, 1]), 1e-12)
+        normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1) / norm[:, None]
+        return here, normal
+
+    def project(self, point: FloatArray, near: float, window: float) -> float:
+        """Arc length of the point of the path nearest to ``point`` within [near, near+window]."""
+        lo = max(0, int(np.searchsorted(self.arc, near, side="right")) - 1)
+        hi = min(len(self.points) - 1, int(np.searchsorted(self.arc, near + window)) + 1)
+        a = self.points[lo:hi]
+        b = self.points[lo + 1 : hi + 1]
+        if len(a) == 0:
+            return near
+        d = b - a
+        length2 = np.maximum(np.sum(d * d, axis=1), 1e-300)
+        t = np.clip(np.sum((point - a) * d, axis=1) / length2, 0.0, 1.0)
+        closest = a + t[:, None] * d
+        k = int(np.argmin(np.hypot(*(closest - point).T)))
+        return float(self.arc[lo + k] + t[k] * math.sqrt(length2[k]))
+
+
+def _pursuit(
+    pose: FloatArray, target: FloatArray, cruise: float, fish: FishParams
+) -> tuple[float, float]:
+    """Pure pursuit: the arc through ``target`` tangent to the heading, at cruise speed;
+    slow down to turn when the target is far off the bow."""
+    dx, dy = target[0] - pose[0], target[1] - pose[1]
+    distance = math.hypot(dx, dy)
+    if distance < 1e-12:
+        return 0.0, 0.0
+    alpha = math.atan2(dy, dx) - pose[2]
+    alpha = math.pi - ((math.pi - alpha) % (2 * math.pi))
+    speed = cruise * max(0.2, math.cos(alpha)) if abs(alpha) < math.pi / 2 else 0.2 * cruise
+    turn = 2.0 * speed * math.sin(alpha) / distance
+    if abs(alpha) >= math.pi / 2:
+        turn = math.copysign(fish.max_turn_rate, alpha)
+    return speed, turn
+
+
+# ---------------------------------------------------------------------------------------------
+# The safety layer
+
+
+_FRACTIONS = np.array([1.0, 0.75, 0.5, 0.25, 0.0])
+
+
+def _trail_slots(
+    path: _Path,
+    leader_arc: float,
+    behind: FloatArray,
+    beside: FloatArray,
+    single_file: FloatArray,
+    distances: _Distances,
+    keep: float,
+    safety: bool,
+) -> tuple[FloatArray, FloatArray]:
+    """Where each follower's controlled point should be: its slot laid along the leader's trail,
+    and the heading of the trail there.
+
+    A follower ``behind[k]`` behind the leader and ``beside[k]`` to its left (its slot in the
+    leader's frame) is placed ``behind[k]`` back along the planned path from the leader's
+    progress ``leader_arc`` and ``beside[k]`` along the path's left normal there: on a straight
+    stretch this is the slot itself; through a turn the formation bends with the path, and
+    through a hairpin the followers go round the target behind the leader instead of meeting it
+    head on. With ``safety``, a slot closer than ``keep`` to an obstacle or wall is squeezed
+    towards single file (``single_file[k]`` behind the leader on the path, which keeps the
+    path clearance): 3/4, 1/2, 1/4 of the way, then all the way.
+    """
+    fractions = _FRACTIONS if safety else _FRACTIONS[:1]
+    back = fractions[:, None] * behind[None, :] + (1 - fractions[:, None]) * single_file[None, :]
+    points, normals = path.frame(leader_arc - back.ravel())
+    side = (fractions[:, None] * beside[None, :]).ravel()
+    candidates = (points + side[:, None] * normals).reshape(len(fractions), -1, 2)
+    headings = np.arctan2(-normals[:, 0], normals[:, 1]).reshape(len(fractions), -1)
+    if not safety:
+        return candidates[0], headings[0]
+    gaps, _ = distances(candidates.reshape(-1, 2))
+    ok = gaps.reshape(len(fractions), -1) >= keep
+    ok[-1] = True
+    first = np.argmax(ok, axis=0)
+    columns = np.arange(candidates.shape[1])
+    return candidates[first, columns], headings[first, columns]
+
+
+def _avoid(
+    pose: FloatArray,
+    speed: FloatArray,
+    turn_rate: FloatArray,
+    command_v: FloatArray,
+    command_w: FloatArray,
+    fish: FishParams,
+    distances: _Distances,
+    keep: float,
+) -> tuple[FloatArray, FloatArray]:
+    """The reactive safety layer: a fish about to swim into an obstacle, a wall or another fish
+    is slowed down and turned away.
+
+    Each fish looks ahead the distance it covers in ``speed_time_constant + turn_time_constant``
+    at its present speed (its inertia: what it cannot avoid by then it will hit). If that point
+    comes closer than ``keep`` to an obstacle or wall, the fish turns towards the tangent of the
+    obstacle's distance field (straight away from it once closer than its own radius) and its
+    speed is cut in proportion. If it would come within two radii plus the margin of a fish
+    ahead of it, it slows down to half that fish's speed.
+    """
+    horizon = fish.speed_time_constant + fish.turn_time_constant
+    heading = pose[:, 2]
+    direction = np.stack([np.cos(heading), np.sin(heading)], axis=1)
+    n = len(pose)
+    # probes along the arc the fish is on: a quarter, a half and all of the horizon ahead
+    reach = np.maximum(np.maximum(speed, command_v), 1e-9)
+    probes = []
+    for fraction in (0.25, 0.5, 1.0):
+        t = fraction * horizon
+        swept = heading[:, None] + np.array([0.5, 1.0])[None, :] * turn_rate[:, None] * t
+        mid = swept[:, 0]
+        probes.append(pose[:, :2] + (reach * t)[:, None] * np.stack([np.cos(mid), np.sin(mid)], 1))
+    arc_points = np.concatenate(probes)
+    gaps_arc, _ = distances(arc_points)
+    worst = np.argmin(gaps_arc.reshape(3, n), axis=0)
+    ahead = arc_points.reshape(3, n, 2)[worst, np.arange(n)]
+    step_size = 0.5 * fish.radius
+    shift_x, shift_y = np.array([step_size, 0.0]), np.array([0.0, step_size])
+    gaps, _ = distances(np.concatenate([ahead, ahead + shift_x, ahead + shift_y, pose[:, :2]]))
+    gap_ahead, gap_x, gap_y, gap_here = (
+        gaps[:n],
+        gaps[n : 2 * n],
+        gaps[2 * n : 3 * n],
+        gaps[3 * n :],
+    )
+    danger = (gap_ahead < keep) | (gap_here < keep)
+    v = command_v.copy()
+    w = command_w.copy()
+    if danger.any():
+        gx, gy = gap_x - gap_ahead, gap_y - gap_ahead
+        away = np.arctan2(gy, gx)
+        # along the obstacle: the tangent nearer to the present heading
+        left, right = away + np.pi / 2, away - np.pi / 2
+        wrap = _wrap_angle
+        tangent = np.where(
+            np.abs(wrap(left - heading)) < np.abs(wrap(right - heading)), left, right
+        )
+        wanted = np.where(gap_here < fish.radius + 0.5 * (keep - fish.radius), away, tangent)
+        turn = np.clip(2.0 * wrap(wanted - heading), -fish.max_turn_rate, fish.max_turn_rate)
+        # slow down in proportion to the gap ahead, unless already swimming away
+        slow = np.where(gap_ahead > gap_here, 1.0, np.clip(gap_ahead / keep, 0.0, 1.0))
+        w = np.where(danger, turn, w)
+        v = np.where(danger, np.minimum(v, slow * v), v)
+    if n > 1:
+        future = pose[:, :2] + (speed * horizon)[:, None] * direction
+        gap = np.hypot(*(future[:, None, :] - future[None, :, :]).transpose(2, 0, 1))
+        now = pose[:, :2][None, :, :] - pose[:, :2][:, None, :]  # j relative to i
+        in_front = np.einsum("ijk,ik->ij", now, direction) > 0
+        close = (gap < 2 * fish.radius + (keep - fish.radius)) & in_front
+        np.fill_diagonal(close, False)
+        if close.any():
+            limit = np.where(close, 0.5 * speed[None, :], np.inf).min(axis=1)
+            v = np.minimum(v, limit)
+    return v, w
+
+
+def _wrap_angle(angle: FloatArray) -> FloatArray:
+    return np.asarray(np.pi - np.mod(np.pi - angle, 2.0 * np.pi))
+
+
+def _initial_poses(
+    scenario: Scenario, path: _Path, slots: FloatArray, fish: FishParams
+) -> FloatArray:
+    """The leader at the start heading along the path; followers' controlled points on their
+    (trail) slots, each heading along the path."""
+    n = len(slots) + 1
+    heading = 0.0
+    if len(path.points) > 1:
+        d = path.points[1] - path.points[0]
+        heading = math.atan2(d[1], d[0])
+    poses = np.zeros((n, 3))
+    poses[:, 2] = heading
+    poses[0, :2] = path.points[0]
+    poses[1:, :2] = slots - fish.control_offset * np.array([math.cos(heading), math.sin(heading)])
+    return poses
+
+
+# ---------------------------------------------------------------------------------------------
+# The loop
+
+
+def simulate(
+    scenario: Scenario,
+    plan: Plan,
+    rng: np.random.Generator | int | None = None,
+    progress: Callable[[float], None] | None = None,
+    initial_poses: FloatArray | None = None,
+) -> SimulationResult:
+    """Simulate the school swimming ``plan``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Fish, formation, controller and simulation settings.
+    plan : Plan
+        The leader's path.
+    rng : Generator, int or None
+        Reserved for disturbances; the simulation itself is deterministic.
+    progress : callable, optional
+        Called now and then with the fraction of the run done (by the leader's progress).
+    initial_poses : (n, 3) array, optional
+        Where the fish start (x, y, heading); by default the leader at the start heading along
+        the path and the followers in their slots.
+    """
+    settings = scenario.simulation
+    fish = scenario.fish_params
+    formation = scenario.school
+    m = formation.followers
+    n = m + 1
+    dt = settings.dt
+    path = _Path.from_plan(plan, scenario.mission.return_to_start)
+    distances = _Distances(_obstacle_arrays(scenario.world.bounds, scenario.world.obstacles))
+    controller = CONTROLLERS[scenario.controller.kind](
+        scenario.controller, fish, scenario.world.metres_per_unit
+    )
+    cruise = fish.speed_gears[settings.leader_gear]
+    lookahead = settings.lookahead or fish.length
+    target_radius = settings.target_radius or 0.5 * fish.length
+    keep = fish.radius + scenario.safety_margin
+    max_time = settings.max_time or 3.0 * path.length / cruise + 60.0
+    n_steps = math.ceil(max_time / dt) + 1
+
+    times = np.zeros(n_steps)
+    poses = np.zeros((n_steps, n, 3))
+    speeds = np.zeros((n_steps, n))
+    turns = np.zeros((n_steps, n))
+    speed_gears = np.zeros((n_steps, n), dtype=np.int64)
+    direction_gears = np.zeros((n_steps, n), dtype=np.int64)
+    wanted_distance = np.zeros((n_steps, m))
+    wanted_bearing = np.zeros((n_steps, m))
+
+    nominal = formation.nominal_positions() if m else np.zeros((1, 2))
+    behind, beside = -nominal[1:, 0], nominal[1:, 1]
+    single_file = formation.trail_distances()
+
+    def slots_at(arc: float) -> tuple[FloatArray, FloatArray]:
+        return _trail_slots(
+            path, arc, behind, beside, single_file, distances, keep, settings.safety
+        )
+
+    pose = (
+        _initial_poses(scenario, path, slots_at(0.0)[0], fish)
+        if initial_poses is None
+        else np.array(initial_poses, dtype=float).reshape(n, 3)
+    )
+    speed = np.zeros(n)
+    turn = np.zeros(n)
+    gear_v = np.zeros(n, dtype=np.int64)
+    gear_p = np.zeros(n, dtype=np.int64)
+    memory = controller.initial_memory(m)
+    reference = formation.reference
+    target_times = np.full(len(path.visit_arc), np.nan)
+    next_target = 0
+    progress_arc = 0.0
+    touching_obstacle = np.zeros(n, dtype=bool)
+    touching_fish = np.zeros((n, n), dtype=bool)
+    touching_now = np.zeros((n, n), dtype=bool)
+    collisions: list[tuple[float, int, str]] = []
+    status = "timeout"
+    targets = path.points[path.visit_index]
+    reported = -1.0
+
+    last = 0
+    for k in range(n_steps):
+        t = k * dt
+        times[k], poses[k], speeds[k], turns[k] = t, pose, speed, turn
+        speed_gears[k], direction_gears[k] = gear_v, gear_p
+        last = k
+
+        # collisions, exact: every new contact counts once
+        gaps, which = distances(pose[:, :2])
+        hitting = gaps <= fish.radius
+        for i in np.flatnonzero(hitting & ~touching_obstacle):
+            collisions.append((t, int(i), distances.describe(int(which[i]))))
+        touching_obstacle = hitting
+        if n > 1:
+            _touching_pairs(np.ascontiguousarray(pose[:, :2]), 2 * fish.radius, touching_now)
+            for i, j in zip(*np.nonzero(np.triu(touching_now & ~touching_fish)), strict=True):
+                collisions.append((t, int(i), f"fish {int(j)}"))
+            touching_fish[:] = touching_now
+
+        # the leader: targets in order, then pure pursuit along the path
+        while next_target < len(targets) and (
+            math.hypot(*(pose[0, :2] - targets[next_target])) <= target_radius
+        ):
+            target_times[next_target] = t
+            next_target += 1
+        if next_target == len(targets):
+            status = "completed"
+            break
+        limit = path.visit_arc[next_target]
+        progress_arc = min(path.project(pose[0, :2], progress_arc, 2 * lookahead + 1e-9), limit)
+        aim = path.at(min(progress_arc + lookahead, limit))[0]
+        lead_v, lead_w = _pursuit(pose[0], aim, cruise, fish)
+        if progress is not None and progress_arc / max(path.length, 1e-12) - reported >= 0.01:
+            reported = progress_arc / max(path.length, 1e-12)
+            progress(reported)
+
+        command_v = np.empty(n)
+        command_w = np.empty(n)
+        command_v[0], command_w[0] = lead_v, lead_w
+        if m:
+            ref_pose = pose[reference]
+            slot_points, slot_headings = slots_at(progress_arc)
+            delta = slot_points - ref_pose[:, :2]
+            desired_distance = np.maximum(np.hypot(delta[:, 0], delta[:, 1]), 1e-9)
+            desired_bearing = np.arctan2(delta[:, 1], delta[:, 0]) - ref_pose[:, 2]
+            wanted_distance[k], wanted_bearing[k] = desired_distance, desired_bearing
+            observation = Observation(
+                pose=pose[1:],
+                reference_pose=ref_pose,
+                reference_speed=speed[reference],
+                reference_turn_rate=turn[reference],
+                reference_speed_gear=gear_v[reference],
+                reference_direction_gear=gear_p[reference],
+                desired_distance=desired_distance,
+                desired_bearing=desired_bearing,
+                desired_heading=slot_headings,
+            )
+            command, memory = controller(observation, memory, dt)
+            command_v[1:], command_w[1:] = command.speed, command.turn_rate
+            if command.speed_gear is not None and command.direction_gear is not None:
+                gear_v[1:], gear_p[1:] = command.speed_gear, command.direction_gear
+            else:
+                gear_v[1:], gear_p[1:] = command_to_gears(command.speed, command.turn_rate, fish)
+        if settings.safety:
+            command_v, command_w = _avoid(
+                pose, speed, turn, command_v, command_w, fish, distances, keep
+            )
+            if m:
+                gear_v[1:], gear_p[1:] = command_to_gears(command_v[1:], command_w[1:], fish)
+        leader_gears = command_to_gears(command_v[:1], command_w[:1], fish)
+        gear_v[0], gear_p[0] = leader_gears[0][0], leader_gears[1][0]
+        if fish.drive == "gears":
+            command_v, command_w = gears_to_command(gear_v, gear_p, fish)
+        pose, speed, turn = step(pose, speed, turn, command_v, command_w, fish, dt)
+
+    if progress is not None:
+        progress(1.0)
+    if collisions:
+        status = "collision"
+    end = last + 1
+    return SimulationResult(
+        times=times[:end].copy(),
+        poses=poses[:end].copy(),
+        speeds=speeds[:end].copy(),
+        turn_rates=turns[:end].copy(),
+        speed_gears=speed_gears[:end].copy(),
+        direction_gears=direction_gears[:end].copy(),
+        desired_distance=wanted_distance[:end].copy(),
+        desired_bearing=wanted_bearing[:end].copy(),
+        status=status,
+        collisions=collisions,
+        target_times=target_times,
+        formation=formation,
+        fish=fish,
+    )
