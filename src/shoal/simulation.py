@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 
 from .controllers import CONTROLLERS, Observation
@@ -229,33 +230,36 @@ class _Path:
     arc: FloatArray
     visit_index: IntArray  # row of ``points`` of each point of the order after the start
     visit_arc: FloatArray  # and its arc length
-    closed: bool
+    back: FloatArray  # unit vector: before the start the path goes straight on this way
 
     @classmethod
-    def from_plan(cls, plan: Plan, closed: bool) -> _Path:
+    def from_plan(cls, plan: Plan, back: FloatArray | None = None) -> _Path:
         points = np.asarray(plan.waypoints, dtype=float)
         arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
         visits = np.asarray(plan.visits[1:], dtype=np.int64)
-        return cls(points, arc, visits, arc[visits], closed)
+        if back is None:
+            back = np.array([-1.0, 0.0])
+            if len(points) > 1:
+                d = points[1] - points[0]
+                back = -d / max(float(np.hypot(*d)), 1e-12)
+        return cls(points, arc, visits, arc[visits], np.asarray(back, dtype=float))
 
     @property
     def length(self) -> float:
         return float(self.arc[-1])
 
     def at(self, s: FloatArray | float) -> FloatArray:
-        """Points at arc lengths ``s``, clamped at the end; before the start the path is
-        extended straight back along its first segment (where the school lines up)."""
+        """Points at arc lengths ``s``, clamped at the end; before the start the path goes
+        straight on along ``back`` (where the school lines up)."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
         if len(self.points) == 1:
-            return np.repeat(self.points[:1], len(s), axis=0)
+            return self.points[0] - np.minimum(s, 0.0)[:, None] * self.back
         out = np.empty((len(s), 2))
         out[:, 0] = np.interp(s, self.arc, self.points[:, 0])
         out[:, 1] = np.interp(s, self.arc, self.points[:, 1])
         before = s < 0
         if before.any():
-            direction = self.points[1] - self.points[0]
-            direction = direction / max(float(np.hypot(*direction)), 1e-12)
-            out[before] = self.points[0] + s[before, None] * direction
+            out[before] = self.points[0] - s[before, None] * self.back
         return out
 
     def frame(self, s: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -319,9 +323,9 @@ def _trail_slots(
     distances: _Distances,
     keep: float,
     safety: bool,
-) -> tuple[FloatArray, FloatArray]:
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     """Where each follower's controlled point should be: its slot laid along the leader's trail,
-    and the heading of the trail there.
+    the heading of the trail there, and the arc length of the slot's foot on the trail.
 
     A follower ``behind[k]`` behind the leader and ``beside[k]`` to its left (its slot in the
     leader's frame) is placed ``behind[k]`` back along the planned path from the leader's
@@ -338,14 +342,15 @@ def _trail_slots(
     side = (fractions[:, None] * beside[None, :]).ravel()
     candidates = (points + side[:, None] * normals).reshape(len(fractions), -1, 2)
     headings = np.arctan2(-normals[:, 0], normals[:, 1]).reshape(len(fractions), -1)
+    feet = leader_arc - back
     if not safety:
-        return candidates[0], headings[0]
+        return candidates[0], headings[0], feet[0]
     gaps, _ = distances(candidates.reshape(-1, 2))
     ok = gaps.reshape(len(fractions), -1) >= keep
     ok[-1] = True
     first = np.argmax(ok, axis=0)
     columns = np.arange(candidates.shape[1])
-    return candidates[first, columns], headings[first, columns]
+    return candidates[first, columns], headings[first, columns], feet[first, columns]
 
 
 def _avoid(
@@ -357,6 +362,7 @@ def _avoid(
     fish: FishParams,
     distances: _Distances,
     keep: float,
+    rank: IntArray,
 ) -> tuple[FloatArray, FloatArray]:
     """The reactive safety layer: a fish about to swim into an obstacle, a wall or another fish
     is slowed down and turned away.
@@ -365,8 +371,7 @@ def _avoid(
     at its present speed (its inertia: what it cannot avoid by then it will hit). If that point
     comes closer than ``keep`` to an obstacle or wall, the fish turns towards the tangent of the
     obstacle's distance field (straight away from it once closer than its own radius) and its
-    speed is cut in proportion. If it would come within two radii plus the margin of a fish
-    ahead of it, it slows down to half that fish's speed.
+    speed is cut in proportion. Between fish, see :func:`_give_way`.
     """
     horizon = fish.speed_time_constant + fish.turn_time_constant
     heading = pose[:, 2]
@@ -412,36 +417,149 @@ def _avoid(
         w = np.where(danger, turn, w)
         v = np.where(danger, np.minimum(v, slow * v), v)
     if n > 1:
-        future = pose[:, :2] + (speed * horizon)[:, None] * direction
-        gap = np.hypot(*(future[:, None, :] - future[None, :, :]).transpose(2, 0, 1))
-        now = pose[:, :2][None, :, :] - pose[:, :2][:, None, :]  # j relative to i
-        in_front = np.einsum("ijk,ik->ij", now, direction) > 0
-        close = (gap < 2 * fish.radius + (keep - fish.radius)) & in_front
-        np.fill_diagonal(close, False)
-        if close.any():
-            limit = np.where(close, 0.5 * speed[None, :], np.inf).min(axis=1)
-            v = np.minimum(v, limit)
+        _give_way(
+            pose,
+            speed,
+            rank,
+            horizon,
+            2 * fish.radius + (keep - fish.radius),
+            fish.max_turn_rate,
+            v,
+            w,
+        )
     return v, w
+
+
+@numba.njit(cache=True)
+def _give_way(
+    pose: FloatArray,
+    speed: FloatArray,
+    rank: IntArray,
+    horizon: float,
+    separation: float,
+    max_turn: float,
+    v: FloatArray,
+    w: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """Fish that would come closer than ``separation`` within ``horizon`` give way, in place.
+
+    For each pair, the closest approach at constant velocities over the horizon is found; if it
+    is too close: going the same way, the fish behind slows to half the speed of the one ahead;
+    meeting head on or crossing, the fish of lower priority (higher ``rank``: the leader has
+    rank 0, followers rank by their place in single file) stops and turns away from the other,
+    which bears away and eases its speed.
+    """
+    n = pose.shape[0]
+    for i in range(n):
+        ci, si = math.cos(pose[i, 2]), math.sin(pose[i, 2])
+        for j in range(i + 1, n):
+            cj, sj = math.cos(pose[j, 2]), math.sin(pose[j, 2])
+            rx, ry = pose[j, 0] - pose[i, 0], pose[j, 1] - pose[i, 1]
+            ux, uy = speed[j] * cj - speed[i] * ci, speed[j] * sj - speed[i] * si
+            u2 = ux * ux + uy * uy
+            t = 0.0 if u2 < 1e-18 else min(max(-(rx * ux + ry * uy) / u2, 0.0), horizon)
+            if math.hypot(rx + ux * t, ry + uy * t) >= separation:
+                continue
+            same_way = ci * cj + si * sj > 0.5
+            if same_way:
+                # going the same way: the one behind slows to half the speed of the one ahead
+                if rx * ci + ry * si > 0:
+                    v[i] = min(v[i], 0.5 * speed[j])
+                if -(rx * cj + ry * sj) > 0:
+                    v[j] = min(v[j], 0.5 * speed[i])
+                continue
+            # meeting or crossing: the lesser fish stops, and both turn away from each other
+            low, high = (i, j) if rank[i] > rank[j] else (j, i)
+            c_low, s_low = (ci, si) if low == i else (cj, sj)
+            c_high, s_high = (cj, sj) if low == i else (ci, si)
+            dx, dy = pose[high, 0] - pose[low, 0], pose[high, 1] - pose[low, 1]
+            v[low] = 0.0
+            side_low = 1.0 if c_low * dy - s_low * dx > 0 else -1.0  # the other on its left?
+            side_high = 1.0 if -(c_high * dy - s_high * dx) > 0 else -1.0
+            w[low] = -side_low * 0.5 * max_turn
+            w[high] = -side_high * 0.25 * max_turn
+            v[high] = min(v[high], 0.5 * speed[high] + 0.5 * v[high])
 
 
 def _wrap_angle(angle: FloatArray) -> FloatArray:
     return np.asarray(np.pi - np.mod(np.pi - angle, 2.0 * np.pi))
 
 
-def _initial_poses(
-    scenario: Scenario, path: _Path, slots: FloatArray, fish: FishParams
+def _line_up(
+    path: _Path, formation: Formation, fish: FishParams, distances: _Distances, keep: float
 ) -> FloatArray:
-    """The leader at the start heading along the path; followers' controlled points on their
-    (trail) slots, each heading along the path."""
-    n = len(slots) + 1
+    """The direction in which the school lines up behind the start: straight back from the
+    path's first segment if that water is clear, else the nearest clear direction (turning
+    away from straight back in steps of 15 degrees), so that no follower starts on the path
+    ahead of the leader."""
+    reach = float(np.max(formation.trail_distances())) + fish.length
+    steps = np.linspace(0.0, reach, 32)[1:]
+    base = math.atan2(path.back[1], path.back[0])
+    for turn in np.radians([0, 15, -15, 30, -30, 45, -45, 60, -60, 75, -75, 90, -90]):
+        direction = np.array([math.cos(base + turn), math.sin(base + turn)])
+        line = path.points[0] + steps[:, None] * direction
+        if np.min(distances(line)[0]) >= keep:
+            return direction
+    return path.back
+
+
+def _parking(
+    path: _Path,
+    slots: FloatArray,
+    rank: IntArray,
+    fish: FishParams,
+    distances: _Distances,
+    keep: float,
+) -> FloatArray:
+    """Where each follower waits at the start: its first slot if that water is clear, else the
+    nearest clear point of a lattice around the start that keeps off the path and off the
+    fish already placed (followers placed in their order in the school)."""
+    separation = 2 * fish.radius + 2 * (keep - fish.radius)
+    spacing = max(separation, 0.5 * fish.length)
+    reach = spacing * (4 + 2 * math.sqrt(len(slots)))
+    ticks = np.arange(-reach, reach + 1e-9, spacing)
+    gx, gy = np.meshgrid(ticks, ticks)
+    lattice = path.points[0] + np.stack([gx.ravel(), gy.ravel()], axis=1)
+    line = (
+        shapely.LineString(path.points) if len(path.points) > 1 else shapely.Point(path.points[0])
+    )
+    off_path = shapely.distance(shapely.points(lattice), line) >= separation
+    clear = distances(lattice)[0] >= keep
+    candidates = lattice[off_path & clear]
+    slot_clear = distances(slots)[0] >= keep
+    placed = [path.points[0]]
+    out = slots.copy()
+    for k in np.argsort(rank[1:], kind="stable"):
+        taken = np.asarray(placed)
+        if slot_clear[k] and np.min(np.hypot(*(taken - slots[k]).T)) >= separation:
+            out[k] = slots[k]
+        elif len(candidates):
+            free = (
+                np.min(np.hypot(*(candidates[:, None, :] - taken[None]).transpose(2, 0, 1)), axis=1)
+                >= separation
+            )
+            if free.any():
+                pool = candidates[free]
+                out[k] = pool[np.argmin(np.hypot(*(pool - slots[k]).T))]
+        placed.append(out[k])
+    return out
+
+
+def _initial_poses(path: _Path, points: FloatArray) -> FloatArray:
+    """The leader at the start heading along the path; the followers at ``points``, each
+    heading for the start."""
+    n = len(points) + 1
     heading = 0.0
     if len(path.points) > 1:
         d = path.points[1] - path.points[0]
         heading = math.atan2(d[1], d[0])
     poses = np.zeros((n, 3))
-    poses[:, 2] = heading
-    poses[0, :2] = path.points[0]
-    poses[1:, :2] = slots - fish.control_offset * np.array([math.cos(heading), math.sin(heading)])
+    poses[0] = (path.points[0, 0], path.points[0, 1], heading)
+    poses[1:, :2] = points
+    to_start = path.points[0] - points
+    poses[1:, 2] = np.where(
+        np.hypot(*to_start.T) > 1e-9, np.arctan2(to_start[:, 1], to_start[:, 0]), heading
+    )
     return poses
 
 
@@ -478,15 +596,17 @@ def simulate(
     m = formation.followers
     n = m + 1
     dt = settings.dt
-    path = _Path.from_plan(plan, scenario.mission.return_to_start)
     distances = _Distances(_obstacle_arrays(scenario.world.bounds, scenario.world.obstacles))
+    keep = fish.radius + scenario.safety_margin
+    path = _Path.from_plan(plan)
+    if m:
+        path = _Path.from_plan(plan, _line_up(path, formation, fish, distances, keep))
     controller = CONTROLLERS[scenario.controller.kind](
         scenario.controller, fish, scenario.world.metres_per_unit
     )
     cruise = fish.speed_gears[settings.leader_gear]
     lookahead = settings.lookahead or fish.length
     target_radius = settings.target_radius or 0.5 * fish.length
-    keep = fish.radius + scenario.safety_margin
     max_time = settings.max_time or 3.0 * path.length / cruise + 60.0
     n_steps = math.ceil(max_time / dt) + 1
 
@@ -502,14 +622,22 @@ def simulate(
     nominal = formation.nominal_positions() if m else np.zeros((1, 2))
     behind, beside = -nominal[1:, 0], nominal[1:, 1]
     single_file = formation.trail_distances()
+    rank = np.concatenate([[0], 1 + np.argsort(np.argsort(single_file, kind="stable"))])
+    rank = rank.astype(np.int64)
+    spacing = float(np.min(formation.distance)) if m else 0.0
+    previous_arc = 0.0
+    previous_headings = np.zeros(m)
 
-    def slots_at(arc: float) -> tuple[FloatArray, FloatArray]:
+    def slots_at(arc: float) -> tuple[FloatArray, FloatArray, FloatArray]:
         return _trail_slots(
             path, arc, behind, beside, single_file, distances, keep, settings.safety
         )
 
+    parking = (
+        _parking(path, slots_at(0.0)[0], rank, fish, distances, keep) if m else np.zeros((0, 2))
+    )
     pose = (
-        _initial_poses(scenario, path, slots_at(0.0)[0], fish)
+        _initial_poses(path, parking)
         if initial_poses is None
         else np.array(initial_poses, dtype=float).reshape(n, 3)
     )
@@ -570,19 +698,29 @@ def simulate(
         command_w = np.empty(n)
         command_v[0], command_w[0] = lead_v, lead_w
         if m:
-            ref_pose = pose[reference]
-            slot_points, slot_headings = slots_at(progress_arc)
-            delta = slot_points - ref_pose[:, :2]
+            # Each follower keeps its slot behind a virtual leader that swims the leader's
+            # trail one spacing ahead of the slot's foot (Desai's l-psi geometry, bent along
+            # the path): no follower chases another's wobbles down the column.
+            slot_points, slot_headings, feet = slots_at(progress_arc)
+            if settings.safety:
+                # a slot still in unsafe water (before the start, in a corner): wait parked
+                unsafe = distances(slot_points)[0] < keep
+                slot_points = np.where(unsafe[:, None], parking, slot_points)
+            lead_points, lead_normals = path.frame(feet + spacing)
+            lead_headings = np.arctan2(-lead_normals[:, 0], lead_normals[:, 1])
+            lead_speed = min(max((progress_arc - previous_arc) / dt, 0.0), fish.max_speed)
+            lead_turn = _wrap_angle(lead_headings - previous_headings) / dt if k else np.zeros(m)
+            previous_arc, previous_headings = progress_arc, lead_headings
+            ref_pose = np.column_stack([lead_points, lead_headings])
+            delta = slot_points - lead_points
             desired_distance = np.maximum(np.hypot(delta[:, 0], delta[:, 1]), 1e-9)
-            desired_bearing = np.arctan2(delta[:, 1], delta[:, 0]) - ref_pose[:, 2]
+            desired_bearing = np.arctan2(delta[:, 1], delta[:, 0]) - lead_headings
             wanted_distance[k], wanted_bearing[k] = desired_distance, desired_bearing
             observation = Observation(
                 pose=pose[1:],
                 reference_pose=ref_pose,
-                reference_speed=speed[reference],
-                reference_turn_rate=turn[reference],
-                reference_speed_gear=gear_v[reference],
-                reference_direction_gear=gear_p[reference],
+                reference_speed=np.full(m, lead_speed),
+                reference_turn_rate=lead_turn,
                 desired_distance=desired_distance,
                 desired_bearing=desired_bearing,
                 desired_heading=slot_headings,
@@ -595,7 +733,7 @@ def simulate(
                 gear_v[1:], gear_p[1:] = command_to_gears(command.speed, command.turn_rate, fish)
         if settings.safety:
             command_v, command_w = _avoid(
-                pose, speed, turn, command_v, command_w, fish, distances, keep
+                pose, speed, turn, command_v, command_w, fish, distances, keep, rank
             )
             if m:
                 gear_v[1:], gear_p[1:] = command_to_gears(command_v[1:], command_w[1:], fish)

@@ -37,11 +37,10 @@ class Observation:
     pose : (m, 3)
         Follower x, y, heading.
     reference_pose : (m, 3)
-        Pose of each follower's reference fish (the leader or another follower).
+        Pose of each follower's reference (in the simulation: a virtual leader on the leader's
+        trail; any fish or point will do).
     reference_speed, reference_turn_rate : (m,)
-        v_L and w_L of the reference fish.
-    reference_speed_gear, reference_direction_gear : (m,) int
-        The reference fish's current gears (for feed-forward).
+        v_L and w_L of the reference.
     desired_distance, desired_bearing : (m,)
         l_d and psi_d (radians) of each follower's slot, this step.
     desired_heading : (m,)
@@ -52,8 +51,6 @@ class Observation:
     reference_pose: FloatArray
     reference_speed: FloatArray
     reference_turn_rate: FloatArray
-    reference_speed_gear: IntArray
-    reference_direction_gear: IntArray
     desired_distance: FloatArray
     desired_bearing: FloatArray
     desired_heading: FloatArray
