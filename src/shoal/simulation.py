@@ -253,7 +253,7 @@ class _Path:
         straight on along ``back`` (where the school lines up)."""
         s = np.atleast_1d(np.asarray(s, dtype=float))
         if len(self.points) == 1:
-            return self.points[0] - np.minimum(s, 0.0)[:, None] * self.back
+            return np.asarray(self.points[0] - np.minimum(s, 0.0)[:, None] * self.back)
         out = np.empty((len(s), 2))
         out[:, 0] = np.interp(s, self.arc, self.points[:, 0])
         out[:, 1] = np.interp(s, self.arc, self.points[:, 1])
@@ -375,7 +375,6 @@ def _avoid(
     """
     horizon = fish.speed_time_constant + fish.turn_time_constant
     heading = pose[:, 2]
-    direction = np.stack([np.cos(heading), np.sin(heading)], axis=1)
     n = len(pose)
     # probes along the arc the fish is on: a quarter, a half and all of the horizon ahead
     reach = np.maximum(np.maximum(speed, command_v), 1e-9)
@@ -646,7 +645,6 @@ def simulate(
     gear_v = np.zeros(n, dtype=np.int64)
     gear_p = np.zeros(n, dtype=np.int64)
     memory = controller.initial_memory(m)
-    reference = formation.reference
     target_times = np.full(len(path.visit_arc), np.nan)
     next_target = 0
     progress_arc = 0.0
