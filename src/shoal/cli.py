@@ -14,6 +14,7 @@ from pathlib import Path
 from . import __version__
 from .errors import ShoalError
 from .io import write_json
+from .metrics import Metrics
 from .planning import Plan, plan
 from .scenario import Scenario, load_scenario
 
@@ -88,14 +89,89 @@ def _plan(args: argparse.Namespace) -> int:
     return 0
 
 
-def _not_yet(stage: str) -> Callable[[argparse.Namespace], int]:
-    def command(args: argparse.Namespace) -> int:
-        if getattr(args, "scenario", None) is not None:
-            load_scenario(args.scenario)
-        print(f"shoal: '{stage}' is not available in this version yet", file=sys.stderr)
-        return 1
+class _Progress:
+    """A one-line progress bar on a terminal's stderr; silent when stderr is not a terminal."""
 
-    return command
+    def __init__(self, label: str) -> None:
+        self.label = label
+        self.active = sys.stderr.isatty()
+
+    def __call__(self, fraction: float) -> None:
+        if self.active:
+            filled = int(30 * min(max(fraction, 0.0), 1.0))
+            bar = "#" * filled + "-" * (30 - filled)
+            print(f"\r{self.label} [{bar}] {100 * fraction:5.1f}%", end="", file=sys.stderr)
+            if fraction >= 1.0:
+                print(file=sys.stderr)
+
+
+def describe_run(scenario: Scenario, metrics: Metrics) -> str:
+    """A few lines on a run: status, time, formation errors, clearances, collisions."""
+    unit = scenario.world.unit
+    lines = [
+        f"simulation: {metrics.status} in {metrics.mission_time:.1f} s, "
+        f"{scenario.formation.followers + 1} fish ({scenario.formation.shape}, "
+        f"{scenario.controller.kind} controller), {metrics.collisions} collisions",
+    ]
+    if metrics.distance_error_rms:
+        lines.append(
+            f"formation error (RMS, worst follower): distance "
+            f"{max(metrics.distance_error_rms):.3g} {unit}, bearing "
+            f"{max(metrics.bearing_error_rms):.3g} deg"
+        )
+    lines.append(
+        f"least clearance to obstacles and walls: {metrics.min_obstacle_clearance:.3g} {unit}"
+    )
+    if metrics.min_fish_separation is not None:
+        lines.append(
+            f"least distance between fish (centres): {metrics.min_fish_separation:.3g} {unit}"
+        )
+    return "\n".join(lines)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from .metrics import evaluate
+    from .results import write_run
+    from .simulation import simulate
+
+    scenario = load_scenario(args.scenario)
+    tour = plan(scenario)
+    print(describe_plan(scenario, tour))
+    result = simulate(scenario, tour, progress=_Progress("simulating"))
+    metrics = evaluate(result, scenario)
+    written = write_run(args.out, scenario, tour, result, metrics)
+    print(describe_run(scenario, metrics))
+    print("wrote " + ", ".join(str(p) for p in written))
+    if result.status != "completed":
+        print(f"shoal: the mission ended with status {result.status!r}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _fresh_folder(stem: str) -> Path:
+    for k in range(1, 10_000):
+        candidate = Path(f"{stem}-{k}")
+        if not candidate.exists():
+            return candidate
+    raise ShoalError(f"no free folder name {stem}-N in the current folder")
+
+
+def _paper(args: argparse.Namespace) -> int:
+    from .paper import run_paper
+
+    out = args.out if args.out is not None else _fresh_folder("shoal-paper")
+    talk = (
+        (lambda message: print(f"  {message} ...", file=sys.stderr))
+        if sys.stderr.isatty()
+        else None
+    )
+    numbers = run_paper(out, frames=args.frames, progress=talk)
+    print((out / "report.md").read_text(encoding="utf-8").split("## Beyond")[0].strip())
+    print(
+        f"\nwrote {out}/ (report.md, figures, formation.gif, result.json) in "
+        f"{numbers['seconds']:.1f} s"
+    )
+    return 0 if numbers["fuzzy"]["status"] == "completed" else 1
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -150,7 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=Path("."),
         help="folder for result.json, trajectory.csv and figures",
     )
-    run.set_defaults(handler=_not_yet("run"))
+    run.set_defaults(handler=_run)
 
     paper = commands.add_parser(
         "paper",
@@ -164,7 +240,10 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="output folder (default: a fresh folder named shoal-paper-N)",
     )
-    paper.set_defaults(handler=_not_yet("paper"))
+    paper.add_argument(
+        "--frames", type=int, default=120, help="frames of formation.gif (default 120)"
+    )
+    paper.set_defaults(handler=_paper)
     return parser
 
 

@@ -36,7 +36,7 @@ from .geometry import Circle, Obstacle
 from .planning import Plan
 from .scenario import Scenario
 
-__all__ = ["SimulationResult", "simulate"]
+__all__ = ["SimulationResult", "obstacle_distances", "simulate"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -55,8 +55,10 @@ class SimulationResult:
         Actual forward speed and yaw rate.
     speed_gears, direction_gears : (T, n) int
         The gears each fish was driven with (for a continuously driven fish: the nearest).
+    reference_poses : (T, m, 3)
+        The virtual leader each follower kept its slot from, at each step.
     desired_distance, desired_bearing : (T, m)
-        The slot each follower was asked to hold at each step (after the safety layer).
+        The slot (l_d, psi_d) each follower was asked to hold from it (after the safety layer).
     status : {"completed", "timeout", "collision"}
     collisions : list of (time, fish, what)
         Every new contact: ``what`` is ``"obstacle k"``, ``"wall"`` or ``"fish j"``.
@@ -72,6 +74,7 @@ class SimulationResult:
     turn_rates: FloatArray
     speed_gears: IntArray
     direction_gears: IntArray
+    reference_poses: FloatArray
     desired_distance: FloatArray
     desired_bearing: FloatArray
     status: str
@@ -216,6 +219,12 @@ class _Distances:
         if which < n_circles:
             return f"obstacle {int(self.arrays.circle_index[which])}"
         return f"obstacle {int(self.arrays.polygon_index[which - n_circles])}"
+
+
+def obstacle_distances(scenario: Scenario, points: FloatArray) -> FloatArray:
+    """Exact distance from each point to the nearest obstacle or wall of ``scenario``
+    (negative inside a circle, about zero inside a polygon)."""
+    return _Distances(_obstacle_arrays(scenario.world.bounds, scenario.world.obstacles))(points)[0]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -403,17 +412,21 @@ def _avoid(
     if danger.any():
         gx, gy = gap_x - gap_ahead, gap_y - gap_ahead
         away = np.arctan2(gy, gx)
-        # along the obstacle: the tangent nearer to the present heading
-        left, right = away + np.pi / 2, away - np.pi / 2
         wrap = _wrap_angle
+        # where the fish means to go: its heading turned by a second of its commanded rate
+        intended = heading + np.clip(command_w * 1.0, -np.pi / 2, np.pi / 2)
+        harmless = np.cos(intended - away) >= 0.0  # not towards the obstacle: let it be
+        # else along the obstacle: the tangent nearer to where it means to go
+        left, right = away + np.pi / 2, away - np.pi / 2
         tangent = np.where(
-            np.abs(wrap(left - heading)) < np.abs(wrap(right - heading)), left, right
+            np.abs(wrap(left - intended)) < np.abs(wrap(right - intended)), left, right
         )
         wanted = np.where(gap_here < fish.radius + 0.5 * (keep - fish.radius), away, tangent)
         turn = np.clip(2.0 * wrap(wanted - heading), -fish.max_turn_rate, fish.max_turn_rate)
         # slow down in proportion to the gap ahead, unless already swimming away
         slow = np.where(gap_ahead > gap_here, 1.0, np.clip(gap_ahead / keep, 0.0, 1.0))
-        w = np.where(danger, turn, w)
+        steer = danger & ~harmless
+        w = np.where(steer, turn, w)
         v = np.where(danger, np.minimum(v, slow * v), v)
     if n > 1:
         _give_way(
@@ -615,6 +628,7 @@ def simulate(
     turns = np.zeros((n_steps, n))
     speed_gears = np.zeros((n_steps, n), dtype=np.int64)
     direction_gears = np.zeros((n_steps, n), dtype=np.int64)
+    wanted_reference = np.zeros((n_steps, m, 3))
     wanted_distance = np.zeros((n_steps, m))
     wanted_bearing = np.zeros((n_steps, m))
 
@@ -714,6 +728,7 @@ def simulate(
             desired_distance = np.maximum(np.hypot(delta[:, 0], delta[:, 1]), 1e-9)
             desired_bearing = np.arctan2(delta[:, 1], delta[:, 0]) - lead_headings
             wanted_distance[k], wanted_bearing[k] = desired_distance, desired_bearing
+            wanted_reference[k] = ref_pose
             observation = Observation(
                 pose=pose[1:],
                 reference_pose=ref_pose,
@@ -753,6 +768,7 @@ def simulate(
         turn_rates=turns[:end].copy(),
         speed_gears=speed_gears[:end].copy(),
         direction_gears=direction_gears[:end].copy(),
+        reference_poses=wanted_reference[:end].copy(),
         desired_distance=wanted_distance[:end].copy(),
         desired_bearing=wanted_bearing[:end].copy(),
         status=status,

@@ -1,0 +1,133 @@
+"""How well the school did: formation errors, clearances, collisions, effort.
+
+:func:`evaluate` turns a :class:`~shoal.simulation.SimulationResult` into plain numbers. The
+formation errors are those the controllers saw: the distance error l - l_d and the bearing error
+psi - psi_d (wrapped) of each follower's controlled point from the reference it kept its slot
+from (Desai et al.'s l and psi). A follower has *settled* once both errors stay within 10% of
+l_d and 10 degrees for at least 5 s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .controllers import relative_state
+from .scenario import Scenario
+from .simulation import SimulationResult, obstacle_distances
+
+__all__ = ["Metrics", "evaluate", "formation_errors"]
+
+FloatArray = NDArray[np.float64]
+
+SETTLE_DISTANCE = 0.1  # of l_d
+SETTLE_BEARING = np.radians(10.0)
+SETTLE_HOLD = 5.0  # s
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """The numbers of one run; lengths in world units, angles in degrees, times in seconds.
+
+    Per-follower lists are in follower order (follower 1 first); per-fish lists start with the
+    leader.
+    """
+
+    status: str
+    mission_time: float
+    collisions: int
+    distance_error_rms: list[float]
+    distance_error_rms_settled: list[float]
+    distance_error_max: list[float]
+    bearing_error_rms: list[float]
+    bearing_error_rms_settled: list[float]
+    bearing_error_max: list[float]
+    settling_time: list[float | None]
+    min_obstacle_clearance: float
+    min_fish_separation: float | None
+    distance_swum: list[float]
+    gear_changes: list[int]
+    gear_jumps: list[int]
+
+    def to_dict(self) -> dict[str, object]:
+        return asdict(self)
+
+
+def formation_errors(result: SimulationResult) -> tuple[FloatArray, FloatArray]:
+    """(l - l_d, wrap(psi - psi_d)) of every follower at every step, shapes (T, m)."""
+    steps, m = result.desired_distance.shape
+    if m == 0:
+        return np.zeros((steps, 0)), np.zeros((steps, 0))
+    poses = result.poses[:, 1:].reshape(-1, 3)
+    references = result.reference_poses.reshape(-1, 3)
+    distance, bearing, _ = relative_state(poses, references, result.fish.control_offset)
+    e_distance = distance.reshape(steps, m) - result.desired_distance
+    e_bearing = bearing.reshape(steps, m) - result.desired_bearing
+    return e_distance, np.pi - np.mod(np.pi - e_bearing, 2 * np.pi)
+
+
+def _settling(
+    e_distance: FloatArray, e_bearing: FloatArray, limit: FloatArray, times: FloatArray, dt: float
+) -> list[float | None]:
+    hold = max(1, round(SETTLE_HOLD / dt))
+    inside = (np.abs(e_distance) <= SETTLE_DISTANCE * limit) & (np.abs(e_bearing) <= SETTLE_BEARING)
+    out: list[float | None] = []
+    for k in range(inside.shape[1]):
+        column = inside[:, k].astype(int)
+        runs = np.convolve(column, np.ones(hold, dtype=int), mode="valid")
+        where = np.flatnonzero(runs == hold)
+        out.append(float(times[where[0]]) if where.size else None)
+    return out
+
+
+def _rms(values: FloatArray) -> float:
+    return float(np.sqrt(np.mean(values**2))) if values.size else 0.0
+
+
+def evaluate(result: SimulationResult, scenario: Scenario) -> Metrics:
+    """The metrics of ``result`` (a run of ``scenario``)."""
+    times = result.times
+    dt = float(times[1] - times[0]) if len(times) > 1 else scenario.simulation.dt
+    e_distance, e_bearing = formation_errors(result)
+    m = e_distance.shape[1]
+    settle = _settling(e_distance, e_bearing, result.desired_distance, times, dt)
+    settled_rms_d, settled_rms_b = [], []
+    for k in range(m):
+        start = 0 if settle[k] is None else round((settle[k] or 0.0) / dt)
+        settled_rms_d.append(_rms(e_distance[start:, k]))
+        settled_rms_b.append(float(np.degrees(_rms(e_bearing[start:, k]))))
+    positions = result.poses[:, :, :2]
+    gaps = obstacle_distances(scenario, positions.reshape(-1, 2)) - result.fish.radius
+    separation = None
+    if positions.shape[1] > 1:
+        diff = positions[:, :, None, :] - positions[:, None, :, :]
+        d = np.hypot(diff[..., 0], diff[..., 1])
+        n = positions.shape[1]
+        d[:, np.arange(n), np.arange(n)] = np.inf
+        separation = float(d.min())
+    swum = np.hypot(*np.diff(positions, axis=0).transpose(2, 0, 1)).sum(axis=0)
+    changes = (np.diff(result.speed_gears, axis=0) != 0).sum(axis=0) + (
+        np.diff(result.direction_gears, axis=0) != 0
+    ).sum(axis=0)
+    jumps = (np.abs(np.diff(result.speed_gears, axis=0)) >= 2).sum(axis=0) + (
+        np.abs(np.diff(result.direction_gears, axis=0)) >= 2
+    ).sum(axis=0)
+    return Metrics(
+        status=result.status,
+        mission_time=float(times[-1]),
+        collisions=len(result.collisions),
+        distance_error_rms=[_rms(e_distance[:, k]) for k in range(m)],
+        distance_error_rms_settled=settled_rms_d,
+        distance_error_max=[float(np.abs(e_distance[:, k]).max()) for k in range(m)],
+        bearing_error_rms=[float(np.degrees(_rms(e_bearing[:, k]))) for k in range(m)],
+        bearing_error_rms_settled=settled_rms_b,
+        bearing_error_max=[float(np.degrees(np.abs(e_bearing[:, k]).max())) for k in range(m)],
+        settling_time=settle,
+        min_obstacle_clearance=float(gaps.min()),
+        min_fish_separation=separation,
+        distance_swum=[float(v) for v in swum],
+        gear_changes=[int(v) for v in changes],
+        gear_jumps=[int(v) for v in jumps],
+    )
