@@ -321,7 +321,9 @@ def test_shoal_plan_on_every_example(path, tmp_path):
     assert data["min_clearance"] >= scenario.planner.clearance - 1e-9
     assert len(data["history"]["best"]) == len(data["history"]["mean"])
     if data["gap_percent"] is not None:
-        assert 0.0 <= data["gap_percent"] <= 1.0
+        assert data["gap_percent"] >= 0.0  # nothing beats the exact optimum
+        if scenario.planner.legs == "visibility":  # shoal's planner (not the paper's)
+            assert data["gap_percent"] <= 1.0
     assert "gap" in result.stdout and "length" in result.stdout
 
 

@@ -204,6 +204,7 @@ def run_paper(out: Path, frames: int = 120, progress: Any = None) -> dict[str, A
         "fuzzy": paper_run.metrics.to_dict(),
         "l_psi": lpsi_run.metrics.to_dict(),
         "wedge": wedge_run.metrics.to_dict(),
+        "history": {"mean": mean.tolist(), "best": best.tolist()},
         "seconds": time.perf_counter() - started,
     }
     write_json(out / "numbers.json", numbers)

@@ -29,7 +29,7 @@ import numpy as np
 import shapely
 from numpy.typing import NDArray
 
-from .controllers import CONTROLLERS, Observation
+from .controllers import CONTROLLERS, Controller, Observation
 from .fish import FishParams, command_to_gears, gears_to_command, step
 from .formation import Formation
 from .geometry import Circle, Obstacle
@@ -585,6 +585,7 @@ def simulate(
     rng: np.random.Generator | int | None = None,
     progress: Callable[[float], None] | None = None,
     initial_poses: FloatArray | None = None,
+    controller: Controller | None = None,
 ) -> SimulationResult:
     """Simulate the school swimming ``plan``.
 
@@ -601,6 +602,9 @@ def simulate(
     initial_poses : (n, 3) array, optional
         Where the fish start (x, y, heading); by default the leader at the start heading along
         the path and the followers in their slots.
+    controller : Controller, optional
+        A formation controller to use instead of the scenario's ``[controller]`` (your own,
+        built on the :class:`~shoal.controllers.Controller` protocol).
     """
     settings = scenario.simulation
     fish = scenario.fish_params
@@ -613,9 +617,10 @@ def simulate(
     path = _Path.from_plan(plan)
     if m:
         path = _Path.from_plan(plan, _line_up(path, formation, fish, distances, keep))
-    controller = CONTROLLERS[scenario.controller.kind](
-        scenario.controller, fish, scenario.world.metres_per_unit
-    )
+    if controller is None:
+        controller = CONTROLLERS[scenario.controller.kind](
+            scenario.controller, fish, scenario.world.metres_per_unit
+        )
     cruise = fish.speed_gears[settings.leader_gear]
     lookahead = settings.lookahead or fish.length
     target_radius = settings.target_radius or 0.5 * fish.length
@@ -697,6 +702,10 @@ def simulate(
             next_target += 1
         if next_target == len(targets):
             status = "completed"
+            if k and m:  # the last record keeps the slots of the step before
+                wanted_reference[k] = wanted_reference[k - 1]
+                wanted_distance[k] = wanted_distance[k - 1]
+                wanted_bearing[k] = wanted_bearing[k - 1]
             break
         limit = path.visit_arc[next_target]
         progress_arc = min(path.project(pose[0, :2], progress_arc, 2 * lookahead + 1e-9), limit)

@@ -1,0 +1,303 @@
+"""Fish model, l-psi law, both controllers in closed loop, collisions, metrics, shoal run."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+import shapely
+
+import shoal
+from conftest import EXAMPLES, run_cli
+from shoal import Circle
+from shoal.controllers import Observation, relative_state
+from shoal.controllers.fuzzy import create_fuzzy_controller
+from shoal.controllers.lpsi import lpsi_law
+from shoal.fish import command_to_gears, gears_to_command, pku_fish, step
+from shoal.formation import build_formation
+from shoal.metrics import evaluate, formation_errors
+from shoal.planning import plan_from_waypoints
+from shoal.scenario import (
+    ControllerSettings,
+    FormationSettings,
+    Mission,
+    Scenario,
+    SimulationSettings,
+    World,
+)
+from shoal.simulation import simulate
+
+# --- fish --------------------------------------------------------------------------------------
+
+
+def test_first_order_lag_matches_its_closed_form():
+    fish = pku_fish()
+    pose = np.zeros((1, 3))
+    speed, turn = np.zeros(1), np.zeros(1)
+    dt, steps = 0.1, 40
+    for _ in range(steps):
+        pose, speed, turn = step(pose, speed, turn, np.array([0.2]), np.array([0.0]), fish, dt)
+    t = dt * steps
+    assert speed[0] == pytest.approx(0.2 * (1 - math.exp(-t / fish.speed_time_constant)), rel=1e-12)
+    assert pose[0, 1] == 0.0 and pose[0, 2] == 0.0
+    # distance = integral of v: 0.2 (t - tau (1 - e^{-t/tau})), trapezoid-exact to O(dt^2)
+    tau = fish.speed_time_constant
+    assert pose[0, 0] == pytest.approx(0.2 * (t - tau * (1 - math.exp(-t / tau))), rel=2e-3)
+
+
+def test_limits_no_backwards_and_turn_saturation():
+    fish = pku_fish()
+    pose, speed, turn = step(
+        np.zeros((1, 3)), np.zeros(1), np.zeros(1), np.array([-5.0]), np.array([50.0]), fish, 100.0
+    )
+    assert speed[0] == 0.0
+    assert turn[0] == pytest.approx(fish.max_turn_rate)
+
+
+def test_gears_round_trip_and_sign_convention():
+    fish = pku_fish()
+    gears_v, gears_p = np.arange(16), np.arange(-7, 8)
+    v, _ = gears_to_command(gears_v, np.zeros(16, dtype=int), fish)
+    _, w = gears_to_command(np.zeros(15, dtype=int), gears_p, fish)
+    back_v, _ = command_to_gears(v, np.zeros(16), fish)
+    _, back_p = command_to_gears(np.zeros(15), w, fish)
+    np.testing.assert_array_equal(back_v, gears_v)
+    np.testing.assert_array_equal(back_p, gears_p)
+    assert v[15] == pytest.approx(0.3) and v[0] == 0.0
+    assert w[0] > 0 > w[-1]  # negative gears turn left (counter-clockwise)
+
+
+def test_dm_world_converts_the_preset():
+    fish = pku_fish(metres_per_unit=0.1)
+    assert fish.length == pytest.approx(4.0) and fish.max_speed == pytest.approx(3.0)
+
+
+# --- the l-psi law ------------------------------------------------------------------------------
+
+
+def _observation(rng, m=64):
+    leader = np.column_stack([rng.uniform(-5, 5, (m, 2)), rng.uniform(-np.pi, np.pi, m)])
+    follower = np.column_stack([rng.uniform(-5, 5, (m, 2)), rng.uniform(-np.pi, np.pi, m)])
+    return Observation(
+        pose=follower,
+        reference_pose=leader,
+        reference_speed=rng.uniform(0.0, 0.3, m),
+        reference_turn_rate=rng.uniform(-0.5, 0.5, m),
+        desired_distance=rng.uniform(0.5, 2.0, m),
+        desired_bearing=rng.uniform(-np.pi, np.pi, m),
+        desired_heading=leader[:, 2],
+    )
+
+
+def test_lpsi_law_imposes_the_desired_rates_exactly():
+    """On the unsaturated unicycle, l' = a1 (l_d - l) and psi' = a2 (psi_d - psi) hold."""
+    rng = np.random.default_rng(4)
+    obs = _observation(rng)
+    a1, a2, d = 0.7, 1.3, 0.15
+    v_f, w_f = lpsi_law(obs, a1, a2, d)
+    l0, psi0, _ = relative_state(obs.pose, obs.reference_pose, d)
+    h = 1e-5
+
+    def advance(pose, v, w, dt):  # the unicycle, exactly, over dt at constant (v, w)
+        heading = pose[:, 2] + dt * w
+        small = np.abs(w) < 1e-12
+        safe_w = np.where(small, 1.0, w)
+        dx = np.where(
+            small, v * dt * np.cos(pose[:, 2]), v / safe_w * (np.sin(heading) - np.sin(pose[:, 2]))
+        )
+        dy = np.where(
+            small, v * dt * np.sin(pose[:, 2]), -v / safe_w * (np.cos(heading) - np.cos(pose[:, 2]))
+        )
+        return np.column_stack([pose[:, 0] + dx, pose[:, 1] + dy, heading])
+
+    def state(dt):
+        return relative_state(
+            advance(obs.pose, v_f, w_f, dt),
+            advance(obs.reference_pose, obs.reference_speed, obs.reference_turn_rate, dt),
+            d,
+        )
+
+    (l_plus, psi_plus, _), (l_minus, psi_minus, _) = state(h), state(-h)
+    dl = (l_plus - l_minus) / (2 * h)  # central differences: O(h^2)
+    dpsi = np.angle(np.exp(1j * (psi_plus - psi_minus))) / (2 * h)
+    np.testing.assert_allclose(dl, a1 * (obs.desired_distance - l0), rtol=1e-5, atol=1e-6)
+    wrapped = np.angle(np.exp(1j * (obs.desired_bearing - psi0)))
+    np.testing.assert_allclose(dpsi, a2 * wrapped, rtol=1e-5, atol=1e-6)
+
+
+def test_lpsi_law_has_no_nan_at_its_edges():
+    obs = Observation(
+        pose=np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]),
+        reference_pose=np.array([[0.1, 0.0, 0.0], [1.0, 0.0, 0.0]]),  # l = 0 in the first row
+        reference_speed=np.zeros(2),  # v_L = 0
+        reference_turn_rate=np.zeros(2),
+        desired_distance=np.array([0.5, 0.5]),
+        desired_bearing=np.array([np.pi, np.pi]),
+        desired_heading=np.zeros(2),
+    )
+    v, w = lpsi_law(obs, 0.5, 0.5, 0.1)
+    assert np.all(np.isfinite(v)) and np.all(np.isfinite(w))
+
+
+# --- closed loop -------------------------------------------------------------------------------
+
+
+def _open_water(kind: str, defuzzification: str = "mom") -> Scenario:
+    return Scenario(
+        world=World(bounds=(-60.0, -60.0, 60.0, 60.0)),
+        mission=Mission(start=(0.0, 0.0), targets=((40.0, 0.0),)),
+        controller=ControllerSettings(kind=kind, defuzzification=defuzzification),  # type: ignore[arg-type]
+    )
+
+
+def _circle(radius=2.5, turns=0.95, points=400):
+    angle = np.linspace(0.0, 2 * np.pi * turns, points)
+    return np.column_stack([radius * np.sin(angle), radius - radius * np.cos(angle)])
+
+
+PATHS = {"straight": np.array([[-20.0, 0.0], [40.0, 0.0]]), "circling": _circle()}
+
+
+@pytest.mark.parametrize("path", ["straight", "circling"])
+@pytest.mark.parametrize(
+    ("kind", "defuzz"), [("l-psi", "mom"), ("fuzzy", "mom"), ("fuzzy", "centroid")]
+)
+def test_controllers_bring_a_perturbed_follower_back_into_its_slot(kind, defuzz, path):
+    scenario = _open_water(kind, defuzz)
+    waypoints = PATHS[path]
+    tour = plan_from_waypoints(scenario, waypoints)
+    start = waypoints[0]
+    initial = np.array([[start[0], start[1], 0.0], [start[0] - 1.1, start[1] + 0.4, 0.5]])
+    result = simulate(scenario, tour, initial_poses=initial)
+    assert result.status == "completed"
+    e_distance, e_bearing = formation_errors(result)
+    assert abs(e_distance[0, 0]) > 0.3  # it did start out of its slot
+    last = result.times > result.times[-1] - 15.0
+    spacing = result.formation.distance[0]
+    assert np.sqrt(np.mean(e_distance[last, 0] ** 2)) < 0.1 * spacing
+    assert np.degrees(np.sqrt(np.mean(e_bearing[last, 0] ** 2))) < 10.0
+
+
+def test_literal_reading_of_the_paper_signs_falls_apart():
+    scenario = _open_water("fuzzy")
+    controller = dataclasses.replace(
+        create_fuzzy_controller(scenario.controller, scenario.fish_params, 1.0), reading="literal"
+    )
+    tour = plan_from_waypoints(scenario, PATHS["straight"])
+    initial = np.array([[-20.0, 0.0, 0.0], [-21.1, 0.4, 0.5]])
+    result = simulate(scenario, tour, initial_poses=initial, controller=controller)
+    e_distance, _ = formation_errors(result)
+    assert np.abs(e_distance[-50:, 0]).mean() > 1.0  # lost, many spacings away
+
+
+# --- collisions, determinism, metrics ----------------------------------------------------------
+
+
+def test_a_collision_placed_on_purpose_is_detected():
+    scenario = Scenario(
+        world=World(bounds=(0.0, 0.0, 20.0, 10.0), obstacles=(Circle((10.0, 5.0), 1.0),)),
+        mission=Mission(start=(2.0, 5.0), targets=((18.0, 5.0),)),
+        simulation=SimulationSettings(safety=False),
+        formation=FormationSettings(followers=0),
+    )
+    tour = plan_from_waypoints(scenario, np.array([[2.0, 5.0], [18.0, 5.0]]))  # straight through
+    result = simulate(scenario, tour)
+    assert result.status == "collision"
+    t, fish, what = result.collisions[0]
+    assert fish == 0 and what == "obstacle 0"
+    x = result.poses[int(round(t / scenario.simulation.dt)), 0, 0]
+    assert 10.0 - 1.0 - 0.1 - 0.05 <= x <= 10.0 - 1.0 - 0.1 + 0.05  # touching: centre at r + R
+
+
+def test_fish_touching_each_other_is_a_collision():
+    scenario = _open_water("l-psi")
+    tour = plan_from_waypoints(scenario, PATHS["straight"])
+    initial = np.array([[-20.0, 0.0, 0.0], [-20.15, 0.0, 0.0]])  # 0.15 apart, radii 0.1
+    result = simulate(scenario, tour, initial_poses=initial)
+    assert (0.0, 0, "fish 1") in result.collisions
+
+
+def test_same_scenario_same_trajectories():
+    scenario = shoal.load_scenario(EXAMPLES / "narrow_gap.toml")
+    tour = shoal.plan(scenario)
+    a, b = simulate(scenario, tour), simulate(scenario, tour)
+    np.testing.assert_array_equal(a.poses, b.poses)
+    np.testing.assert_array_equal(a.speed_gears, b.speed_gears)
+
+
+def test_metrics_clearance_matches_shapely():
+    scenario = shoal.load_scenario(EXAMPLES / "circle_field.toml")
+    tour = shoal.plan(scenario)
+    result = simulate(scenario, tour)
+    metrics = evaluate(result, scenario)
+    points = shapely.points(result.poses[:, :, :2].reshape(-1, 2))
+    xmin, ymin, xmax, ymax = scenario.world.bounds
+    least = float(np.min(shapely.distance(points, shapely.box(xmin, ymin, xmax, ymax).exterior)))
+    for o in scenario.world.obstacles:
+        least = min(
+            least, float(np.min(shapely.distance(points, shapely.Point(o.center)))) - o.radius
+        )
+    assert metrics.min_obstacle_clearance == pytest.approx(least - result.fish.radius, abs=1e-9)
+    assert metrics.collisions == 0 and metrics.status == "completed"
+    assert len(metrics.distance_swum) == 2 and min(metrics.distance_swum) > tour.length * 0.9
+
+
+@pytest.mark.parametrize("shape", ["column", "line", "wedge", "diamond"])
+def test_formation_presets_keep_fish_apart(shape):
+    formation = build_formation(FormationSettings(shape=shape, followers=6), fish_length=0.4)
+    points = formation.nominal_positions()
+    gaps = np.hypot(*(points[:, None] - points[None]).transpose(2, 0, 1))
+    np.fill_diagonal(gaps, np.inf)
+    assert gaps.min() >= 0.6 - 1e-9  # one spacing (1.5 body lengths) at least
+    assert formation.followers == 6
+
+
+def test_custom_slots_and_too_tight_formation_are_validated(write_scenario):
+    text = """
+    [world]
+    bounds = [0.0, 0.0, 10.0, 10.0]
+    [mission]
+    start = [5.0, 5.0]
+    targets = [[8.0, 8.0]]
+    [formation]
+    shape = "custom"
+    slots = [{ reference = 0, distance = 0.8, bearing = 150 }, { reference = 2, distance = 0.8, bearing = 180 }]
+    """
+    with pytest.raises(shoal.ScenarioError, match=r"formation.slots\[1\].reference"):
+        shoal.load_scenario(write_scenario(text))
+    tight = text.replace("reference = 2", "reference = 1").replace(
+        "distance = 0.8, bearing = 180", "distance = 0.1, bearing = 180"
+    )
+    with pytest.raises(shoal.ScenarioError, match="would be 0.1 apart"):
+        shoal.load_scenario(write_scenario(tight))
+
+
+# --- shoal run ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*.toml")), ids=lambda p: p.stem)
+def test_shoal_run_on_every_example_has_no_collision(path, tmp_path):
+    result = run_cli("run", str(path), "--out", str(tmp_path))
+    assert result.returncode == 0, result.stdout + result.stderr
+    data = json.loads((tmp_path / "result.json").read_text())
+    assert data["simulation"]["status"] == "completed"
+    assert data["simulation"]["metrics"]["collisions"] == 0
+    assert data["simulation"]["metrics"]["min_obstacle_clearance"] > 0
+    assert set(data["plan"]) >= {"order", "waypoints", "length", "min_clearance", "history"}
+    header = (tmp_path / "trajectory.csv").read_text().splitlines()[0].split(",")
+    assert header[:9] == [
+        "t",
+        "fish",
+        "x",
+        "y",
+        "heading",
+        "speed",
+        "turn_rate",
+        "speed_gear",
+        "direction_gear",
+    ]
+    for name in ["trajectory.png", "errors.png", "gears.png"]:
+        assert (tmp_path / name).stat().st_size > 10_000

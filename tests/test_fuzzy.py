@@ -1,0 +1,184 @@
+"""The fuzzy engine: membership functions and defuzzifiers by hand, scikit-fuzzy as an oracle,
+.fis files, query tables, and the paper's controller as printed."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import skfuzzy
+
+from shoal.controllers.fuzzy import paper_direction_system, paper_speed_system
+from shoal.fuzzy import (
+    FuzzyVariable,
+    MamdaniSystem,
+    MembershipFunction,
+    Rule,
+    defuzzify,
+    read_fis,
+    write_fis,
+)
+
+
+def test_membership_functions_match_hand_values():
+    tri = MembershipFunction("t", "trimf", (-1.0, 0.0, 2.0))
+    np.testing.assert_allclose(tri([-2, -1, -0.5, 0, 1, 2, 3]), [0, 0, 0.5, 1, 0.5, 0, 0])
+    shoulder = MembershipFunction("s", "trapmf", (-30.0, -30.0, -20.0, -10.0))
+    np.testing.assert_allclose(shoulder([-30, -25, -20, -15, -10, 0]), [1, 1, 1, 0.5, 0, 0])
+    gauss = MembershipFunction("g", "gaussmf", (2.0, 1.0))
+    np.testing.assert_allclose(gauss([1.0, 3.0, -1.0]), [1, math.exp(-0.5), math.exp(-0.5)])
+
+
+def test_defuzzifiers_match_hand_computed_values():
+    x = np.linspace(0.0, 4.0, 401)
+    # a symmetric triangle on [1, 3]: centroid, bisector and maxima all at 2
+    triangle = np.clip(1 - np.abs(x - 2.0), 0, None)
+    for method in ["centroid", "bisector", "mom", "som", "lom"]:
+        assert defuzzify(x, triangle, method) == pytest.approx(2.0, abs=1e-9)
+    # a trapezoid with feet at 0.5 and 3.5 and slopes 2, clipped at 0.5: plateau [0.75, 3.25]
+    plateau = np.minimum(0.5, np.clip(np.minimum((x - 0.5) / 0.5, (3.5 - x) / 0.5), 0, None))
+    assert defuzzify(x, plateau, "mom") == pytest.approx(2.0, abs=1e-9)
+    assert defuzzify(x, plateau, "som") == pytest.approx(0.75, abs=1e-9)
+    assert defuzzify(x, plateau, "lom") == pytest.approx(3.25, abs=1e-9)
+    # a ramp y = x / 4 on [0, 4]: centroid 8/3, bisector where x^2 / 8 = 1, x = sqrt(8)
+    ramp = x / 4.0
+    assert defuzzify(x, ramp, "centroid") == pytest.approx(8.0 / 3.0, abs=1e-9)
+    assert defuzzify(x, ramp, "bisector") == pytest.approx(math.sqrt(8.0), abs=1e-9)
+
+
+def _skfuzzy_output(system: MamdaniSystem, values, method: str) -> float:
+    """The same Mamdani inference written with scikit-fuzzy's own functions."""
+    universe = system.universe
+    degrees = []
+    for value, variable in zip(values, system.inputs, strict=True):
+        v = min(max(value, variable.range[0]), variable.range[1])
+        grid = np.linspace(*variable.range, 1201)
+        degrees.append(
+            [skfuzzy.interp_membership(grid, _skfuzzy_mf(grid, mf), v) for mf in variable.sets]
+        )
+    aggregated = np.zeros_like(universe)
+    for rule in system.rules:
+        strength = min(degrees[i][a] for i, a in enumerate(rule.antecedents))
+        curve = _skfuzzy_mf(universe, system.output.sets[rule.consequent])
+        aggregated = np.fmax(aggregated, np.fmin(strength, curve))
+    return float(skfuzzy.defuzz(universe, aggregated, method))
+
+
+def _skfuzzy_mf(x, mf):
+    if mf.shape == "trimf":
+        return skfuzzy.trimf(x, list(mf.params))
+    if mf.shape == "trapmf":
+        return skfuzzy.trapmf(x, list(mf.params))
+    return skfuzzy.gaussmf(x, mf.params[1], mf.params[0])
+
+
+@pytest.mark.parametrize("method", ["centroid", "mom"])
+@pytest.mark.parametrize("build", [paper_speed_system, paper_direction_system])
+def test_agrees_with_scikit_fuzzy_on_random_inputs(build, method):
+    system = build(method, resolution=141)
+    rng = np.random.default_rng(0 if method == "mom" else 1)
+    low = np.array([v.range[0] for v in system.inputs]) * 1.1
+    high = np.array([v.range[1] for v in system.inputs]) * 1.1
+    inputs = rng.uniform(low, high, size=(250, 2))
+    ours = system.evaluate(inputs)
+    theirs = np.array([_skfuzzy_output(system, row, method) for row in inputs])
+    np.testing.assert_allclose(ours, theirs, atol=1e-6)
+
+
+def test_paper_rule_tables_as_printed():
+    speed = paper_speed_system()
+    names = [
+        [speed.output.sets[r.consequent].name for r in speed.rules[5 * i : 5 * i + 5]]
+        for i in range(5)
+    ]
+    assert names[0] == ["VS", "VS", "LS", "LS", "LS"]
+    assert names[4] == ["LF", "LF", "LF", "VF", "VF"]
+    direction = paper_direction_system()
+    names = [
+        [direction.output.sets[r.consequent].name for r in direction.rules[5 * i : 5 * i + 5]]
+        for i in range(5)
+    ]
+    assert names[2] == ["LS", "LS", "ME", "RS", "RS"]
+    # at zero error and zero change both controllers sit in the middle set
+    assert speed(0.0, 0.0) == pytest.approx(8.0)
+    assert direction(0.0, 0.0) == pytest.approx(0.0)
+    # full error: the fastest gear and a hard right turn
+    assert speed(30.0, 6.0) == pytest.approx(15.0)
+    assert direction(60.0, 15.0) == pytest.approx(5.5)  # mean of the RB plateau [4, 7]
+
+
+def test_mom_jumps_where_centroid_is_smooth():
+    mom = paper_speed_system("mom")
+    centroid = paper_speed_system("centroid")
+    e = np.linspace(-12, 12, 2401)
+    inputs = np.stack([e, np.zeros_like(e)], axis=1)
+    jump_mom = np.max(np.abs(np.diff(mom.evaluate(inputs))))
+    jump_centroid = np.max(np.abs(np.diff(centroid.evaluate(inputs))))
+    assert jump_mom >= 1.0  # a tiny change of input moves the output by a gear or more
+    assert jump_centroid < 0.1
+
+
+def test_fis_round_trip(tmp_path):
+    system = paper_direction_system("centroid", resolution=101)
+    path = tmp_path / "direction.fis"
+    write_fis(system, path)
+    text = path.read_text()
+    assert (
+        "[System]" in text
+        and "NumRules=25" in text
+        and "MF1='NB':'trapmf',[-60 -60 -15 -5]" in text
+    )
+    again = read_fis(path, resolution=101)
+    assert again == system
+    inputs = np.random.default_rng(2).uniform(-70, 70, size=(50, 2))
+    np.testing.assert_array_equal(again.evaluate(inputs), system.evaluate(inputs))
+
+
+def test_fis_with_unsupported_parts_is_refused(tmp_path):
+    from shoal import ScenarioError
+
+    path = tmp_path / "s.fis"
+    path.write_text("[System]\nName='s'\nType='sugeno'\nNumInputs=1\nNumOutputs=1\n")
+    with pytest.raises(ScenarioError, match="only 'mamdani'"):
+        read_fis(path)
+
+
+def test_query_table_equals_the_system_at_its_nodes():
+    system = paper_speed_system("mom")
+    table = system.query_table(13)
+    axes = table.axes
+    grid = np.array([(a, b) for a in axes[0] for b in axes[1]])
+    np.testing.assert_array_equal(table.evaluate(grid), system.evaluate(grid))
+
+
+def test_user_system_with_product_and_gaussians():
+    x = FuzzyVariable(
+        "x",
+        (-1.0, 1.0),
+        (
+            MembershipFunction("lo", "gaussmf", (0.4, -1.0)),
+            MembershipFunction("hi", "gaussmf", (0.4, 1.0)),
+        ),
+    )
+    y = FuzzyVariable(
+        "y",
+        (0.0, 10.0),
+        (
+            MembershipFunction("small", "trimf", (0.0, 0.0, 10.0)),
+            MembershipFunction("big", "trimf", (0.0, 10.0, 10.0)),
+        ),
+    )
+    system = MamdaniSystem(
+        "mine",
+        (x, x),
+        y,
+        (Rule((0, -1), 0), Rule((1, 1), 1)),
+        and_method="prod",
+        defuzzification="lom",
+        resolution=101,
+    )
+    # x = -1: only "small" fires fully -> largest of maxima of the small triangle is 0
+    assert system(-1.0, 0.3) == pytest.approx(0.0)
+    # both x high: "big" fires at exp(0)^2 = 1 -> its maximum at 10
+    assert system(1.0, 1.0) == pytest.approx(10.0)
