@@ -50,7 +50,7 @@ def test_first_order_lag_matches_its_closed_form():
 
 def test_limits_no_backwards_and_turn_saturation():
     fish = pku_fish()
-    pose, speed, turn = step(
+    _, speed, turn = step(
         np.zeros((1, 3)), np.zeros(1), np.zeros(1), np.array([-5.0]), np.array([50.0]), fish, 100.0
     )
     assert speed[0] == 0.0
@@ -208,7 +208,7 @@ def test_a_collision_placed_on_purpose_is_detected():
     assert result.status == "collision"
     t, fish, what = result.collisions[0]
     assert fish == 0 and what == "obstacle 0"
-    x = result.poses[int(round(t / scenario.simulation.dt)), 0, 0]
+    x = result.poses[round(t / scenario.simulation.dt), 0, 0]
     assert 10.0 - 1.0 - 0.1 - 0.05 <= x <= 10.0 - 1.0 - 0.1 + 0.05  # touching: centre at r + R
 
 
@@ -264,14 +264,17 @@ def test_custom_slots_and_too_tight_formation_are_validated(write_scenario):
     targets = [[8.0, 8.0]]
     [formation]
     shape = "custom"
-    slots = [{ reference = 0, distance = 0.8, bearing = 150 }, { reference = 2, distance = 0.8, bearing = 180 }]
+    slots = [
+      { reference = 0, distance = 0.8, bearing = 150 },
+      { reference = 2, distance = 0.8, bearing = 180 },
+    ]
     """
     with pytest.raises(shoal.ScenarioError, match=r"formation.slots\[1\].reference"):
         shoal.load_scenario(write_scenario(text))
     tight = text.replace("reference = 2", "reference = 1").replace(
         "distance = 0.8, bearing = 180", "distance = 0.1, bearing = 180"
     )
-    with pytest.raises(shoal.ScenarioError, match="would be 0.1 apart"):
+    with pytest.raises(shoal.ScenarioError, match=r"would be 0\.1 apart"):
         shoal.load_scenario(write_scenario(tight))
 
 
