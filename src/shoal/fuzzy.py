@@ -223,6 +223,65 @@ def defuzzify(universe: FloatArray, curve: FloatArray, method: Defuzzification) 
 
 
 @numba.njit(cache=True)
+def _infer_row(
+    values: FloatArray,
+    low: FloatArray,
+    high: FloatArray,
+    kinds: NDArray[np.int64],
+    params: FloatArray,
+    antecedents: NDArray[np.int64],
+    consequents: NDArray[np.int64],
+    weights: FloatArray,
+    product: bool,
+    universe: FloatArray,
+    output_curves: FloatArray,
+    method: int,
+    degrees: FloatArray,
+    strength: FloatArray,
+    active: NDArray[np.int64],
+    curve: FloatArray,
+) -> float:  # pragma: no cover - compiled
+    """Mamdani inference for one set of input ``values``; the last four are scratch space."""
+    n_inputs = values.shape[0]
+    n_out, k = output_curves.shape
+    for i in range(n_inputs):
+        x = min(max(values[i], low[i]), high[i])
+        for s in range(kinds.shape[1]):
+            if kinds[i, s] >= 0:
+                degrees[i, s] = _membership(kinds[i, s], params[i, s], x)
+    strength[:] = 0.0
+    for r in range(antecedents.shape[0]):
+        fire = 1.0
+        for i in range(n_inputs):
+            a = antecedents[r, i]
+            if a < 0:
+                continue
+            if product:
+                fire *= degrees[i, a]
+            else:
+                fire = min(fire, degrees[i, a])
+        fire *= weights[r]
+        c = consequents[r]
+        if fire > strength[c]:
+            strength[c] = fire
+    # only the output sets that fire take part in the aggregation
+    n_active = 0
+    for c in range(n_out):
+        if strength[c] > 0.0:
+            active[n_active] = c
+            n_active += 1
+    for j in range(k):
+        value = 0.0
+        for a in range(n_active):
+            c = active[a]
+            clipped = min(strength[c], output_curves[c, j])
+            if clipped > value:
+                value = clipped
+        curve[j] = value
+    return float(_defuzzify(universe, curve, method))
+
+
+@numba.njit(cache=True)
 def _infer(
     inputs: FloatArray,
     low: FloatArray,
@@ -238,46 +297,128 @@ def _infer(
     method: int,
     out: FloatArray,
 ) -> None:  # pragma: no cover - compiled
-    """Mamdani inference for a batch: ``inputs`` (N, n_inputs) -> ``out`` (N,).
+    """Mamdani inference for a small batch, on one thread (see :func:`_infer_blocks`)."""
+    n, n_inputs = inputs.shape
+    n_out, k = output_curves.shape
+    degrees = np.zeros((n_inputs, kinds.shape[1]))
+    strength = np.zeros(n_out)
+    active = np.zeros(n_out, dtype=np.int64)
+    curve = np.zeros(k)
+    for row in range(n):
+        out[row] = _infer_row(
+            inputs[row],
+            low,
+            high,
+            kinds,
+            params,
+            antecedents,
+            consequents,
+            weights,
+            product,
+            universe,
+            output_curves,
+            method,
+            degrees,
+            strength,
+            active,
+            curve,
+        )
+
+
+@numba.njit(cache=True, parallel=True)
+def _infer_blocks(
+    inputs: FloatArray,
+    low: FloatArray,
+    high: FloatArray,
+    kinds: NDArray[np.int64],
+    params: FloatArray,
+    antecedents: NDArray[np.int64],
+    consequents: NDArray[np.int64],
+    weights: FloatArray,
+    product: bool,
+    universe: FloatArray,
+    output_curves: FloatArray,
+    method: int,
+    out: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """Mamdani inference for a batch: ``inputs`` (N, n_inputs) -> ``out`` (N,), in parallel
+    over blocks of rows.
 
     ``kinds`` and ``params`` hold the input sets as (n_inputs, max_sets[, 4]); ``output_curves``
     the output sets sampled on ``universe``, shape (n_output_sets, K).
     """
     n, n_inputs = inputs.shape
-    n_rules = antecedents.shape[0]
     n_out, k = output_curves.shape
-    strength = np.zeros(n_out)
-    curve = np.zeros(k)
-    degrees = np.zeros((n_inputs, kinds.shape[1]))
-    for row in range(n):
-        for i in range(n_inputs):
-            x = min(max(inputs[row, i], low[i]), high[i])
-            for s in range(kinds.shape[1]):
-                if kinds[i, s] >= 0:
-                    degrees[i, s] = _membership(kinds[i, s], params[i, s], x)
-        strength[:] = 0.0
-        for r in range(n_rules):
-            fire = 1.0
-            for i in range(n_inputs):
-                a = antecedents[r, i]
-                if a < 0:
-                    continue
-                if product:
-                    fire *= degrees[i, a]
-                else:
-                    fire = min(fire, degrees[i, a])
-            fire *= weights[r]
-            c = consequents[r]
-            if fire > strength[c]:
-                strength[c] = fire
-        for j in range(k):
-            value = 0.0
-            for c in range(n_out):
-                clipped = min(strength[c], output_curves[c, j])
-                if clipped > value:
-                    value = clipped
-            curve[j] = value
-        out[row] = _defuzzify(universe, curve, method)
+    block = 512
+    for b in numba.prange((n + block - 1) // block):
+        degrees = np.zeros((n_inputs, kinds.shape[1]))
+        strength = np.zeros(n_out)
+        active = np.zeros(n_out, dtype=np.int64)
+        curve = np.zeros(k)
+        for row in range(b * block, min(n, (b + 1) * block)):
+            out[row] = _infer_row(
+                inputs[row],
+                low,
+                high,
+                kinds,
+                params,
+                antecedents,
+                consequents,
+                weights,
+                product,
+                universe,
+                output_curves,
+                method,
+                degrees,
+                strength,
+                active,
+                curve,
+            )
+
+
+def _scalar_function(arrays: tuple[object, ...], n_inputs: int) -> object:
+    """A compiled ``f(a, b)`` for a two-input system with its tables frozen in as constants:
+    one call then costs little more than the inference itself."""
+    (
+        low,
+        high,
+        kinds,
+        params,
+        antecedents,
+        consequents,
+        weights,
+        product,
+        universe,
+        curves,
+        method,
+    ) = arrays
+    shape = (n_inputs, kinds.shape[1])  # type: ignore[attr-defined]
+    n_out, k = curves.shape  # type: ignore[attr-defined]
+
+    @numba.njit
+    def evaluate(a: float, b: float) -> float:  # pragma: no cover - compiled
+        values = np.empty(2)
+        values[0], values[1] = a, b
+        return _infer_row(
+            values,
+            low,
+            high,
+            kinds,
+            params,
+            antecedents,
+            consequents,
+            weights,
+            product,
+            universe,
+            curves,
+            method,
+            np.empty(shape),
+            np.empty(n_out),
+            np.empty(n_out, dtype=np.int64),
+            np.empty(k),
+        )
+
+    return evaluate
 
 
 @dataclass(frozen=True)
@@ -373,12 +514,23 @@ class MamdaniSystem:
         if x.shape[1] != len(self.inputs):
             raise ValueError(f"{self.name}: expected {len(self.inputs)} inputs, got {x.shape[1]}")
         out = np.empty(len(x))
-        _infer(x, *self._arrays(), out)  # type: ignore[call-arg, arg-type]
+        # threads pay off only on large batches; a step of a simulation is a small one
+        kernel = _infer_blocks if len(x) >= 4096 else _infer
+        kernel(x, *self._arrays(), out)  # type: ignore[call-arg, arg-type]
         return out
 
     def __call__(self, *values: float) -> float:
-        """Crisp output for one set of input values: ``system(e, de)``."""
-        return float(self.evaluate(values)[0])
+        """Crisp output for one set of input values: ``system(e, de)``.
+
+        For two-input systems the first call compiles a function with this system's tables
+        built in (about a second), which makes every later call a few microseconds.
+        """
+        if len(values) != 2 or len(self.inputs) != 2:
+            return float(self.evaluate(values)[0])
+        scalar = self._compiled.get("scalar")
+        if scalar is None:
+            scalar = self._compiled["scalar"] = _scalar_function(self._arrays(), 2)
+        return float(scalar(float(values[0]), float(values[1])))  # type: ignore[operator]
 
     def aggregated(self, values: Sequence[float]) -> FloatArray:
         """The aggregated output membership curve on :attr:`universe`, for inspection."""
@@ -412,6 +564,14 @@ class QueryTable:
 
     axes: tuple[FloatArray, ...]
     values: FloatArray
+
+    def __call__(self, *values: float) -> float:
+        """Output at the node nearest to one set of input values."""
+        index = []
+        for value, axis in zip(values, self.axes, strict=True):
+            step = (axis[-1] - axis[0]) / (len(axis) - 1)
+            index.append(min(max(round((value - axis[0]) / step), 0), len(axis) - 1))
+        return float(self.values[tuple(index)])
 
     def evaluate(self, inputs: Sequence[float] | FloatArray) -> FloatArray:
         """Output at the node nearest to each row of ``inputs`` (clipped to the table)."""

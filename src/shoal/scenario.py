@@ -278,14 +278,14 @@ class ControllerSettings:
     defuzzification : {"mom", "centroid", "bisector", "som", "lom"}
         Of the fuzzy controller; the paper's maximum membership is ``"mom"`` (default).
     resolution : int
-        Samples of the fuzzy output universes (default 141, a tenth of a gear).
+        Samples of the fuzzy output universes (default 101, as MATLAB evaluates).
     """
 
     kind: ControllerKind = "fuzzy"
     distance_gain: float = 0.5
     bearing_gain: float = 0.5
     defuzzification: DefuzzificationName = "mom"
-    resolution: int = 141
+    resolution: int = 101
 
 
 @dataclass(frozen=True)

@@ -103,7 +103,7 @@ def _rules(table: str, output_sets: tuple[str, ...]) -> tuple[Rule, ...]:
     )
 
 
-def paper_speed_system(defuzzification: str = "mom", resolution: int = 141) -> MamdaniSystem:
+def paper_speed_system(defuzzification: str = "mom", resolution: int = 101) -> MamdaniSystem:
     """The speed controller: (e_L [cm], de_L [cm/s]) -> speed gear V in [1, 15] (Table 1)."""
     output = FuzzyVariable(
         "V",
@@ -129,7 +129,7 @@ def paper_speed_system(defuzzification: str = "mom", resolution: int = 141) -> M
     )
 
 
-def paper_direction_system(defuzzification: str = "mom", resolution: int = 141) -> MamdaniSystem:
+def paper_direction_system(defuzzification: str = "mom", resolution: int = 101) -> MamdaniSystem:
     """The direction controller: (e_psi [deg], de_psi [deg/s]) -> direction gear P in [-7, 7]
     (Table 2; negative = left)."""
     output = FuzzyVariable(
