@@ -27,7 +27,7 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal, cast
+from typing import Any, Literal, cast
 
 import numba
 import numpy as np
@@ -376,7 +376,7 @@ def _infer_blocks(
             )
 
 
-def _scalar_function(arrays: tuple[object, ...], n_inputs: int) -> object:
+def _scalar_function(arrays: tuple[Any, ...], n_inputs: int) -> object:
     """A compiled ``f(a, b)`` for a two-input system with its tables frozen in as constants:
     one call then costs little more than the inference itself."""
     (
@@ -392,8 +392,8 @@ def _scalar_function(arrays: tuple[object, ...], n_inputs: int) -> object:
         curves,
         method,
     ) = arrays
-    shape = (n_inputs, kinds.shape[1])  # type: ignore[attr-defined]
-    n_out, k = curves.shape  # type: ignore[attr-defined]
+    shape = (n_inputs, kinds.shape[1])
+    n_out, k = curves.shape
 
     @numba.njit
     def evaluate(a: float, b: float) -> float:  # pragma: no cover - compiled
