@@ -12,6 +12,7 @@ direction gear -7..7 (0 = straight, negative = left, i.e. counter-clockwise, pos
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -66,12 +67,24 @@ class FishParams:
     control_offset: float
     drive: str = "gears"
 
-    @property
+    @functools.cached_property
+    def speed_table(self) -> FloatArray:
+        """``speed_gears`` as an array."""
+        return np.asarray(self.speed_gears, dtype=float)
+
+    @functools.cached_property
+    def turn_table(self) -> FloatArray:
+        """``turn_gears`` as an array."""
+        return np.asarray(self.turn_gears, dtype=float)
+
+    @functools.cached_property
     def max_speed(self) -> float:
+        """The speed of the top gear."""
         return float(max(self.speed_gears))
 
-    @property
+    @functools.cached_property
     def max_turn_rate(self) -> float:
+        """The yaw rate at full rudder."""
         return float(max(abs(w) for w in self.turn_gears))
 
 
@@ -107,22 +120,31 @@ def gears_to_command(
     speed_gear: IntArray, direction_gear: IntArray, fish: FishParams
 ) -> tuple[FloatArray, FloatArray]:
     """Commanded (v, w) of each fish from its speed gear (0..15) and direction gear (-7..7)."""
-    speeds = np.asarray(fish.speed_gears)
-    turns = np.asarray(fish.turn_gears)
-    return speeds[np.asarray(speed_gear)], turns[np.asarray(direction_gear) + 7]
+    return fish.speed_table[np.asarray(speed_gear)], fish.turn_table[np.asarray(direction_gear) + 7]
+
+
+@numba.njit(cache=True)
+def _nearest(values: FloatArray, table: FloatArray, out: IntArray) -> None:  # pragma: no cover
+    for i in range(values.shape[0]):
+        best = np.inf
+        for g in range(table.shape[0]):
+            d = abs(values[i] - table[g])
+            if d < best:
+                best = d
+                out[i] = g
 
 
 def command_to_gears(
     speed: FloatArray, turn_rate: FloatArray, fish: FishParams
 ) -> tuple[IntArray, IntArray]:
     """The nearest speed gear and direction gear to each commanded (v, w)."""
-    speeds = np.asarray(fish.speed_gears)
-    turns = np.asarray(fish.turn_gears)
-    v = np.asarray(speed, dtype=float)[..., None]
-    w = np.asarray(turn_rate, dtype=float)[..., None]
-    speed_gear = np.argmin(np.abs(v - speeds), axis=-1)
-    direction_gear = np.argmin(np.abs(w - turns), axis=-1) - 7
-    return speed_gear.astype(np.int64), direction_gear.astype(np.int64)
+    v = np.ascontiguousarray(speed, dtype=float).ravel()
+    w = np.ascontiguousarray(turn_rate, dtype=float).ravel()
+    speed_gear = np.empty(len(v), dtype=np.int64)
+    direction_gear = np.empty(len(w), dtype=np.int64)
+    _nearest(v, fish.speed_table, speed_gear)
+    _nearest(w, fish.turn_table, direction_gear)
+    return speed_gear, direction_gear - 7
 
 
 @numba.njit(cache=True)

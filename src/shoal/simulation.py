@@ -186,13 +186,25 @@ def _closest_pair(points: FloatArray) -> tuple[float, int, int]:  # pragma: no c
 
 
 @numba.njit(cache=True)
-def _touching_pairs(points: FloatArray, limit: float, out: NDArray[np.bool_]) -> None:
-    n = points.shape[0]  # pragma: no cover - compiled
+def _new_contacts(
+    points: FloatArray, limit: float, touching: NDArray[np.bool_], found: IntArray
+) -> int:  # pragma: no cover - compiled
+    """Pairs of fish closer than ``limit`` that were not touching the step before.
+
+    ``touching`` (n, n) is updated in place; the new pairs go to ``found`` (rows i < j) and
+    their number is returned.
+    """
+    n = points.shape[0]
+    count = 0
     for i in range(n):
         for j in range(i + 1, n):
-            touching = math.hypot(points[i, 0] - points[j, 0], points[i, 1] - points[j, 1]) <= limit
-            out[i, j] = touching
-            out[j, i] = touching
+            now = math.hypot(points[i, 0] - points[j, 0], points[i, 1] - points[j, 1]) <= limit
+            if now and not touching[i, j] and count < found.shape[0]:
+                found[count, 0] = i
+                found[count, 1] = j
+                count += 1
+            touching[i, j] = now
+    return count
 
 
 class _Distances:
@@ -273,10 +285,9 @@ class _Path:
 
     def frame(self, s: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Points at arc lengths ``s`` and the unit left normals of the path there."""
-        here = self.at(s)
+        s = np.atleast_1d(np.asarray(s, dtype=float))
         delta = 0.25 * max(self.length, 1e-9) / max(len(self.points), 1)
-        ahead = self.at(np.asarray(s) + delta)
-        behind = self.at(np.asarray(s) - delta)
+        here, ahead, behind = np.split(self.at(np.concatenate([s, s + delta, s - delta])), 3)
         tangent = ahead - behind
         norm = np.maximum(np.hypot(tangent[:, 0], tangent[:, 1]), 1e-12)
         normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1) / norm[:, None]
@@ -345,21 +356,32 @@ def _trail_slots(
     towards single file (``single_file[k]`` behind the leader on the path, which keeps the
     path clearance): 3/4, 1/2, 1/4 of the way, then all the way.
     """
-    fractions = _FRACTIONS if safety else _FRACTIONS[:1]
-    back = fractions[:, None] * behind[None, :] + (1 - fractions[:, None]) * single_file[None, :]
-    points, normals = path.frame(leader_arc - back.ravel())
-    side = (fractions[:, None] * beside[None, :]).ravel()
-    candidates = (points + side[:, None] * normals).reshape(len(fractions), -1, 2)
-    headings = np.arctan2(-normals[:, 0], normals[:, 1]).reshape(len(fractions), -1)
-    feet = leader_arc - back
+    points, normals = path.frame(leader_arc - behind)
+    nominal = points + beside[:, None] * normals
+    headings = np.arctan2(-normals[:, 0], normals[:, 1])
+    feet = leader_arc - behind
     if not safety:
-        return candidates[0], headings[0], feet[0]
+        return nominal, headings, feet
+    unsafe = distances(nominal)[0] < keep
+    if not unsafe.any():
+        return nominal, headings, feet
+    # squeeze the unsafe slots towards single file
+    k = np.flatnonzero(unsafe)
+    fractions = _FRACTIONS[1:]
+    back = fractions[:, None] * behind[None, k] + (1 - fractions[:, None]) * single_file[None, k]
+    points, normals = path.frame(leader_arc - back.ravel())
+    side = (fractions[:, None] * beside[None, k]).ravel()
+    candidates = (points + side[:, None] * normals).reshape(len(fractions), -1, 2)
+    candidate_headings = np.arctan2(-normals[:, 0], normals[:, 1]).reshape(len(fractions), -1)
     gaps, _ = distances(candidates.reshape(-1, 2))
     ok = gaps.reshape(len(fractions), -1) >= keep
     ok[-1] = True
     first = np.argmax(ok, axis=0)
-    columns = np.arange(candidates.shape[1])
-    return candidates[first, columns], headings[first, columns], feet[first, columns]
+    columns = np.arange(len(k))
+    nominal[k] = candidates[first, columns]
+    headings[k] = candidate_headings[first, columns]
+    feet[k] = (leader_arc - back)[first, columns]
+    return nominal, headings, feet
 
 
 def _avoid(
@@ -462,11 +484,16 @@ def _give_way(
     which bears away and eases its speed.
     """
     n = pose.shape[0]
+    cos = np.cos(pose[:, 2])
+    sin = np.sin(pose[:, 2])
     for i in range(n):
-        ci, si = math.cos(pose[i, 2]), math.sin(pose[i, 2])
+        ci, si = cos[i], sin[i]
         for j in range(i + 1, n):
-            cj, sj = math.cos(pose[j, 2]), math.sin(pose[j, 2])
             rx, ry = pose[j, 0] - pose[i, 0], pose[j, 1] - pose[i, 1]
+            # too far apart to meet within the horizon: nothing to do
+            if math.hypot(rx, ry) - (speed[i] + speed[j]) * horizon >= separation:
+                continue
+            cj, sj = cos[j], sin[j]
             ux, uy = speed[j] * cj - speed[i] * ci, speed[j] * sj - speed[i] * si
             u2 = ux * ux + uy * uy
             t = 0.0 if u2 < 1e-18 else min(max(-(rx * ux + ry * uy) / u2, 0.0), horizon)
@@ -669,7 +696,7 @@ def simulate(
     progress_arc = 0.0
     touching_obstacle = np.zeros(n, dtype=bool)
     touching_fish = np.zeros((n, n), dtype=bool)
-    touching_now = np.zeros((n, n), dtype=bool)
+    new_contacts = np.zeros((n * n, 2), dtype=np.int64)
     collisions: list[tuple[float, int, str]] = []
     status = "timeout"
     targets = path.points[path.visit_index]
@@ -689,10 +716,11 @@ def simulate(
             collisions.append((t, int(i), distances.describe(int(which[i]))))
         touching_obstacle = hitting
         if n > 1:
-            _touching_pairs(np.ascontiguousarray(pose[:, :2]), 2 * fish.radius, touching_now)
-            for i, j in zip(*np.nonzero(np.triu(touching_now & ~touching_fish)), strict=True):
+            count = _new_contacts(
+                np.ascontiguousarray(pose[:, :2]), 2 * fish.radius, touching_fish, new_contacts
+            )
+            for i, j in new_contacts[:count]:
                 collisions.append((t, int(i), f"fish {int(j)}"))
-            touching_fish[:] = touching_now
 
         # the leader: targets in order, then pure pursuit along the path
         while next_target < len(targets) and (

@@ -1,0 +1,82 @@
+"""Simulation speed: fish-steps per second for schools of 2 to 100 fish, and the paper's mission.
+
+Run by hand::
+
+    python benchmarks/bench_simulation.py [--repeats 3]
+
+A diamond school swims a straight 200 m leg in open water (safety layer on, gear-driven fish),
+with the l-psi controller and with the fuzzy one; then the paper's two-fish mission as
+``shoal paper`` runs it. Medians over the repeats; numba compilation excluded by a warm-up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import numpy as np
+
+from shoal.paper import paper_scenario
+from shoal.planning import plan, plan_from_waypoints
+from shoal.scenario import (
+    ControllerSettings,
+    FormationSettings,
+    Mission,
+    Scenario,
+    SimulationSettings,
+    World,
+)
+from shoal.simulation import simulate
+
+
+def school(n_fish: int, kind: str) -> Scenario:
+    return Scenario(
+        world=World(bounds=(-100.0, -200.0, 300.0, 200.0)),
+        mission=Mission(start=(0.0, 0.0), targets=((200.0, 0.0),)),
+        formation=FormationSettings(shape="diamond", followers=n_fish - 1),
+        controller=ControllerSettings(kind=kind),  # type: ignore[arg-type]
+        simulation=SimulationSettings(max_time=300.0),
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    print("| school | controller | steps | median time | fish-steps per second |")
+    print("|---|---|---|---|---|")
+    for kind in ["l-psi", "fuzzy"]:
+        for n_fish in [2, 10, 100]:
+            scenario = school(n_fish, kind)
+            tour = plan_from_waypoints(scenario, np.array([[0.0, 0.0], [200.0, 0.0]]))
+            simulate(scenario, tour)  # warm-up
+            times, steps = [], 0
+            for _ in range(args.repeats):
+                started = time.perf_counter()
+                result = simulate(scenario, tour)
+                times.append(time.perf_counter() - started)
+                steps = len(result.times)
+            median = statistics.median(times)
+            print(
+                f"| {n_fish} fish, diamond | {kind} | {steps} | {median:.3f} s | "
+                f"{n_fish * steps / median:,.0f} |",
+                flush=True,
+            )
+    scenario = paper_scenario()
+    tour = plan(scenario)
+    simulate(scenario, tour)
+    times = []
+    for _ in range(args.repeats):
+        started = time.perf_counter()
+        result = simulate(scenario, tour)
+        times.append(time.perf_counter() - started)
+    median = statistics.median(times)
+    print(
+        f"| paper mission, 2 fish | fuzzy | {len(result.times)} | {median:.3f} s | "
+        f"{2 * len(result.times) / median:,.0f} |"
+    )
+
+
+if __name__ == "__main__":
+    main()
