@@ -153,10 +153,10 @@ def run_paper(out: Path, frames: int = 120, progress: Any = None) -> dict[str, A
         ),
         out / "fig12_best_length.png",
     )
-    save_figure(plot_gears(paper_run.result, fish=1, which="speed"), out / "fig13_speed_gear.png")
-    save_figure(
-        plot_gears(paper_run.result, fish=1, which="direction"), out / "fig14_direction_gear.png"
-    )
+    for number, which in [(13, "speed"), (14, "direction")]:
+        figure = plot_gears(paper_run.result, fish=1, which=which)
+        figure.axes[0].set_title(f"Fig. {number}: {which} gear of the follower")
+        save_figure(figure, out / f"fig{number}_{which}_gear.png")
     say(f"animating ({frames} frames)")
     save_animation(
         animate(scenario, paper_plan, paper_run.result, frames=frames), out / "formation.gif"
