@@ -454,6 +454,7 @@ def _avoid(
         _give_way(
             pose,
             speed,
+            np.maximum(speed, command_v),
             rank,
             horizon,
             2 * fish.radius + (keep - fish.radius),
@@ -468,6 +469,7 @@ def _avoid(
 def _give_way(
     pose: FloatArray,
     speed: FloatArray,
+    planned: FloatArray,
     rank: IntArray,
     horizon: float,
     separation: float,
@@ -477,7 +479,8 @@ def _give_way(
 ) -> None:  # pragma: no cover - compiled
     """Fish that would come closer than ``separation`` within ``horizon`` give way, in place.
 
-    For each pair, the closest approach at constant velocities over the horizon is found; if it
+    For each pair, the closest approach over the horizon is found at constant velocities (each
+    fish at the larger of its speed and its ``planned`` speed); if it
     is too close: going the same way, the fish behind slows to half the speed of the one ahead;
     meeting head on or crossing, the fish of lower priority (higher ``rank``: the leader has
     rank 0, followers rank by their place in single file) stops and turns away from the other,
@@ -491,10 +494,10 @@ def _give_way(
         for j in range(i + 1, n):
             rx, ry = pose[j, 0] - pose[i, 0], pose[j, 1] - pose[i, 1]
             # too far apart to meet within the horizon: nothing to do
-            if math.hypot(rx, ry) - (speed[i] + speed[j]) * horizon >= separation:
+            if math.hypot(rx, ry) - (planned[i] + planned[j]) * horizon >= separation:
                 continue
             cj, sj = cos[j], sin[j]
-            ux, uy = speed[j] * cj - speed[i] * ci, speed[j] * sj - speed[i] * si
+            ux, uy = planned[j] * cj - planned[i] * ci, planned[j] * sj - planned[i] * si
             u2 = ux * ux + uy * uy
             t = 0.0 if u2 < 1e-18 else min(max(-(rx * ux + ry * uy) / u2, 0.0), horizon)
             if math.hypot(rx + ux * t, ry + uy * t) >= separation:
@@ -512,11 +515,12 @@ def _give_way(
             c_low, s_low = (ci, si) if low == i else (cj, sj)
             c_high, s_high = (cj, sj) if low == i else (ci, si)
             dx, dy = pose[high, 0] - pose[low, 0], pose[high, 1] - pose[low, 1]
-            v[low] = 0.0
+            # it sidesteps at a crawl, turning hard away
+            v[low] = min(v[low], 0.25 * speed[high] + 0.25 * speed[low])
             side_low = 1.0 if c_low * dy - s_low * dx > 0 else -1.0  # the other on its left?
             side_high = 1.0 if -(c_high * dy - s_high * dx) > 0 else -1.0
-            w[low] = -side_low * 0.5 * max_turn
-            w[high] = -side_high * 0.25 * max_turn
+            w[low] = -side_low * max_turn
+            w[high] = -side_high * 0.5 * max_turn
             v[high] = min(v[high], 0.5 * speed[high] + 0.5 * v[high])
 
 
@@ -549,14 +553,14 @@ def _parking(
     fish: FishParams,
     distances: _Distances,
     keep: float,
+    spacing: float,
 ) -> FloatArray:
     """Where each follower waits at the start: its first slot if that water is clear, else the
     nearest clear point of a lattice around the start that keeps off the path and off the
     fish already placed (followers placed in their order in the school)."""
-    separation = 2 * fish.radius + 2 * (keep - fish.radius)
-    spacing = max(separation, 0.5 * fish.length)
-    reach = spacing * (4 + 2 * math.sqrt(len(slots)))
-    ticks = np.arange(-reach, reach + 1e-9, spacing)
+    separation = max(2 * fish.radius + 2 * (keep - fish.radius), spacing)
+    reach = separation * (4 + 2 * math.sqrt(len(slots)))
+    ticks = np.arange(-reach, reach + 1e-9, separation)
     gx, gy = np.meshgrid(ticks, ticks)
     lattice = path.points[0] + np.stack([gx.ravel(), gy.ravel()], axis=1)
     line = (
@@ -679,7 +683,9 @@ def simulate(
         )
 
     parking = (
-        _parking(path, slots_at(0.0)[0], rank, fish, distances, keep) if m else np.zeros((0, 2))
+        _parking(path, slots_at(0.0)[0], rank, fish, distances, keep, spacing)
+        if m
+        else np.zeros((0, 2))
     )
     pose = (
         _initial_poses(path, parking)
