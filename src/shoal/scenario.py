@@ -616,20 +616,27 @@ def _read_mission(table: _Table) -> Mission:
     return mission
 
 
+def _read_ant_parameters(table: _Table, default: ColonySettings | GridSettings) -> dict[str, Any]:
+    """The keys both colonies share: NC_max, alpha, beta, rho and Q (paper eq. 1-2)."""
+    return {
+        "iterations": table.integer("iterations", default.iterations, minimum=1),
+        "pheromone_weight": table.number("pheromone_weight", default.pheromone_weight, minimum=0.0),
+        "heuristic_weight": table.number("heuristic_weight", default.heuristic_weight, minimum=0.0),
+        "evaporation_rate": table.number(
+            "evaporation_rate", default.evaporation_rate, above=0.0, maximum=1.0
+        ),
+        "deposit": table.number("deposit", default.deposit, above=0.0),
+    }
+
+
 def _read_colony(table: _Table) -> ColonySettings:
     default = ColonySettings()
     colony = ColonySettings(
         ants=table.optional_integer("ants", minimum=1),
-        iterations=table.integer("iterations", default.iterations, minimum=1),
-        pheromone_weight=table.number("pheromone_weight", default.pheromone_weight, minimum=0.0),
-        heuristic_weight=table.number("heuristic_weight", default.heuristic_weight, minimum=0.0),
-        evaporation_rate=table.number(
-            "evaporation_rate", default.evaporation_rate, above=0.0, maximum=1.0
-        ),
-        deposit=table.number("deposit", default.deposit, above=0.0),
         local_search=cast(
             LocalSearch, table.choice("local_search", get_args(LocalSearch), default.local_search)
         ),
+        **_read_ant_parameters(table, default),
     )
     table.finish()
     return colony
@@ -640,14 +647,8 @@ def _read_grid(table: _Table) -> GridSettings:
     grid = GridSettings(
         resolution=table.optional_number("resolution", above=0.0),
         ants=table.integer("ants", default.ants, minimum=1),
-        iterations=table.integer("iterations", default.iterations, minimum=1),
-        pheromone_weight=table.number("pheromone_weight", default.pheromone_weight, minimum=0.0),
-        heuristic_weight=table.number("heuristic_weight", default.heuristic_weight, minimum=0.0),
-        evaporation_rate=table.number(
-            "evaporation_rate", default.evaporation_rate, above=0.0, maximum=1.0
-        ),
-        deposit=table.number("deposit", default.deposit, above=0.0),
         rule=cast(GridRule, table.choice("rule", get_args(GridRule), default.rule)),
+        **_read_ant_parameters(table, default),
     )
     table.finish()
     return grid

@@ -1,0 +1,57 @@
+"""Collision survey: every example, formation shape, school size and controller.
+
+Run by hand::
+
+    python benchmarks/bench_collisions.py [--shapes column wedge line diamond] [--sizes 2 5 10]
+
+Prints one Markdown row per example and shape: for each school size and controller, the
+number of collisions in the run (0 means the mission completed without touching anything;
+``t`` marks a timeout).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+import shoal
+from shoal.simulation import simulate
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--shapes", nargs="+", default=["column", "wedge", "line", "diamond"])
+    parser.add_argument("--sizes", nargs="+", type=int, default=[2, 5, 10])
+    args = parser.parse_args()
+    columns = [f"{n} fish {kind}" for n in args.sizes for kind in ("fuzzy", "l-psi")]
+    print("| example | shape | " + " | ".join(columns) + " |")
+    print("|---|---|" + "---|" * len(columns))
+    totals = dict.fromkeys(columns, 0)
+    runs = 0
+    for path in sorted(EXAMPLES.glob("*.toml")):
+        scenario = shoal.load_scenario(path)
+        tour = shoal.plan(scenario)
+        for shape in args.shapes:
+            cells = []
+            runs += 1
+            for n in args.sizes:
+                for kind in ("fuzzy", "l-psi"):
+                    variant = dataclasses.replace(
+                        scenario,
+                        formation=dataclasses.replace(scenario.formation, shape=shape,
+                                                      followers=n - 1),
+                        controller=dataclasses.replace(scenario.controller, kind=kind),
+                    )
+                    result = simulate(variant, tour)
+                    count = len(result.collisions)
+                    totals[f"{n} fish {kind}"] += count == 0 and result.status == "completed"
+                    cells.append(f"{count}{' t' if result.status == 'timeout' else ''}")
+            print(f"| {scenario.name} | {shape} | " + " | ".join(cells) + " |", flush=True)
+    print("| clean runs | | " + " | ".join(f"{totals[c]}/{runs}" for c in columns) + " |")
+
+
+if __name__ == "__main__":
+    main()
