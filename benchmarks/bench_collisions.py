@@ -41,8 +41,9 @@ def main() -> None:
                 for kind in ("fuzzy", "l-psi"):
                     variant = dataclasses.replace(
                         scenario,
-                        formation=dataclasses.replace(scenario.formation, shape=shape,
-                                                      followers=n - 1),
+                        formation=dataclasses.replace(
+                            scenario.formation, shape=shape, followers=n - 1
+                        ),
                         controller=dataclasses.replace(scenario.controller, kind=kind),
                     )
                     result = simulate(variant, tour)

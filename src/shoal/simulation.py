@@ -343,45 +343,58 @@ def _trail_slots(
     distances: _Distances,
     keep: float,
     safety: bool,
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Where each follower's controlled point should be: its slot laid along the leader's trail,
-    the heading of the trail there, and the arc length of the slot's foot on the trail.
+    spacing: float,
+    frame_heading: float | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Where each follower's controlled point should be, the way its slot moves, and the
+    virtual leader it keeps the slot from (points and headings).
 
-    A follower ``behind[k]`` behind the leader and ``beside[k]`` to its left (its slot in the
-    leader's frame) is placed ``behind[k]`` back along the planned path from the leader's
-    progress ``leader_arc`` and ``beside[k]`` along the path's left normal there: on a straight
-    stretch this is the slot itself; through a turn the formation bends with the path, and
-    through a hairpin the followers go round the target behind the leader instead of meeting it
-    head on. With ``safety``, a slot closer than ``keep`` to an obstacle or wall is squeezed
-    towards single file (``single_file[k]`` behind the leader on the path, which keeps the
-    path clearance): 3/4, 1/2, 1/4 of the way, then all the way.
+    A follower ``behind[k]`` behind the leader and ``beside[k]`` to its left has its slot:
+
+    * laid along the trail (``frame_heading`` None, for a column): ``behind[k]`` back along the
+      planned path from the leader's progress ``leader_arc``, ``beside[k]`` along the path's
+      left normal there; the column bends with the path and goes round each target behind the
+      leader instead of meeting it head on;
+    * rigid (other shapes): the slot in a frame at the leader's point of the path, turned to
+      ``frame_heading`` (which the caller turns slowly): the shape turns as one, so that the
+      followers never cross each other.
+
+    With ``safety``, a slot closer than ``keep`` to an obstacle or wall is squeezed towards
+    single file (``single_file[k]`` behind the leader on the path, which keeps the path
+    clearance): 3/4, 1/2, 1/4 of the way, then all the way. Each follower keeps its slot from a
+    virtual leader ``spacing`` ahead of the slot, along the way the slot moves.
     """
-    points, normals = path.frame(leader_arc - behind)
-    nominal = points + beside[:, None] * normals
-    headings = np.arctan2(-normals[:, 0], normals[:, 1])
-    feet = leader_arc - behind
-    if not safety:
-        return nominal, headings, feet
-    unsafe = distances(nominal)[0] < keep
-    if not unsafe.any():
-        return nominal, headings, feet
-    # squeeze the unsafe slots towards single file
-    k = np.flatnonzero(unsafe)
-    fractions = _FRACTIONS[1:]
-    back = fractions[:, None] * behind[None, k] + (1 - fractions[:, None]) * single_file[None, k]
-    points, normals = path.frame(leader_arc - back.ravel())
-    side = (fractions[:, None] * beside[None, k]).ravel()
-    candidates = (points + side[:, None] * normals).reshape(len(fractions), -1, 2)
-    candidate_headings = np.arctan2(-normals[:, 0], normals[:, 1]).reshape(len(fractions), -1)
-    gaps, _ = distances(candidates.reshape(-1, 2))
-    ok = gaps.reshape(len(fractions), -1) >= keep
-    ok[-1] = True
-    first = np.argmax(ok, axis=0)
-    columns = np.arange(len(k))
-    nominal[k] = candidates[first, columns]
-    headings[k] = candidate_headings[first, columns]
-    feet[k] = (leader_arc - back)[first, columns]
-    return nominal, headings, feet
+    trail_points, trail_normals = path.frame(leader_arc - single_file)
+    trail_headings = np.arctan2(-trail_normals[:, 0], trail_normals[:, 1])
+    if frame_heading is None:
+        points, normals = path.frame(leader_arc - behind)
+        nominal = points + beside[:, None] * normals
+        headings = np.arctan2(-normals[:, 0], normals[:, 1])
+    else:
+        c, s = math.cos(frame_heading), math.sin(frame_heading)
+        anchor = path.at(leader_arc)[0]
+        nominal = anchor + np.column_stack([-behind * c - beside * s, -behind * s + beside * c])
+        headings = np.full(len(behind), frame_heading)
+    slots, slot_headings = nominal, headings
+    if safety:
+        unsafe = distances(nominal)[0] < keep
+        if unsafe.any():
+            k = np.flatnonzero(unsafe)
+            fractions = _FRACTIONS[1:, None]
+            candidates = trail_points[k] + fractions[..., None] * (nominal[k] - trail_points[k])
+            gaps, _ = distances(candidates.reshape(-1, 2))
+            ok = gaps.reshape(len(fractions), -1) >= keep
+            ok[-1] = True
+            first = np.argmax(ok, axis=0)
+            slots = nominal.copy()
+            slot_headings = headings.copy()
+            slots[k] = candidates[first, np.arange(len(k))]
+            slot_headings[k] = np.where(fractions[first, 0] >= 0.5, headings[k], trail_headings[k])
+    if frame_heading is None:  # along the trail: the virtual leader swims the trail too
+        lead, lead_normals = path.frame(leader_arc - behind + spacing)
+        return slots, slot_headings, lead, np.arctan2(-lead_normals[:, 0], lead_normals[:, 1])
+    lead = slots + spacing * np.column_stack([np.cos(slot_headings), np.sin(slot_headings)])
+    return slots, slot_headings, lead, slot_headings
 
 
 def _avoid(
@@ -676,14 +689,30 @@ def simulate(
     spacing = float(np.min(formation.distance)) if m else 0.0
     previous_arc = 0.0
     previous_headings = np.zeros(m)
+    frame_heading = float(math.atan2(-path.back[1], -path.back[0]))
+    reach = float(np.max(np.hypot(behind, beside))) if m else 1.0
+    turn_limit = max(0.05, (fish.max_speed - fish.speed_gears[settings.leader_gear]) / reach)
 
-    def slots_at(arc: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    rigid = scenario.formation.shape != "column"
+
+    def slots_at(
+        arc: float, heading: float | None = None
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         return _trail_slots(
-            path, arc, behind, beside, single_file, distances, keep, settings.safety
+            path,
+            arc,
+            behind,
+            beside,
+            single_file,
+            distances,
+            keep,
+            settings.safety,
+            spacing,
+            heading if rigid else None,
         )
 
     parking = (
-        _parking(path, slots_at(0.0)[0], rank, fish, distances, keep, spacing)
+        _parking(path, slots_at(0.0, frame_heading)[0], rank, fish, distances, keep, spacing)
         if m
         else np.zeros((0, 2))
     )
@@ -756,13 +785,24 @@ def simulate(
             # Each follower keeps its slot behind a virtual leader that swims the leader's
             # trail one spacing ahead of the slot's foot (Desai's l-psi geometry, bent along
             # the path): no follower chases another's wobbles down the column.
-            slot_points, slot_headings, feet = slots_at(progress_arc)
+            # the rigid frame turns towards the path's heading at the leader, no faster than
+            # the outermost follower can swing round
+            _, normal = path.frame(np.array([progress_arc]))
+            wanted = math.atan2(-normal[0, 0], normal[0, 1])
+            frame_heading += float(
+                np.clip(
+                    _wrap_angle(np.array([wanted - frame_heading]))[0],
+                    -turn_limit * dt,
+                    turn_limit * dt,
+                )
+            )
+            slot_points, slot_headings, lead_points, lead_headings = slots_at(
+                progress_arc, frame_heading
+            )
             if settings.safety:
                 # a slot still in unsafe water (before the start, in a corner): wait parked
                 unsafe = distances(slot_points)[0] < keep
                 slot_points = np.where(unsafe[:, None], parking, slot_points)
-            lead_points, lead_normals = path.frame(feet + spacing)
-            lead_headings = np.arctan2(-lead_normals[:, 0], lead_normals[:, 1])
             lead_speed = min(max((progress_arc - previous_arc) / dt, 0.0), fish.max_speed)
             lead_turn = _wrap_angle(lead_headings - previous_headings) / dt if k else np.zeros(m)
             previous_arc, previous_headings = progress_arc, lead_headings
