@@ -241,7 +241,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="output folder (default: a fresh folder named shoal-paper-N)",
     )
     paper.add_argument(
-        "--frames", type=int, default=120, help="frames of formation.gif (default 120)"
+        "--frames", type=int, default=80, help="frames of formation.gif (default 80)"
     )
     paper.set_defaults(handler=_paper)
     return parser

@@ -104,7 +104,7 @@ def _fmt(value: float | None, digits: int = 3) -> str:
     return "n/a" if value is None else f"{value:.{digits}g}"
 
 
-def run_paper(out: Path, frames: int = 120, progress: Any = None) -> dict[str, Any]:
+def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, Any]:
     """Run the paper's experiment and the comparisons beyond it; write everything into ``out``.
 
     Returns the numbers of the report.

@@ -216,12 +216,12 @@ def plot_gears(
     return figure
 
 
-def animate(scenario: Scenario, plan: Plan, result: SimulationResult, frames: int = 120) -> Any:
+def animate(scenario: Scenario, plan: Plan, result: SimulationResult, frames: int = 80) -> Any:
     """An animation of the school swimming the mission (a matplotlib ``FuncAnimation``)."""
     from matplotlib.animation import FuncAnimation
     from matplotlib.patches import Circle as CirclePatch
 
-    figure, ax = _axes(None, (8.0, 5.0))
+    figure, ax = _axes(None, (7.0, 4.4))
     plot_map(scenario, ax)
     ax.plot(*plan.waypoints.T, linestyle="--", color="black", linewidth=0.8, zorder=3)
     n = result.poses.shape[1]

@@ -90,13 +90,13 @@ def save_figure(figure: Any, path: Path, dpi: int = 130) -> None:
     plt.close(figure)
 
 
-def save_animation(animation: Any, path: Path, fps: int = 15) -> None:
+def save_animation(animation: Any, path: Path, fps: int = 10) -> None:
     """Save a matplotlib animation as a GIF atomically (Pillow writer)."""
     import matplotlib.pyplot as plt
     from matplotlib.animation import PillowWriter
 
     with atomic_path(path) as temporary:
-        animation.save(temporary, writer=PillowWriter(fps=fps), dpi=80)
+        animation.save(temporary, writer=PillowWriter(fps=fps), dpi=72)
     plt.close(animation._fig)
 
 
