@@ -464,13 +464,28 @@ def _avoid(
         w = np.where(steer, turn, w)
         v = np.where(danger, np.minimum(v, slow * v), v)
     if n > 1:
+        # Twice: a fish slowed by the first pass (behind another, say) is seen at its new speed
+        # by the fish behind it in the second.
+        separation = 2 * fish.radius + (keep - fish.radius)
+        first_v, first_w = v.copy(), w.copy()
         _give_way(
             pose,
             speed,
-            np.maximum(speed, command_v),
+            np.maximum(speed, v),
             rank,
             horizon,
-            2 * fish.radius + (keep - fish.radius),
+            separation,
+            fish.max_turn_rate,
+            first_v,
+            first_w,
+        )
+        _give_way(
+            pose,
+            speed,
+            np.maximum(speed, first_v),
+            rank,
+            horizon,
+            separation,
             fish.max_turn_rate,
             v,
             w,
