@@ -29,7 +29,6 @@ __all__ = [
     "build_free_space",
     "inflate_obstacle",
     "path_clearance",
-    "point_clearances",
 ]
 
 Point2 = tuple[float, float]
@@ -74,13 +73,6 @@ def _outer_buffer(
     return geometry.buffer(radius * (1 + _SAFETY) + _SAFETY, quad_segs=quad_segs)
 
 
-def obstacle_geometry(obstacle: Obstacle) -> BaseGeometry:
-    """The obstacle's own shape: a point (with a radius kept aside) or a polygon."""
-    if isinstance(obstacle, Circle):
-        return Point(obstacle.center)
-    return ShapelyPolygon(obstacle.vertices)
-
-
 def inflate_obstacle(obstacle: Obstacle, clearance: float, segments: int = 32) -> BaseGeometry:
     """The region a point path must avoid to keep ``clearance`` from ``obstacle``.
 
@@ -98,24 +90,6 @@ def inflate_obstacle(obstacle: Obstacle, clearance: float, segments: int = 32) -
     if clearance <= 0.0:
         return polygon
     return _outer_buffer(polygon, clearance, segments, 2.0)
-
-
-def point_clearances(
-    points: NDArray[np.float64], obstacles: Sequence[Obstacle]
-) -> NDArray[np.float64]:
-    """Exact distance from each point to each obstacle, shape ``(n_points, n_obstacles)``.
-
-    Negative inside a circle (distance to the centre minus the radius), zero inside a polygon.
-    """
-    points = np.asarray(points, dtype=float).reshape(-1, 2)
-    out = np.empty((len(points), len(obstacles)))
-    shapely_points = shapely.points(points)
-    for j, obstacle in enumerate(obstacles):
-        if isinstance(obstacle, Circle):
-            out[:, j] = np.hypot(*(points - np.asarray(obstacle.center)).T) - obstacle.radius
-        else:
-            out[:, j] = shapely.distance(shapely_points, ShapelyPolygon(obstacle.vertices))
-    return out
 
 
 def path_clearance(

@@ -235,8 +235,3 @@ def create_fuzzy_controller(
         fish=fish,
         centimetres_per_unit=100.0 * metres_per_unit,
     )
-
-
-def gear_chatter(gears: np.ndarray) -> int:
-    """How often a gear sequence jumps by two or more between consecutive steps."""
-    return int(np.sum(np.abs(np.diff(np.asarray(gears), axis=0)) >= 2))
