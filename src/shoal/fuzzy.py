@@ -225,23 +225,32 @@ def defuzzify(universe: FloatArray, curve: FloatArray, method: Defuzzification) 
 @numba.njit(cache=True)
 def _infer_row(
     values: FloatArray,
-    low: FloatArray,
-    high: FloatArray,
-    kinds: NDArray[np.int64],
-    params: FloatArray,
-    antecedents: NDArray[np.int64],
-    consequents: NDArray[np.int64],
-    weights: FloatArray,
-    product: bool,
-    universe: FloatArray,
-    output_curves: FloatArray,
-    method: int,
+    tables: tuple[Any, ...],
     degrees: FloatArray,
     strength: FloatArray,
     active: NDArray[np.int64],
     curve: FloatArray,
 ) -> float:  # pragma: no cover - compiled
-    """Mamdani inference for one set of input ``values``; the last four are scratch space."""
+    """Mamdani inference for one set of input ``values``; the last four are scratch space.
+
+    ``tables`` = (low, high, kinds, params, antecedents, consequents, weights, product,
+    universe, output_curves, method): the input ranges, the input sets as (n_inputs, max_sets)
+    kinds and (n_inputs, max_sets, 4) parameters, the rules, and the output sets sampled on
+    ``universe`` as (n_output_sets, K).
+    """
+    (
+        low,
+        high,
+        kinds,
+        params,
+        antecedents,
+        consequents,
+        weights,
+        product,
+        universe,
+        output_curves,
+        method,
+    ) = tables
     n_inputs = values.shape[0]
     n_out, k = output_curves.shape
     for i in range(n_inputs):
@@ -282,98 +291,33 @@ def _infer_row(
 
 
 @numba.njit(cache=True)
-def _infer(
-    inputs: FloatArray,
-    low: FloatArray,
-    high: FloatArray,
-    kinds: NDArray[np.int64],
-    params: FloatArray,
-    antecedents: NDArray[np.int64],
-    consequents: NDArray[np.int64],
-    weights: FloatArray,
-    product: bool,
-    universe: FloatArray,
-    output_curves: FloatArray,
-    method: int,
-    out: FloatArray,
+def _infer_range(
+    inputs: FloatArray, tables: tuple[Any, ...], out: FloatArray, start: int, stop: int
 ) -> None:  # pragma: no cover - compiled
-    """Mamdani inference for a small batch, on one thread (see :func:`_infer_blocks`)."""
-    n, n_inputs = inputs.shape
+    """Rows ``start..stop`` of a batch, with their own scratch space."""
+    kinds, output_curves = tables[2], tables[9]
     n_out, k = output_curves.shape
-    degrees = np.zeros((n_inputs, kinds.shape[1]))
+    degrees = np.zeros((inputs.shape[1], kinds.shape[1]))
     strength = np.zeros(n_out)
     active = np.zeros(n_out, dtype=np.int64)
     curve = np.zeros(k)
-    for row in range(n):
-        out[row] = _infer_row(
-            inputs[row],
-            low,
-            high,
-            kinds,
-            params,
-            antecedents,
-            consequents,
-            weights,
-            product,
-            universe,
-            output_curves,
-            method,
-            degrees,
-            strength,
-            active,
-            curve,
-        )
+    for row in range(start, stop):
+        out[row] = _infer_row(inputs[row], tables, degrees, strength, active, curve)
+
+
+@numba.njit(cache=True)
+def _infer(inputs: FloatArray, tables: tuple[Any, ...], out: FloatArray) -> None:
+    """Mamdani inference for a small batch on one thread: ``inputs`` (N, n) -> ``out`` (N,)."""
+    _infer_range(inputs, tables, out, 0, inputs.shape[0])  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, parallel=True)
-def _infer_blocks(
-    inputs: FloatArray,
-    low: FloatArray,
-    high: FloatArray,
-    kinds: NDArray[np.int64],
-    params: FloatArray,
-    antecedents: NDArray[np.int64],
-    consequents: NDArray[np.int64],
-    weights: FloatArray,
-    product: bool,
-    universe: FloatArray,
-    output_curves: FloatArray,
-    method: int,
-    out: FloatArray,
-) -> None:  # pragma: no cover - compiled
-    """Mamdani inference for a batch: ``inputs`` (N, n_inputs) -> ``out`` (N,), in parallel
-    over blocks of rows.
-
-    ``kinds`` and ``params`` hold the input sets as (n_inputs, max_sets[, 4]); ``output_curves``
-    the output sets sampled on ``universe``, shape (n_output_sets, K).
-    """
-    n, n_inputs = inputs.shape
-    n_out, k = output_curves.shape
+def _infer_blocks(inputs: FloatArray, tables: tuple[Any, ...], out: FloatArray) -> None:
+    """The same for a large batch, in parallel over blocks of 512 rows."""
+    n = inputs.shape[0]  # pragma: no cover - compiled
     block = 512
     for b in numba.prange((n + block - 1) // block):
-        degrees = np.zeros((n_inputs, kinds.shape[1]))
-        strength = np.zeros(n_out)
-        active = np.zeros(n_out, dtype=np.int64)
-        curve = np.zeros(k)
-        for row in range(b * block, min(n, (b + 1) * block)):
-            out[row] = _infer_row(
-                inputs[row],
-                low,
-                high,
-                kinds,
-                params,
-                antecedents,
-                consequents,
-                weights,
-                product,
-                universe,
-                output_curves,
-                method,
-                degrees,
-                strength,
-                active,
-                curve,
-            )
+        _infer_range(inputs, tables, out, b * block, min(n, (b + 1) * block))
 
 
 def _scalar_function(arrays: tuple[Any, ...], n_inputs: int) -> object:
@@ -399,8 +343,7 @@ def _scalar_function(arrays: tuple[Any, ...], n_inputs: int) -> object:
     def evaluate(a: float, b: float) -> float:  # pragma: no cover - compiled
         values = np.empty(2)
         values[0], values[1] = a, b
-        return _infer_row(
-            values,
+        tables = (
             low,
             high,
             kinds,
@@ -412,6 +355,10 @@ def _scalar_function(arrays: tuple[Any, ...], n_inputs: int) -> object:
             universe,
             curves,
             method,
+        )
+        return _infer_row(
+            values,
+            tables,
             np.empty(shape),
             np.empty(n_out),
             np.empty(n_out, dtype=np.int64),
@@ -516,7 +463,7 @@ class MamdaniSystem:
         out = np.empty(len(x))
         # threads pay off only on large batches; a step of a simulation is a small one
         kernel = _infer_blocks if len(x) >= 4096 else _infer
-        kernel(x, *self._arrays(), out)  # type: ignore[call-arg, arg-type]
+        kernel(x, self._arrays(), out)
         return out
 
     def __call__(self, *values: float) -> float:
