@@ -320,42 +320,16 @@ def _infer_blocks(inputs: FloatArray, tables: tuple[Any, ...], out: FloatArray) 
         _infer_range(inputs, tables, out, b * block, min(n, (b + 1) * block))
 
 
-def _scalar_function(arrays: tuple[Any, ...], n_inputs: int) -> object:
+def _scalar_function(tables: tuple[Any, ...], n_inputs: int) -> object:
     """A compiled ``f(a, b)`` for a two-input system with its tables frozen in as constants:
     one call then costs little more than the inference itself."""
-    (
-        low,
-        high,
-        kinds,
-        params,
-        antecedents,
-        consequents,
-        weights,
-        product,
-        universe,
-        curves,
-        method,
-    ) = arrays
-    shape = (n_inputs, kinds.shape[1])
-    n_out, k = curves.shape
+    shape = (n_inputs, tables[2].shape[1])
+    n_out, k = tables[9].shape
 
     @numba.njit
     def evaluate(a: float, b: float) -> float:  # pragma: no cover - compiled
         values = np.empty(2)
         values[0], values[1] = a, b
-        tables = (
-            low,
-            high,
-            kinds,
-            params,
-            antecedents,
-            consequents,
-            weights,
-            product,
-            universe,
-            curves,
-            method,
-        )
         return _infer_row(
             values,
             tables,

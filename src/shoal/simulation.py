@@ -797,20 +797,15 @@ def simulate(
         command_w = np.empty(n)
         command_v[0], command_w[0] = lead_v, lead_w
         if m:
-            # Each follower keeps its slot behind a virtual leader that swims the leader's
-            # trail one spacing ahead of the slot's foot (Desai's l-psi geometry, bent along
-            # the path): no follower chases another's wobbles down the column.
-            # the rigid frame turns towards the path's heading at the leader, no faster than
-            # the outermost follower can swing round
-            _, normal = path.frame(np.array([progress_arc]))
-            wanted = math.atan2(-normal[0, 0], normal[0, 1])
-            frame_heading += float(
-                np.clip(
-                    _wrap_angle(np.array([wanted - frame_heading]))[0],
-                    -turn_limit * dt,
-                    turn_limit * dt,
-                )
-            )
+            # Each follower keeps its slot from a virtual leader (see _trail_slots): no
+            # follower chases another's wobbles down the school. A rigid frame turns towards
+            # the path's heading at the leader, no faster than the outermost follower can
+            # swing round.
+            if rigid:
+                _, normal = path.frame(np.array([progress_arc]))
+                wanted = math.atan2(-normal[0, 0], normal[0, 1])
+                turn_by = math.remainder(wanted - frame_heading, 2 * math.pi)
+                frame_heading += min(max(turn_by, -turn_limit * dt), turn_limit * dt)
             slot_points, slot_headings, lead_points, lead_headings = slots_at(
                 progress_arc, frame_heading
             )

@@ -59,9 +59,6 @@ __all__ = [
     "paper_speed_system",
 ]
 
-_INPUT_SETS = ("NB", "NS", "ZE", "PS", "PB")
-_SPEED_SETS = ("VS", "LS", "ME", "LF", "VF")
-_DIRECTION_SETS = ("LB", "LS", "ME", "RS", "RB")
 
 SPEED_RULES = """
 VS VS LS LS LS
@@ -103,6 +100,25 @@ def _rules(table: str, output_sets: tuple[str, ...]) -> tuple[Rule, ...]:
     )
 
 
+def _paper_system(
+    name: str,
+    inputs: tuple[tuple[str, tuple[float, ...]], tuple[str, tuple[float, ...]]],
+    output: FuzzyVariable,
+    table: str,
+    defuzzification: str,
+    resolution: int,
+) -> MamdaniSystem:
+    """One of the paper's two controllers: two ticked inputs, five output sets, 25 rules."""
+    return MamdaniSystem(
+        name=name,
+        inputs=tuple(_ticked_input(label, ticks) for label, ticks in inputs),
+        output=output,
+        rules=_rules(table, tuple(mf.name for mf in output.sets)),
+        defuzzification=defuzzification,  # type: ignore[arg-type]
+        resolution=resolution,
+    )
+
+
 def paper_speed_system(defuzzification: str = "mom", resolution: int = 101) -> MamdaniSystem:
     """The speed controller: (e_L [cm], de_L [cm/s]) -> speed gear V in [1, 15] (Table 1)."""
     output = FuzzyVariable(
@@ -116,17 +132,8 @@ def paper_speed_system(defuzzification: str = "mom", resolution: int = 101) -> M
             MembershipFunction("VF", "trimf", (11.5, 15.0, 15.0)),
         ),
     )
-    return MamdaniSystem(
-        name="speed",
-        inputs=(
-            _ticked_input("eL", (-30, -20, -10, 0, 10, 20, 30)),
-            _ticked_input("deL", (-6, -4, -2, 0, 2, 4, 6)),
-        ),
-        output=output,
-        rules=_rules(SPEED_RULES, _SPEED_SETS),
-        defuzzification=defuzzification,  # type: ignore[arg-type]
-        resolution=resolution,
-    )
+    inputs = (("eL", (-30, -20, -10, 0, 10, 20, 30)), ("deL", (-6, -4, -2, 0, 2, 4, 6)))
+    return _paper_system("speed", inputs, output, SPEED_RULES, defuzzification, resolution)
 
 
 def paper_direction_system(defuzzification: str = "mom", resolution: int = 101) -> MamdaniSystem:
@@ -143,17 +150,8 @@ def paper_direction_system(defuzzification: str = "mom", resolution: int = 101) 
             MembershipFunction("RB", "trapmf", (2.0, 4.0, 7.0, 7.0)),
         ),
     )
-    return MamdaniSystem(
-        name="direction",
-        inputs=(
-            _ticked_input("epsi", (-60, -15, -5, 0, 5, 15, 60)),
-            _ticked_input("depsi", (-15, -10, -5, 0, 5, 10, 15)),
-        ),
-        output=output,
-        rules=_rules(DIRECTION_RULES, _DIRECTION_SETS),
-        defuzzification=defuzzification,  # type: ignore[arg-type]
-        resolution=resolution,
-    )
+    inputs = (("epsi", (-60, -15, -5, 0, 5, 15, 60)), ("depsi", (-15, -10, -5, 0, 5, 10, 15)))
+    return _paper_system("direction", inputs, output, DIRECTION_RULES, defuzzification, resolution)
 
 
 @dataclass(frozen=True)
