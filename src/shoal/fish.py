@@ -124,14 +124,23 @@ def gears_to_command(
 
 
 @numba.njit(cache=True)
-def _nearest(values: FloatArray, table: FloatArray, out: IntArray) -> None:  # pragma: no cover
+def nearest_gear(value: float, table: FloatArray) -> int:  # pragma: no cover - compiled
+    """Index into ``table`` of the entry nearest to ``value`` (the first on a tie)."""
+    best = np.inf
+    found = 0
+    for g in range(table.shape[0]):
+        d = abs(value - table[g])
+        if d < best:
+            best = d
+            found = g
+    return found
+
+
+@numba.njit(cache=True)
+def nearest_gears(values: FloatArray, table: FloatArray, out: IntArray) -> None:  # pragma: no cover
+    """:func:`nearest_gear` of each of ``values``, into ``out``."""
     for i in range(values.shape[0]):
-        best = np.inf
-        for g in range(table.shape[0]):
-            d = abs(values[i] - table[g])
-            if d < best:
-                best = d
-                out[i] = g
+        out[i] = nearest_gear(values[i], table)
 
 
 def command_to_gears(
@@ -142,13 +151,13 @@ def command_to_gears(
     w = np.ascontiguousarray(turn_rate, dtype=float).ravel()
     speed_gear = np.empty(len(v), dtype=np.int64)
     direction_gear = np.empty(len(w), dtype=np.int64)
-    _nearest(v, fish.speed_table, speed_gear)
-    _nearest(w, fish.turn_table, direction_gear)
+    nearest_gears(v, fish.speed_table, speed_gear)
+    nearest_gears(w, fish.turn_table, direction_gear)
     return speed_gear, direction_gear - 7
 
 
 @numba.njit(cache=True)
-def _advance(
+def advance(
     pose: FloatArray,
     speed: FloatArray,
     turn_rate: FloatArray,
@@ -161,6 +170,8 @@ def _advance(
     new_speed: FloatArray,
     new_turn: FloatArray,
 ) -> None:  # pragma: no cover - compiled
+    """One step of the lags and the unicycle for commands already saturated (see :func:`step`);
+    ``speed_decay`` = exp(-dt / tau_v), ``turn_decay`` = exp(-dt / tau_w)."""
     for i in range(pose.shape[0]):
         v = speed_command[i] + (speed[i] - speed_command[i]) * speed_decay
         w = turn_command[i] + (turn_rate[i] - turn_command[i]) * turn_decay
@@ -177,7 +188,7 @@ def _advance(
         new_turn[i] = w
 
 
-def _decay(dt: float, time_constant: float) -> float:
+def decay(dt: float, time_constant: float) -> float:
     """exp(-dt / tau); a time constant of 0 means no lag."""
     return math.exp(-dt / time_constant) if time_constant > 0 else 0.0
 
@@ -203,14 +214,14 @@ def step(
     new_pose = np.empty_like(pose)
     new_speed = np.empty_like(speed)
     new_turn = np.empty_like(turn_rate)
-    _advance(
+    advance(
         pose,
         speed,
         turn_rate,
         v_c,
         w_c,
-        _decay(dt, fish.speed_time_constant),
-        _decay(dt, fish.turn_time_constant),
+        decay(dt, fish.speed_time_constant),
+        decay(dt, fish.turn_time_constant),
         dt,
         new_pose,
         new_speed,

@@ -25,32 +25,78 @@ References
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from ..fish import FishParams
 from ..scenario import ControllerSettings
-from . import Command, FloatArray, Observation, _wrap, relative_state
+from . import Command, FloatArray, Observation
 
 __all__ = ["LPsiController", "create_lpsi_controller", "lpsi_law"]
+
+
+@numba.njit(cache=True)
+def _lpsi(
+    pose: FloatArray,
+    reference_pose: FloatArray,
+    v_lead: FloatArray,
+    w_lead: FloatArray,
+    desired_distance: FloatArray,
+    desired_bearing: FloatArray,
+    distance_gain: float,
+    bearing_gain: float,
+    offset: float,
+    speed: FloatArray,
+    turn_rate: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    for k in range(pose.shape[0]):
+        cos_f, sin_f = math.cos(pose[k, 2]), math.sin(pose[k, 2])
+        cos_l, sin_l = math.cos(reference_pose[k, 2]), math.sin(reference_pose[k, 2])
+        px = pose[k, 0] + offset * cos_f - reference_pose[k, 0]
+        py = pose[k, 1] + offset * sin_f - reference_pose[k, 1]
+        distance = math.hypot(px, py)
+        # psi and gamma from the relative vector turned into the leader's and the follower's
+        # frames: cos(psi) = (P . e_L) / l, cos(gamma) = (P . e_f) / l, and so on
+        along_l, across_l = cos_l * px + sin_l * py, cos_l * py - sin_l * px
+        bearing = math.atan2(across_l, along_l)
+        if distance > 1e-12:
+            cos_b, sin_b = along_l / distance, across_l / distance
+            cos_g = (cos_f * px + sin_f * py) / distance
+            sin_g = (cos_f * py - sin_f * px) / distance
+        else:  # at the leader's point: psi = 0 by convention (atan2(0, 0))
+            gamma = reference_pose[k, 2] - pose[k, 2]
+            cos_b, sin_b, cos_g, sin_g = 1.0, 0.0, math.cos(gamma), math.sin(gamma)
+        error = desired_bearing[k] - bearing
+        error = math.pi - ((math.pi - error) % (2.0 * math.pi))
+        p = distance_gain * (desired_distance[k] - distance) + v_lead[k] * cos_b
+        q = bearing_gain * distance * error - v_lead[k] * sin_b + distance * w_lead[k]
+        speed[k] = p * cos_g - q * sin_g
+        turn_rate[k] = (p * sin_g + q * cos_g) / offset
 
 
 def lpsi_law(
     observation: Observation, distance_gain: float, bearing_gain: float, offset: float
 ) -> tuple[FloatArray, FloatArray]:
-    """The unsaturated (v_f, w_f) of every follower under the l-psi law."""
-    distance, bearing, gamma = relative_state(observation.pose, observation.reference_pose, offset)
-    v_lead = observation.reference_speed
-    w_lead = observation.reference_turn_rate
-    p = distance_gain * (observation.desired_distance - distance) + v_lead * np.cos(bearing)
-    q = (
-        bearing_gain * distance * _wrap(observation.desired_bearing - bearing)
-        - v_lead * np.sin(bearing)
-        + distance * w_lead
+    """The unsaturated (v_f, w_f) of every follower under the l-psi law (eq. 4, solved as in
+    the module docstring), with (l, psi, gamma) as :func:`~shoal.controllers.relative_state`."""
+    m = len(observation.pose)
+    speed, turn_rate = np.empty(m), np.empty(m)
+    _lpsi(
+        np.asarray(observation.pose, dtype=float),
+        np.asarray(observation.reference_pose, dtype=float),
+        np.asarray(observation.reference_speed, dtype=float),
+        np.asarray(observation.reference_turn_rate, dtype=float),
+        np.asarray(observation.desired_distance, dtype=float),
+        np.asarray(observation.desired_bearing, dtype=float),
+        distance_gain,
+        bearing_gain,
+        offset,
+        speed,
+        turn_rate,
     )
-    speed = p * np.cos(gamma) - q * np.sin(gamma)
-    turn_rate = (p * np.sin(gamma) + q * np.cos(gamma)) / offset
     return speed, turn_rate
 
 

@@ -1,0 +1,137 @@
+"""The leader's path as the school sees it: the plan's polyline by arc length.
+
+Before its start the path goes straight on along a direction ``back`` (where the followers line
+up behind the leader), and after its end it stays at the end. The compiled functions below read
+the path from its arrays (``points``, ``arc``, ``back``) so that the simulation's step kernels
+can call them; :class:`Trail` bundles the arrays with a few Python conveniences.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from .planning import Plan
+
+__all__ = ["Trail", "trail_frame", "trail_point", "trail_project"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+
+@numba.njit(cache=True)
+def trail_point(
+    points: FloatArray, arc: FloatArray, back: FloatArray, s: float
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """The point at arc length ``s`` (straight on along ``back`` before the start, clamped at
+    the end)."""
+    n = points.shape[0]
+    if s <= 0.0 or n == 1:
+        before = min(s, 0.0)
+        return points[0, 0] - before * back[0], points[0, 1] - before * back[1]
+    if s >= arc[n - 1]:
+        return points[n - 1, 0], points[n - 1, 1]
+    k = min(int(np.searchsorted(arc, s, side="right")) - 1, n - 2)
+    length = arc[k + 1] - arc[k]
+    t = (s - arc[k]) / length if length > 0 else 0.0
+    return (
+        points[k, 0] + t * (points[k + 1, 0] - points[k, 0]),
+        points[k, 1] + t * (points[k + 1, 1] - points[k, 1]),
+    )
+
+
+@numba.njit(cache=True)
+def trail_frame(
+    points: FloatArray, arc: FloatArray, back: FloatArray, delta: float, s: float
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """The point at arc length ``s`` and the path's heading there, from the chord between
+    ``s - delta`` and ``s + delta`` (a path's corners are turned smoothly over 2 delta)."""
+    x, y = trail_point(points, arc, back, s)
+    ax, ay = trail_point(points, arc, back, s + delta)
+    bx, by = trail_point(points, arc, back, s - delta)
+    return x, y, math.atan2(ay - by, ax - bx)
+
+
+@numba.njit(cache=True)
+def trail_project(
+    points: FloatArray, arc: FloatArray, x: float, y: float, near: float, window: float
+) -> float:  # pragma: no cover - compiled
+    """Arc length of the point of the path nearest to (x, y) within [near, near + window]."""
+    n = points.shape[0]
+    if n < 2:
+        return near
+    lo = max(0, int(np.searchsorted(arc, near, side="right")) - 1)
+    hi = min(n - 1, int(np.searchsorted(arc, near + window)) + 1)
+    best = np.inf
+    found = near
+    for k in range(lo, hi):
+        dx, dy = points[k + 1, 0] - points[k, 0], points[k + 1, 1] - points[k, 1]
+        length2 = max(dx * dx + dy * dy, 1e-300)
+        t = min(max(((x - points[k, 0]) * dx + (y - points[k, 1]) * dy) / length2, 0.0), 1.0)
+        d = math.hypot(points[k, 0] + t * dx - x, points[k, 1] + t * dy - y)
+        if d < best:
+            best = d
+            found = arc[k] + t * math.sqrt(length2)
+    return found
+
+
+@dataclass(frozen=True)
+class Trail:
+    """The plan's polyline with arc length, extended behind its start along ``back``.
+
+    Attributes
+    ----------
+    points : (P, 2)
+        The plan's waypoints.
+    arc : (P,)
+        Arc length at each waypoint.
+    visit_index : (V,)
+        Row of ``points`` of each point of the order after the start, and ``visit_arc`` its arc
+        length.
+    back : (2,)
+        Unit vector: before the start the path goes straight on this way.
+    delta : float
+        Half the chord :func:`trail_frame` takes headings from.
+    """
+
+    points: FloatArray
+    arc: FloatArray
+    visit_index: IntArray
+    visit_arc: FloatArray
+    back: FloatArray
+    delta: float
+
+    @classmethod
+    def from_plan(cls, plan: Plan, back: FloatArray | None = None) -> Trail:
+        points = np.ascontiguousarray(plan.waypoints, dtype=float).reshape(-1, 2)
+        arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+        visits = np.asarray(plan.visits[1:], dtype=np.int64)
+        if back is None:
+            back = np.array([-1.0, 0.0])
+            if len(points) > 1:
+                d = points[1] - points[0]
+                back = -d / max(float(np.hypot(*d)), 1e-12)
+        delta = 0.25 * max(float(arc[-1]), 1e-9) / len(points)
+        return cls(points, arc, visits, arc[visits], np.asarray(back, dtype=float), delta)
+
+    @property
+    def length(self) -> float:
+        return float(self.arc[-1])
+
+    @property
+    def start_heading(self) -> float:
+        """The heading of the path's first segment (of -back for a single point)."""
+        if len(self.points) > 1:
+            d = self.points[1] - self.points[0]
+            return math.atan2(d[1], d[0])
+        return math.atan2(-self.back[1], -self.back[0])
+
+    def point(self, s: float) -> FloatArray:
+        return np.array(trail_point(self.points, self.arc, self.back, s))
+
+    def heading(self, s: float) -> float:
+        return trail_frame(self.points, self.arc, self.back, self.delta, s)[2]
