@@ -99,33 +99,45 @@ def _lead(
     points: FloatArray,
     arc: FloatArray,
     back: FloatArray,
+    targets: FloatArray,
+    next_target: int,
+    target_radius: float,
+    target_arc: FloatArray,
     progress_arc: float,
-    limit: float,
     lookahead: float,
     cruise: float,
     max_turn: float,
-) -> tuple[float, float, float]:  # pragma: no cover - compiled
-    """The leader's progress along the path and its command (v, w), by pure pursuit.
+) -> tuple[int, float, float, float]:  # pragma: no cover - compiled
+    """The leader's next target, its progress along the path and its command (v, w).
 
-    Its progress is the arc length of the nearest point of the path within ``2 lookahead`` of
-    the last, never past ``limit`` (the next target); it aims ``lookahead`` further on (no
-    further than ``limit``) along the arc through that point tangent to its heading, at
-    ``cruise`` speed, slowing to turn when the aim is far off the bow (``w`` = 2 v sin(alpha) /
-    distance; beyond 90 degrees it turns at ``max_turn`` at a fifth of cruise).
+    Targets count in order once the leader is within ``target_radius`` of them. Its progress is
+    the arc length of the nearest point of the path within ``2 lookahead`` of the last, never
+    past the next target; it aims ``lookahead`` further on (no further than that target) by
+    pure pursuit: along the arc through the aim tangent to its heading, at ``cruise`` speed,
+    slowing to turn when the aim is far off the bow (``w = 2 v sin(alpha) / distance``; beyond
+    90 degrees it turns at ``max_turn`` at a fifth of cruise). Once every target is reached
+    the command is (0, 0).
     """
     x, y, heading = pose[0], pose[1], pose[2]
+    while next_target < targets.shape[0] and (
+        math.hypot(x - targets[next_target, 0], y - targets[next_target, 1]) <= target_radius
+    ):
+        next_target += 1
+    if next_target == targets.shape[0]:
+        return next_target, progress_arc, 0.0, 0.0
+    limit = target_arc[next_target]
     progress_arc = min(trail_project(points, arc, x, y, progress_arc, 2 * lookahead + 1e-9), limit)
     aim_x, aim_y = trail_point(points, arc, back, min(progress_arc + lookahead, limit))
     dx, dy = aim_x - x, aim_y - y
     distance = math.hypot(dx, dy)
     if distance < 1e-12:
-        return progress_arc, 0.0, 0.0
+        return next_target, progress_arc, 0.0, 0.0
     alpha = math.atan2(dy, dx) - heading
     alpha = math.pi - ((math.pi - alpha) % (2.0 * math.pi))
     if abs(alpha) >= 0.5 * math.pi:
-        return progress_arc, 0.2 * cruise, max_turn if alpha > 0 else -max_turn
+        return next_target, progress_arc, 0.2 * cruise, max_turn if alpha > 0 else -max_turn
     speed = cruise * max(0.2, math.cos(alpha))
-    return progress_arc, speed, 2.0 * speed * math.sin(alpha) / distance
+    return next_target, progress_arc, speed, 2.0 * speed * math.sin(alpha) / distance
 
 
 @numba.njit(cache=True)
@@ -511,18 +523,29 @@ def simulate(
             order,
             axis,
         )
-        for i, which in hit_obstacle[:n_hits]:
-            collisions.append((t, int(i), world.describe(int(which))))
-        for i, j in hit_pair[:n_pairs]:
-            collisions.append((t, int(i), f"fish {int(j)}"))
+        if n_hits or n_pairs:
+            for i, which in hit_obstacle[:n_hits]:
+                collisions.append((t, int(i), world.describe(int(which))))
+            for i, j in hit_pair[:n_pairs]:
+                collisions.append((t, int(i), f"fish {int(j)}"))
 
         # the leader: targets in order, then pure pursuit along the path
-        while next_target < len(targets) and (
-            math.hypot(pose[0, 0] - targets[next_target, 0], pose[0, 1] - targets[next_target, 1])
-            <= target_radius
-        ):
-            target_times[next_target] = t
-            next_target += 1
+        reached, progress_arc, command_v[0], command_w[0] = _lead(
+            pose[0],
+            points,
+            arc,
+            back,
+            targets,
+            next_target,
+            target_radius,
+            trail.visit_arc,
+            progress_arc,
+            lookahead,
+            cruise,
+            fish.max_turn_rate,
+        )
+        target_times[next_target:reached] = t
+        next_target = reached
         if next_target == len(targets):
             status = "completed"
             if k and m:  # the last record keeps the slots of the step before
@@ -530,17 +553,6 @@ def simulate(
                 wanted_distance[k] = wanted_distance[k - 1]
                 wanted_bearing[k] = wanted_bearing[k - 1]
             break
-        progress_arc, command_v[0], command_w[0] = _lead(
-            pose[0],
-            points,
-            arc,
-            back,
-            progress_arc,
-            trail.visit_arc[next_target],
-            lookahead,
-            cruise,
-            fish.max_turn_rate,
-        )
         if progress is not None and progress_arc / max(trail.length, 1e-12) - reported >= 0.01:
             reported = progress_arc / max(trail.length, 1e-12)
             progress(reported)
