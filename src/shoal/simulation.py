@@ -36,7 +36,7 @@ from .obstacles import ObstacleArrays
 from .planning import Plan
 from .safety import avoid, contacts, school_slots
 from .scenario import Scenario
-from .trail import Trail, trail_frame, trail_point, trail_project
+from .trail import Trail, followers_trail, trail_frame, trail_point, trail_project
 
 __all__ = ["SimulationResult", "obstacle_distances", "simulate"]
 
@@ -151,7 +151,10 @@ def _formation_step(
     edge_owner: IntArray,
     bounds: FloatArray,
     leader_arc: float,
-    leader_speed: float,
+    leader_breaks: FloatArray,
+    follower_breaks: FloatArray,
+    progress: FloatArray,
+    max_speed: float,
     frame: FloatArray,
     frame_turn: float,
     rigid: bool,
@@ -174,13 +177,20 @@ def _formation_step(
     desired_bearing: FloatArray,
 ) -> None:  # pragma: no cover - compiled
     """This step's slots (:func:`~shoal.safety.school_slots`) and what the controllers see of
-    them: each slot as (l_d, psi_d) from its virtual leader, and that leader's speed (the
-    leader's, ``leader_speed``) and turn rate (from its heading the step before, kept in
-    ``previous_headings``). A rigid frame (``frame[0]``, its heading) first turns towards the
-    path's heading at the leader, by at most ``frame_turn``: no faster than the outermost
-    follower can swing round."""
+    them: each slot as (l_d, psi_d) from its virtual leader, and that leader's speed and turn
+    rate (from the step before: the followers' progress in ``progress[0]``, the virtual
+    leaders' headings in ``previous_headings``; both updated in place).
+
+    ``points``, ``arc``, ``back``, ``delta`` are the followers' trail (see
+    :func:`~shoal.trail.followers_trail`); the leader's progress ``leader_arc`` maps to theirs
+    through the breakpoints ``leader_breaks`` -> ``follower_breaks``. A rigid frame
+    (``frame[0]``, its heading) first turns towards the trail's heading there, by at most
+    ``frame_turn``: no faster than the outermost follower can swing round."""
+    followers_arc = np.interp(leader_arc, leader_breaks, follower_breaks)
+    leader_speed = min(max((followers_arc - progress[0]) / dt, 0.0), max_speed)
+    progress[0] = followers_arc
     if rigid:
-        wanted = trail_frame(points, arc, back, delta, leader_arc)[2]
+        wanted = trail_frame(points, arc, back, delta, followers_arc)[2]
         turn_by = wanted - frame[0]
         turn_by = math.pi - ((math.pi - turn_by) % (2 * math.pi))
         frame[0] += min(max(turn_by, -frame_turn), frame_turn)
@@ -193,7 +203,7 @@ def _formation_step(
         edges,
         edge_owner,
         bounds,
-        leader_arc,
+        followers_arc,
         frame[0],
         rigid,
         behind,
@@ -445,6 +455,15 @@ def simulate(
         decay(dt, fish.turn_time_constant),
     )
 
+    # the followers' trail: the leader's with its hairpins cut where the way in and the way
+    # out would pass within two separations of each other
+    separation = fish.radius + keep
+    follow, leader_breaks, follower_breaks = followers_trail(
+        trail,
+        2.0 * separation,
+        float(np.max(single_file, initial=0.0)) + 4.0 * separation,
+        lambda line: world.gaps(line)[0] >= keep,
+    )
     slot = np.zeros((m, 2))
     slot_heading = np.zeros(m)
     parking = np.zeros((m, 2))
@@ -490,7 +509,8 @@ def simulate(
     target_times = np.full(len(trail.visit_arc), np.nan)
     targets = trail.points[trail.visit_index]
     next_target = 0
-    progress_arc = previous_arc = 0.0
+    progress_arc = 0.0
+    followers_progress = np.zeros(1)
     touching_obstacle = np.zeros(n, dtype=bool)
     touching_fish = np.zeros((n, n), dtype=np.int8)
     touching_pairs = np.full((n * n, 2), -1, dtype=np.int64)
@@ -561,19 +581,20 @@ def simulate(
         if m:
             # Each follower keeps its slot from a virtual leader (see school_slots): no
             # follower chases another's wobbles down the school.
-            leader_speed = min(max((progress_arc - previous_arc) / dt, 0.0), fish.max_speed)
-            previous_arc = progress_arc
             _formation_step(
-                points,
-                arc,
-                back,
-                trail.delta,
+                follow.points,
+                follow.arc,
+                follow.back,
+                follow.delta,
                 circles,
                 edges,
                 edge_owner,
                 bounds,
                 progress_arc,
-                leader_speed,
+                leader_breaks,
+                follower_breaks,
+                followers_progress,
+                fish.max_speed,
                 frame,
                 turn_limit * dt,
                 rigid,

@@ -9,15 +9,17 @@ can call them; :class:`Trail` bundles the arrays with a few Python conveniences.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numba
 import numpy as np
+import scipy.spatial
 from numpy.typing import NDArray
 
 from .planning import Plan
 
-__all__ = ["Trail", "trail_frame", "trail_point", "trail_project"]
+__all__ = ["Trail", "followers_trail", "trail_frame", "trail_point", "trail_project"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -135,3 +137,78 @@ class Trail:
 
     def heading(self, s: float) -> float:
         return trail_frame(self.points, self.arc, self.back, self.delta, s)[2]
+
+
+def followers_trail(
+    trail: Trail,
+    width: float,
+    window: float,
+    is_clear: Callable[[FloatArray], NDArray[np.bool_]],
+) -> tuple[Trail, FloatArray, FloatArray]:
+    """The trail the followers lay their slots on: the leader's, with its hairpins cut.
+
+    Where the path comes back within ``width`` of itself after a detour (a hairpin at a target,
+    an out-and-back), fish on the way in and fish on the way out would meet: a leader on its
+    way back meets the followers still on their way in. The followers need not visit the
+    targets, so their trail takes the chord instead, from the first point of the way in that
+    is within ``width`` of the way out to the furthest point of the way out still within
+    ``width`` of it. Only detours shorter than ``window`` (the length of the school along the
+    trail and a little more: longer ones are never occupied at both ends at once) and longer
+    than twice their chord are cut, and only where the chord is clear (``is_clear`` of points
+    along it).
+
+    Returns the followers' trail and the map from the leader's arc length to theirs, as
+    breakpoints (leader's, followers') of a piecewise linear function: while the leader swims
+    a cut detour, the followers' progress crawls along the chord.
+    """
+    step = width / 4.0
+    arcs = np.arange(0.0, trail.length + step, step)
+    arcs[-1] = min(arcs[-1], trail.length)
+    samples = np.array([trail_point(trail.points, trail.arc, trail.back, s) for s in arcs])
+    pairs = scipy.spatial.cKDTree(samples).query_pairs(width, output_type="ndarray")
+    if len(pairs):
+        gap = arcs[pairs[:, 1]] - arcs[pairs[:, 0]]
+        chord = np.hypot(*(samples[pairs[:, 1]] - samples[pairs[:, 0]]).T)
+        pairs = pairs[(gap <= window) & (gap > 2.0 * np.maximum(chord, width))]
+    cuts: list[tuple[float, float]] = []
+    position = 0
+    for i in np.unique(pairs[:, 0]) if len(pairs) else []:
+        if i < position:
+            continue
+        for j in sorted(pairs[pairs[:, 0] == i, 1], reverse=True):
+            line = samples[i] + np.linspace(0.0, 1.0, 16)[:, None] * (samples[j] - samples[i])
+            if np.all(is_clear(line)):
+                cuts.append((float(arcs[i]), float(arcs[j])))
+                position = j
+                break
+    if not cuts:
+        identity = np.array([0.0, max(trail.length, 1e-9)])
+        return trail, identity, identity
+    vertices = [trail.points[0]]
+    leader_breaks, follower_breaks = [0.0], [0.0]
+    done = 0.0  # leader's arc up to which the followers' trail is built
+    for start, end in cuts:
+        inside = (trail.arc > done) & (trail.arc < start)
+        vertices.extend(trail.points[inside])
+        a, b = trail.point(start), trail.point(end)
+        vertices.extend([a, b])
+        followers_start = follower_breaks[-1] + (start - leader_breaks[-1])
+        leader_breaks.extend([start, end])
+        follower_breaks.extend([followers_start, followers_start + float(np.hypot(*(b - a)))])
+        done = end
+    vertices.extend(trail.points[trail.arc > done])
+    leader_breaks.append(trail.length)
+    follower_breaks.append(follower_breaks[-1] + trail.length - done)
+    points = np.asarray(vertices, dtype=float)
+    keep = np.concatenate([[True], np.hypot(*np.diff(points, axis=0).T) > 1e-12])
+    points = points[keep]
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+    cut = Trail(
+        points=points,
+        arc=arc,
+        visit_index=np.zeros(0, dtype=np.int64),
+        visit_arc=np.zeros(0),
+        back=trail.back,
+        delta=trail.delta,
+    )
+    return cut, np.asarray(leader_breaks), np.asarray(follower_breaks)
