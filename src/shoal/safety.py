@@ -154,6 +154,7 @@ def avoid(
     radius: float,
     keep: float,
     horizon: float,
+    brake_time: float,
     max_speed: float,
     max_turn: float,
     rank: IntArray,
@@ -220,6 +221,7 @@ def avoid(
             planned,
             rank,
             horizon,
+            brake_time,
             separation,
             max_turn,
             order,
@@ -239,6 +241,7 @@ def avoid(
             planned,
             rank,
             horizon,
+            brake_time,
             separation,
             max_turn,
             order,
@@ -257,6 +260,7 @@ def give_way(
     planned: FloatArray,
     rank: IntArray,
     horizon: float,
+    brake_time: float,
     separation: float,
     max_turn: float,
     order: IntArray,
@@ -266,9 +270,12 @@ def give_way(
 ) -> None:  # pragma: no cover - compiled
     """Fish that would come closer than ``separation`` within ``horizon`` give way, in place.
 
-    For each pair, the closest approach over the horizon is found at constant velocities (each
-    fish at its ``planned`` speed); if it is too close: going the same way, the fish behind
-    slows to half the speed of the one ahead; meeting head on or crossing, the fish of lower
+    Going the same way in the same lane (within ``separation`` sideways), the fish behind keeps
+    a time gap: no faster than the one ahead plus its gap beyond ``separation`` over
+    ``brake_time`` (its speed lag: what it covers while slowing down). For each pair, the
+    closest approach over the horizon is found at constant velocities (each fish at its
+    ``planned`` speed); if it is too close: going the same way, the fish behind slows to half
+    the speed of the one ahead; meeting head on or crossing, the fish of lower
     priority (higher ``rank``: the leader has rank 0, followers rank by their place in single
     file) crawls and turns hard away from the other, which bears away and eases its speed.
     ``cos``, ``sin``: of the headings; ``order``, ``axis``: see :func:`sweep_order` (pairs are
@@ -292,6 +299,17 @@ def give_way(
             if rx * rx + ry * ry >= reach * reach:
                 continue
             cj, sj = cos[j], sin[j]
+            if ci * cj + si * sj > 0.5:
+                # same way, one behind the other in the same lane: the one behind keeps a time
+                # gap, no faster than the one ahead plus what it can still close in a lag
+                ahead = rx * ci + ry * si
+                if ahead > 0 and abs(ry * ci - rx * si) < separation:
+                    limit = speed[j] * (ci * cj + si * sj) + (ahead - separation) / brake_time
+                    v[i] = min(v[i], max(limit, 0.0))
+                behind = -(rx * cj + ry * sj)
+                if behind > 0 and abs(ry * cj - rx * sj) < separation:
+                    limit = speed[i] * (ci * cj + si * sj) + (behind - separation) / brake_time
+                    v[j] = min(v[j], max(limit, 0.0))
             ux, uy = planned[j] * cj - planned[i] * ci, planned[j] * sj - planned[i] * si
             u2 = ux * ux + uy * uy
             t = 0.0 if u2 < 1e-18 else min(max(-(rx * ux + ry * uy) / u2, 0.0), horizon)

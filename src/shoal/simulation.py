@@ -322,6 +322,7 @@ def _drive(
     radius: float,
     keep: float,
     horizon: float,
+    brake_time: float,
     rank: IntArray,
     order: IntArray,
     axis: IntArray,
@@ -356,6 +357,7 @@ def _drive(
             radius,
             keep,
             horizon,
+            brake_time,
             max_speed,
             max_turn,
             rank,
@@ -461,7 +463,7 @@ def simulate(
     follow, leader_breaks, follower_breaks = followers_trail(
         trail,
         2.0 * separation,
-        float(np.max(single_file, initial=0.0)) + 4.0 * separation,
+        float(np.max(single_file, initial=0.0)) + 8.0 * separation,
         lambda line: world.gaps(line)[0] >= keep,
     )
     slot = np.zeros((m, 2))
@@ -650,6 +652,7 @@ def simulate(
             fish.radius,
             keep,
             horizon,
+            max(fish.speed_time_constant, dt),
             rank,
             order,
             axis,
