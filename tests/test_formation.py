@@ -304,3 +304,120 @@ def test_shoal_run_on_every_example_has_no_collision(path, tmp_path):
     ]
     for name in ["trajectory.png", "errors.png", "gears.png"]:
         assert (tmp_path / name).stat().st_size > 10_000
+
+
+# --- safety: hairpins, time gaps, contacts ------------------------------------------------------
+
+
+def _trail(points, back=(-1.0, 0.0)):
+    from shoal.trail import Trail
+
+    tour = plan_from_waypoints(_open_water("l-psi"), np.asarray(points, dtype=float))
+    return Trail.from_plan(tour, np.asarray(back))
+
+
+def test_followers_trail_cuts_a_hairpin_where_the_legs_are_one_width_apart():
+    from shoal.trail import followers_trail
+
+    trail = _trail([[0.0, 0.0], [10.0, 0.0], [0.0, 1.0]])  # a hairpin at (10, 0)
+    width = 0.5
+    cut, leader_arc, follower_arc = followers_trail(
+        trail, width, 30.0, lambda p: np.ones(len(p), bool)
+    )
+    # the legs are x sin(phi) apart at x from the apex: the followers turn back where that is
+    # the width (to within the sampling step, width / 4), and cross over on a chord <= width
+    sin_phi = 1.0 / math.hypot(10.0, 1.0)
+    deepest = float(np.max(cut.points[:, 0]))
+    assert deepest == pytest.approx(10.0 - width / sin_phi, abs=width / 4 / sin_phi + 1e-9)
+    assert np.max(np.hypot(*np.diff(cut.points, axis=0).T)) <= 10.0
+    # the arc map is monotone and runs end to end
+    assert np.all(np.diff(leader_arc) >= 0) and np.all(np.diff(follower_arc) >= 0)
+    assert leader_arc[-1] == pytest.approx(trail.length)
+    assert follower_arc[-1] == pytest.approx(cut.length)
+
+
+def test_followers_trail_leaves_a_straight_path_and_long_loops_alone():
+    from shoal.trail import followers_trail
+
+    always = lambda p: np.ones(len(p), bool)  # noqa: E731
+    straight = _trail([[0.0, 0.0], [10.0, 0.0]])
+    assert followers_trail(straight, 0.5, 30.0, always)[0] is straight
+    # a loop back to near its start, longer than the window: never occupied at both ends at
+    # once; and its right-angled corners are no hairpins
+    loop = _trail([[0.0, 0.0], [10.0, 0.0], [10.0, 5.0], [0.0, 5.0], [0.0, 0.3]])
+    assert followers_trail(loop, 0.5, 20.0, always)[0] is loop
+    # a hairpin whose chord would cross an obstacle
+    hairpin = _trail([[0.0, 0.0], [10.0, 0.0], [0.0, 1.0]])
+    assert followers_trail(hairpin, 0.5, 30.0, lambda p: np.zeros(len(p), bool))[0] is hairpin
+
+
+def test_the_fish_behind_keeps_a_time_gap_of_one_speed_lag():
+    from shoal.safety import give_way
+
+    # fish 1 half a metre behind fish 0, in its lane, faster (a 1 s horizon: the closest
+    # approach rule stays out of it)
+    pose = np.array([[2.0, 0.0, 0.0], [1.5, 0.05, 0.0]])
+    speed = np.array([0.1, 0.3])
+    v, w = speed.copy(), np.zeros(2)
+    separation, brake = 0.3, 1.5
+    cos, sin = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+    order = np.array([1, 0])
+    give_way(
+        pose, cos, sin, speed, speed, np.array([0, 1]), 1.0, brake, separation, 0.75, order, 0, v, w
+    )
+    assert v[0] == 0.1  # the one ahead is not held back
+    assert v[1] == pytest.approx(0.1 + (0.5 - separation) / brake)  # 0.233 < 0.3
+    # further back: the limit (0.1 + 0.6 / 1.5 = 0.5) does not bite
+    pose[1, 0] = 1.1
+    v = speed.copy()
+    give_way(
+        pose, cos, sin, speed, speed, np.array([0, 1]), 1.0, brake, separation, 0.75, order, 0, v, w
+    )
+    assert v[1] == 0.3
+
+
+def test_a_long_contact_counts_once_and_a_new_one_again():
+    from shoal.safety import contacts
+
+    n = 3
+    touching_obstacle = np.zeros(n, bool)
+    touching_fish = np.zeros((n, n), np.int8)
+    touching_pairs = np.full((n * n, 2), -1, np.int64)
+    hit_obstacle = np.zeros((n, 2), np.int64)
+    hit_pair = np.zeros((n * n, 2), np.int64)
+    order, axis = np.arange(n), np.zeros(1, np.int64)
+    world = (np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(0, np.int64), np.array([-9.0, -9, 9, 9]))
+    counts = []
+    for gap in [1.0, 0.15, 0.15, 0.12, 1.0, 0.19]:  # radius 0.1: touching at <= 0.2
+        pose = np.array([[0.0, 0.0, 0.0], [gap, 0.0, 0.0], [5.0, 5.0, 0.0]])
+        counts.append(
+            contacts(
+                pose,
+                0.1,
+                *world,
+                touching_obstacle,
+                touching_fish,
+                touching_pairs,
+                hit_obstacle,
+                hit_pair,
+                order,
+                axis,
+            )[1]
+        )
+    assert counts == [0, 1, 0, 0, 0, 1]
+    assert tuple(hit_pair[0]) == (0, 1)
+
+
+@pytest.mark.parametrize("followers", [4, 9])
+def test_paper_column_of_5_and_10_lpsi_has_no_collision(followers):
+    scenario = shoal.load_scenario(EXAMPLES / "paper_2013.toml")
+    scenario = dataclasses.replace(
+        scenario,
+        formation=dataclasses.replace(scenario.formation, followers=followers),
+        controller=dataclasses.replace(scenario.controller, kind="l-psi"),
+    )
+    result = simulate(scenario, shoal.plan(scenario))
+    assert result.status == "completed" and result.collisions == []
+    metrics = evaluate(result, scenario)
+    separation = metrics.min_fish_separation  # between centres
+    assert separation is not None and separation > 2 * result.fish.radius
