@@ -463,7 +463,7 @@ def simulate(
     follow, leader_breaks, follower_breaks = followers_trail(
         trail,
         2.0 * separation,
-        float(np.max(single_file, initial=0.0)) + 8.0 * separation,
+        2.0 * float(np.max(single_file, initial=0.0)) + 4.0 * separation,
         lambda line: world.gaps(line)[0] >= keep,
     )
     slot = np.zeros((m, 2))
