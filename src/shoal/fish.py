@@ -26,6 +26,7 @@ __all__ = [
     "gears_to_command",
     "pku_fish",
     "step",
+    "wrap",
     "wrap_angle",
 ]
 
@@ -116,6 +117,12 @@ def wrap_angle(angle: FloatArray | float) -> FloatArray:
     return np.asarray(wrapped)
 
 
+@numba.njit(cache=True)
+def wrap(angle: float) -> float:  # pragma: no cover - compiled
+    """One angle wrapped to (-pi, pi], for compiled code (:func:`wrap_angle` for arrays)."""
+    return math.pi - ((math.pi - angle) % (2.0 * math.pi))
+
+
 def gears_to_command(
     speed_gear: IntArray, direction_gear: IntArray, fish: FishParams
 ) -> tuple[FloatArray, FloatArray]:
@@ -183,7 +190,7 @@ def advance(
         new_pose[i, 0] = pose[i, 0] + dt * v_mid * math.cos(heading_mid)
         new_pose[i, 1] = pose[i, 1] + dt * v_mid * math.sin(heading_mid)
         heading = pose[i, 2] + dt * w_mid
-        new_pose[i, 2] = math.pi - ((math.pi - heading) % (2.0 * math.pi))
+        new_pose[i, 2] = wrap(heading)
         new_speed[i] = v
         new_turn[i] = w
 

@@ -19,6 +19,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from .fish import wrap
 from .obstacles import point_gap
 from .trail import trail_frame, trail_point
 
@@ -29,11 +30,6 @@ IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
 _SQUEEZE = (0.75, 0.5, 0.25)  # fractions of the way from the trail to the nominal slot
-
-
-@numba.njit(cache=True)
-def _wrap(angle: float) -> float:  # pragma: no cover - compiled
-    return math.pi - ((math.pi - angle) % (2.0 * math.pi))
 
 
 @numba.njit(cache=True)
@@ -202,10 +198,10 @@ def avoid(
         intended = heading + min(max(w[i], -0.5 * math.pi), 0.5 * math.pi)
         if math.cos(intended - away) < 0.0:  # towards the obstacle: steer
             left, right = away + 0.5 * math.pi, away - 0.5 * math.pi
-            wanted = left if abs(_wrap(left - intended)) < abs(_wrap(right - intended)) else right
+            wanted = left if abs(wrap(left - intended)) < abs(wrap(right - intended)) else right
             if gap_here < radius + 0.5 * (keep - radius):
                 wanted = away
-            w[i] = min(max(2.0 * _wrap(wanted - heading), -max_turn), max_turn)
+            w[i] = min(max(2.0 * wrap(wanted - heading), -max_turn), max_turn)
         if gap_ahead <= gap_here:  # not already swimming away: slow down
             v[i] = min(v[i], v[i] * min(max(gap_ahead / keep, 0.0), 1.0))
     if n > 1:

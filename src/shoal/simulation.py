@@ -30,7 +30,7 @@ import shapely
 from numpy.typing import NDArray
 
 from .controllers import CONTROLLERS, Controller, Observation
-from .fish import FishParams, advance, decay, nearest_gear
+from .fish import FishParams, advance, decay, nearest_gear, wrap
 from .formation import Formation
 from .obstacles import ObstacleArrays
 from .planning import Plan
@@ -133,7 +133,7 @@ def _lead(
     if distance < 1e-12:
         return next_target, progress_arc, 0.0, 0.0
     alpha = math.atan2(dy, dx) - heading
-    alpha = math.pi - ((math.pi - alpha) % (2.0 * math.pi))
+    alpha = wrap(alpha)
     if abs(alpha) >= 0.5 * math.pi:
         return next_target, progress_arc, 0.2 * cruise, max_turn if alpha > 0 else -max_turn
     speed = cruise * max(0.2, math.cos(alpha))
@@ -191,8 +191,7 @@ def _formation_step(
     progress[0] = followers_arc
     if rigid:
         wanted = trail_frame(points, arc, back, delta, followers_arc)[2]
-        turn_by = wanted - frame[0]
-        turn_by = math.pi - ((math.pi - turn_by) % (2 * math.pi))
+        turn_by = wrap(wanted - frame[0])
         frame[0] += min(max(turn_by, -frame_turn), frame_turn)
     school_slots(
         points,
@@ -223,7 +222,7 @@ def _formation_step(
         desired_distance[k] = max(math.hypot(dx, dy), 1e-9)
         desired_bearing[k] = math.atan2(dy, dx) - reference[k, 2]
         turned = reference[k, 2] - previous_headings[k]
-        reference_turn[k] = 0.0 if first else (math.pi - ((math.pi - turned) % (2 * math.pi))) / dt
+        reference_turn[k] = 0.0 if first else wrap(turned) / dt
         previous_headings[k] = reference[k, 2]
         reference_speed[k] = leader_speed
 

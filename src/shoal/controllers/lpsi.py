@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from ..fish import FishParams
+from ..fish import FishParams, wrap
 from ..scenario import ControllerSettings
 from . import Command, FloatArray, Observation
 
@@ -69,8 +69,7 @@ def _lpsi(
         else:  # at the leader's point: psi = 0 by convention (atan2(0, 0))
             gamma = reference_pose[k, 2] - pose[k, 2]
             cos_b, sin_b, cos_g, sin_g = 1.0, 0.0, math.cos(gamma), math.sin(gamma)
-        error = desired_bearing[k] - bearing
-        error = math.pi - ((math.pi - error) % (2.0 * math.pi))
+        error = wrap(desired_bearing[k] - bearing)
         p = distance_gain * (desired_distance[k] - distance) + v_lead[k] * cos_b
         q = bearing_gain * distance * error - v_lead[k] * sin_b + distance * w_lead[k]
         speed[k] = p * cos_g - q * sin_g
