@@ -329,8 +329,10 @@ def test_followers_trail_cuts_a_hairpin_where_the_legs_are_one_width_apart():
     sin_phi = 1.0 / math.hypot(10.0, 1.0)
     deepest = float(np.max(cut.points[:, 0]))
     assert deepest == pytest.approx(10.0 - width / sin_phi, abs=width / 4 / sin_phi + 1e-9)
-    turn = int(np.argmax(cut.points[:, 0]))  # the chord runs from there to the way out
-    assert np.hypot(*(cut.points[turn + 1] - cut.points[turn])) <= width
+    segments = np.hypot(*np.diff(cut.points, axis=0).T)
+    chord = int(np.argmin(segments))  # from the way in to the way out, at the deepest point
+    assert segments[chord] <= width
+    assert min(cut.points[chord, 0], cut.points[chord + 1, 0]) > deepest - width
     # the arc map is monotone and runs end to end
     assert np.all(np.diff(leader_arc) >= 0) and np.all(np.diff(follower_arc) >= 0)
     assert leader_arc[-1] == pytest.approx(trail.length)
