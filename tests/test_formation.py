@@ -424,3 +424,37 @@ def test_paper_column_of_5_and_10_lpsi_has_no_collision(followers):
     metrics = evaluate(result, scenario)
     separation = metrics.min_fish_separation  # between centres
     assert separation is not None and separation > 2 * result.fish.radius
+
+
+def test_a_stopped_fish_facing_a_wall_may_crawl_towards_the_safe_water_ahead():
+    from shoal.safety import avoid
+
+    world = (np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(0, np.int64), np.array([-9.0, -9, 1, 9]))
+    pose = np.array([[0.5, 0.0, 0.0]])  # heading for the wall at x = 1
+
+    def commanded_after_avoid(speed):
+        v, w = np.array([0.5]), np.zeros(1)
+        # radius 0.1, keep 0.15, horizon 2 s, top speed 0.3: probes 0.15, 0.3 and 0.6 ahead
+        avoid(
+            pose,
+            np.array([speed]),
+            np.zeros(1),
+            v,
+            w,
+            *world,
+            0.1,
+            0.15,
+            2.0,
+            1.5,
+            0.3,
+            0.75,
+            np.zeros(1, np.int64),
+            np.zeros(1, np.int64),
+            0,
+        )
+        return v[0]
+
+    # the last probe is past the wall: safe water for 0.6 - 0.15 = 0.45 ahead, crossed in no
+    # less than the horizon: 0.225; a fish still under way is stopped instead
+    assert commanded_after_avoid(0.0) == pytest.approx(0.45 / 2.0)
+    assert commanded_after_avoid(0.2) == 0.0

@@ -166,7 +166,10 @@ def avoid(
     ``keep`` to an obstacle or wall (or the fish itself is), the fish turns towards the tangent
     of the obstacle's distance field nearer to where it means to go (straight away from it once
     closer than halfway between its radius and ``keep``), unless it already means to go away,
-    and its speed is cut in proportion to the gap ahead. Between fish, see :func:`give_way`,
+    and its speed is cut in proportion to the gap ahead. A fish nearly stopped (under a quarter
+    of ``max_speed``) may still crawl into the water its probes found safe, no faster than it
+    would cross it in the horizon: it turns and gets going instead of waiting in front of the
+    obstacle for ever. Between fish, see :func:`give_way`,
     applied twice, so that a fish slowed by the first pass (behind another, say) is seen at its
     new speed by the fish behind it in the second. ``order`` and ``axis``: see
     :func:`sweep_order`.
@@ -182,11 +185,14 @@ def avoid(
             continue
         gap_ahead = np.inf
         ahead_x, ahead_y = x, y
+        free = reach * horizon  # how far ahead the water is safe
         for fraction in (0.25, 0.5, 1.0):
             t = fraction * horizon
             mid = heading + 0.5 * turn_rate[i] * t
             px, py = x + reach * t * math.cos(mid), y + reach * t * math.sin(mid)
             gap = point_gap(px, py, circles, edges, edge_owner, bounds)[0]
+            if gap < keep and free == reach * horizon:
+                free = reach * t - reach * 0.25 * horizon
             if gap < gap_ahead:
                 gap_ahead, ahead_x, ahead_y = gap, px, py
         if gap_ahead >= keep and gap_here >= keep:
@@ -203,7 +209,9 @@ def avoid(
                 wanted = away
             w[i] = min(max(2.0 * wrap(wanted - heading), -max_turn), max_turn)
         if gap_ahead <= gap_here:  # not already swimming away: slow down
-            v[i] = min(v[i], v[i] * min(max(gap_ahead / keep, 0.0), 1.0))
+            slowed = v[i] * min(max(gap_ahead / keep, 0.0), 1.0)
+            crawl = free / horizon if speed[i] < 0.25 * max_speed else 0.0
+            v[i] = min(v[i], max(slowed, crawl))
     if n > 1:
         separation = 2 * radius + (keep - radius)
         # each fish at the larger of its speed and its command, no faster than it can swim
