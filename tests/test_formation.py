@@ -458,3 +458,32 @@ def test_a_stopped_fish_facing_a_wall_may_crawl_towards_the_safe_water_ahead():
     # less than the horizon: 0.225; a fish still under way is stopped instead
     assert commanded_after_avoid(0.0) == pytest.approx(0.45 / 2.0)
     assert commanded_after_avoid(0.2) == 0.0
+
+
+def test_a_fish_too_close_to_a_wall_stops_and_turns_the_way_away_from_it():
+    from shoal.safety import avoid
+
+    world = (np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(0, np.int64), np.array([-9.0, -9, 1, 9]))
+    # 0.12 from the wall at x = 1 (radius 0.05, keep 0.15), heading a little east of south,
+    # and its controller asks for a left turn: that would sweep the bow across the wall
+    pose = np.array([[0.88, 0.0, math.radians(-80.0)]])
+    v, w = np.array([0.2]), np.array([0.75])
+    avoid(
+        pose,
+        np.array([0.1]),
+        np.zeros(1),
+        v,
+        w,
+        *world,
+        0.05,
+        0.15,
+        2.0,
+        1.5,
+        0.3,
+        0.75,
+        np.zeros(1, np.int64),
+        np.zeros(1, np.int64),
+        0,
+    )
+    assert v[0] == 0.0  # heading in: stop
+    assert w[0] < 0.0  # and turn right, through south to west, not left through east

@@ -166,7 +166,9 @@ def avoid(
     ``keep`` to an obstacle or wall (or the fish itself is), the fish turns towards the tangent
     of the obstacle's distance field nearer to where it means to go (straight away from it once
     closer than halfway between its radius and ``keep``), unless it already means to go away,
-    and its speed is cut in proportion to the gap ahead. A fish nearly stopped (under a quarter
+    turning the way that does not sweep its bow across the obstacle; its speed is cut in
+    proportion to the gap ahead, and to nothing if it is itself closer than ``keep`` and
+    heading in (the way out is then measured where it is). A fish nearly stopped (under a quarter
     of ``max_speed``) may still crawl into the water its probes found safe, no faster than it
     would cross it in the horizon: it turns and gets going instead of waiting in front of the
     obstacle for ever. Between fish, see :func:`give_way`,
@@ -197,9 +199,14 @@ def avoid(
                 gap_ahead, ahead_x, ahead_y = gap, px, py
         if gap_ahead >= keep and gap_here >= keep:
             continue
-        gap_x = point_gap(ahead_x + step, ahead_y, circles, edges, edge_owner, bounds)[0]
-        gap_y = point_gap(ahead_x, ahead_y + step, circles, edges, edge_owner, bounds)[0]
-        away = math.atan2(gap_y - gap_ahead, gap_x - gap_ahead)
+        # the way out of the obstacle's reach: the gradient of its distance where it is nearest
+        # (here if the fish is already too close, else at the worst probe ahead)
+        near_x, near_y, near_gap = (
+            (x, y, gap_here) if gap_here < keep else (ahead_x, ahead_y, gap_ahead)
+        )
+        gap_x = point_gap(near_x + step, near_y, circles, edges, edge_owner, bounds)[0]
+        gap_y = point_gap(near_x, near_y + step, circles, edges, edge_owner, bounds)[0]
+        away = math.atan2(gap_y - near_gap, gap_x - near_gap)
         # where the fish means to go: its heading turned by a second of its commanded rate
         intended = heading + min(max(w[i], -0.5 * math.pi), 0.5 * math.pi)
         if math.cos(intended - away) < 0.0:  # towards the obstacle: steer
@@ -207,8 +214,15 @@ def avoid(
             wanted = left if abs(wrap(left - intended)) < abs(wrap(right - intended)) else right
             if gap_here < radius + 0.5 * (keep - radius):
                 wanted = away
-            w[i] = min(max(2.0 * wrap(wanted - heading), -max_turn), max_turn)
-        if gap_ahead <= gap_here:  # not already swimming away: slow down
+            # turn the way that does not sweep the bow across the obstacle
+            turn = wrap(wanted - heading)
+            into = wrap(away + math.pi - heading)
+            if turn * into > 0 and abs(into) < abs(turn):
+                turn -= math.copysign(2.0 * math.pi, turn)
+            w[i] = min(max(2.0 * turn, -max_turn), max_turn)
+        if gap_here < keep and math.cos(heading - away) < 0.0:  # too close, heading in: stop
+            v[i] = 0.0
+        elif gap_ahead <= gap_here:  # not already swimming away: slow down
             slowed = v[i] * min(max(gap_ahead / keep, 0.0), 1.0)
             crawl = free / horizon if speed[i] < 0.25 * max_speed else 0.0
             v[i] = min(v[i], max(slowed, crawl))
