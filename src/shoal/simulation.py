@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from .controllers import CONTROLLERS, Controller, Observation
 from .fish import FishParams, advance, decay, nearest_gear, wrap
 from .formation import Formation
+from .guard import BRAKING_SAMPLES, braking_profile, guard
 from .obstacles import ObstacleArrays
 from .planning import Plan
 from .safety import avoid, contacts, school_slots
@@ -68,6 +69,8 @@ class SimulationResult:
         When the leader passed each point of the plan's order after the start (NaN if never).
     formation : Formation
     fish : FishParams
+    guarded : int
+        How many commands the guard replaced (:mod:`shoal.guard`), over all fish and steps.
     """
 
     times: FloatArray
@@ -84,6 +87,7 @@ class SimulationResult:
     target_times: FloatArray
     formation: Formation
     fish: FishParams
+    guarded: int = 0
 
 
 def obstacle_distances(scenario: Scenario, points: FloatArray) -> FloatArray:
@@ -330,16 +334,26 @@ def _drive(
     speed_decay: float,
     turn_decay: float,
     dt: float,
+    by_rank: IntArray,
+    speed_time_constant: float,
+    turn_time_constant: float,
+    profile: FloatArray,
+    plans: FloatArray,
+    travel: FloatArray,
+    left: FloatArray,
+    planned: NDArray[np.bool_],
     new_pose: FloatArray,
     new_speed: FloatArray,
     new_turn: FloatArray,
-) -> None:  # pragma: no cover - compiled
+) -> int:  # pragma: no cover - compiled
     """From the commands ``v``, ``w`` of every fish (row 0 the leader) to the next state.
 
     The safety layer (:func:`~shoal.safety.avoid`) first, if on; then the gears (the nearest to
     each command, unless the controller chose them and no safety action changed its command);
     a gear-driven fish is then commanded exactly its gears' (v, w); finally the commands are
-    saturated and the fish model advanced (:func:`~shoal.fish.advance`).
+    saturated, the guard (:func:`~shoal.guard.guard`, if the safety layer is on) replaces
+    any whose braking plan is not clear, and the fish model is advanced
+    (:func:`~shoal.fish.advance`). Returns how many commands the guard replaced.
     """
     original_v, original_w = v.copy(), w.copy()
     if safety:
@@ -373,9 +387,42 @@ def _drive(
             v[i], w[i] = speed_table[gear_v[i]], turn_table[gear_p[i] + 7]
         v[i] = min(max(v[i], 0.0), max_speed)
         w[i] = min(max(w[i], -max_turn), max_turn)
+    replaced = 0
+    if safety:
+        replaced = guard(
+            pose,
+            speed,
+            turn_rate,
+            v,
+            w,
+            gear_v,
+            gear_p,
+            gear_drive,
+            speed_table,
+            turn_table,
+            circles,
+            edges,
+            edge_owner,
+            bounds,
+            radius,
+            by_rank,
+            order,
+            axis[0],
+            speed_decay,
+            turn_decay,
+            dt,
+            speed_time_constant,
+            turn_time_constant,
+            profile,
+            plans,
+            travel,
+            left,
+            planned,
+        )
     advance(
         pose, speed, turn_rate, v, w, speed_decay, turn_decay, dt, new_pose, new_speed, new_turn
     )
+    return replaced
 
 
 def simulate(
@@ -503,6 +550,14 @@ def simulate(
     order = np.arange(n)  # the fish sorted for sweep-and-prune pair tests, along ``axis``
     axis = np.zeros(1, dtype=np.int64)
     command_v, command_w = np.empty(n), np.empty(n)
+    # the guard's order of priority and work space (see shoal.guard)
+    by_rank = np.argsort(rank, kind="stable").astype(np.int64)
+    profile = braking_profile(fish.speed_time_constant, fish.turn_time_constant)
+    plans = np.zeros((n, BRAKING_SAMPLES + 2, 2))
+    plan_travel = np.zeros((n, BRAKING_SAMPLES + 2))
+    plan_left = np.zeros(n)
+    planned = np.zeros(n, dtype=bool)
+    guarded = 0
     lead_speed = np.zeros(m)
     lead_turn = np.zeros(m)
     previous_headings = np.zeros(m)
@@ -631,7 +686,7 @@ def simulate(
             if command.speed_gear is not None and command.direction_gear is not None:
                 gear_v[1:], gear_p[1:] = command.speed_gear, command.direction_gear
                 gears_chosen = True
-        _drive(
+        guarded += _drive(
             pose,
             speed,
             turn,
@@ -660,6 +715,14 @@ def simulate(
             speed_decay,
             turn_decay,
             dt,
+            by_rank,
+            fish.speed_time_constant,
+            fish.turn_time_constant,
+            profile,
+            plans,
+            plan_travel,
+            plan_left,
+            planned,
             poses[k + 1],
             speeds[k + 1],
             turns[k + 1],
@@ -685,4 +748,5 @@ def simulate(
         target_times=target_times,
         formation=formation,
         fish=fish,
+        guarded=guarded,
     )

@@ -1,0 +1,330 @@
+"""The guard: no command is sent that would leave a fish unable to stop before touching anything.
+
+A fish cannot stop at once: its speed follows the command with a lag ``tau_v``, so from speed
+``v`` it still swims ``v tau_v`` after being told to stop. The reactive layer
+(:func:`shoal.safety.avoid`) steers and slows the fish early, but it only looks a fixed
+horizon ahead along straight probes. The guard is the last check before the fish move, and it
+can prove what it allows, in the manner of safety filters with a backup manoeuvre (inevitable
+collision states, Fraichard & Asama 2004):
+
+* every fish's *braking plan* for a command is one step of that command, then speed and
+  direction gears 0 (its speed and yaw rate decay freely) for ever after;
+* taking the fish in order of priority (the leader first, then the followers by their place in
+  single file), each fish's command is allowed only if its braking plan keeps clear of every
+  obstacle and wall, of the plans already allowed this step, and of the braking plans, started
+  now, of the fish still to come; else it tries the same turn at half speed, then creeping
+  (speed gear 1) with the same turn, then creeping with a hard turn (the side with more room),
+  then speed 0 with the same turn, then both gears 0; if none is clear it takes the one that
+  keeps furthest from trouble. Creeping rather than stopping lets a fish boxed in by others
+  turn and work its way out into open water instead of waiting for ever.
+
+By induction this never fails: both gears 0 now continue the plan allowed the step before,
+which was clear of everything then known; so, from a start where no fish touches anything and
+every fish is at rest, no fish ever touches an obstacle, a wall or another fish (up to the
+tolerances below). A test drives whole schools with random commands to check it.
+
+Plans are sampled at the same times for every fish: now, after the step, then at ``K`` times
+during the braking that split its distance into equal parts (the last at ``4 tau_v``; what is
+left, ``e^-4`` of it, is added at the end as a disc). Between samples the clearance is bounded
+from the samples: two fish ``D_a`` and ``D_b`` apart at the ends of an interval in which they
+swim ``s_i`` and ``s_j`` are never closer than ``(D_a + D_b - s_i - s_j) / 2`` in it (and a fish
+``g_a``, ``g_b`` from an obstacle never closer than ``(g_a + g_b - s) / 2``).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from .obstacles import point_gap
+
+__all__ = ["BRAKING_SAMPLES", "braking_profile", "guard"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+BRAKING_SAMPLES = 8  # samples of the braking part of a plan
+_BRAKING_SPAN = 4.0  # the last sample, in speed time constants
+_OPTIONS = 7  # the command, half speed, three creeps, stop turning, stop
+_STOP_TURNING, _STOP = 5, 6
+_TOLERANCE = 0.02  # of the radius: the samples' own error is far below it
+
+
+def braking_profile(speed_time_constant: float, turn_time_constant: float) -> FloatArray:
+    """Per braking interval k = 1..K: the fraction of ``v tau_v`` swum in it, and the fraction
+    of ``w tau_w`` turned from the end of the step to the middle of its distance (rows 0, 1);
+    row 2, column 0: the fraction of ``v tau_v`` left after the last sample."""
+    left = math.exp(-_BRAKING_SPAN)
+    fraction = (1.0 - left) / BRAKING_SAMPLES
+    speed_left = 1.0 - fraction * np.arange(BRAKING_SAMPLES + 1)  # e^(-t_k / tau_v)
+    middle = 0.5 * (speed_left[:-1] + speed_left[1:])
+    profile = np.zeros((3, BRAKING_SAMPLES))
+    profile[0] = fraction
+    # w decays as (e^(-t / tau_v)) ** (tau_v / tau_w); at once if tau_w = 0
+    ratio = speed_time_constant / turn_time_constant if turn_time_constant > 0 else np.inf
+    profile[1] = 1.0 - middle**ratio
+    profile[2, 0] = left
+    return profile
+
+
+@numba.njit(cache=True)
+def _plan(
+    x: float,
+    y: float,
+    heading: float,
+    speed: float,
+    turn_rate: float,
+    v: float,
+    w: float,
+    speed_decay: float,
+    turn_decay: float,
+    dt: float,
+    speed_time_constant: float,
+    turn_time_constant: float,
+    profile: FloatArray,
+    points: FloatArray,
+    travel: FloatArray,
+) -> float:  # pragma: no cover - compiled
+    """The braking plan of one fish for the command (v, w): its samples into ``points``
+    (K + 2, 2), what it swims between them into ``travel`` (K + 2; entry q for the interval
+    ending at sample q). Returns what it swims after the last sample. The step is the fish
+    model's own (:func:`shoal.fish.advance`)."""
+    points[0, 0], points[0, 1] = x, y
+    v1 = v + (speed - v) * speed_decay
+    w1 = w + (turn_rate - w) * turn_decay
+    mean_turn = 0.5 * (turn_rate + w1)
+    step = dt * 0.5 * (speed + v1)
+    middle = heading + 0.5 * dt * mean_turn
+    x += step * math.cos(middle)
+    y += step * math.sin(middle)
+    heading += dt * mean_turn
+    points[1, 0], points[1, 1] = x, y
+    travel[1] = step
+    swing = w1 * turn_time_constant
+    # the whole distance braking swims, as the fish model's steps add it up:
+    # sum of dt (v_k + v_k+1) / 2 with v_k = v1 a^k, i.e. v1 (dt / 2) (1 + a) / (1 - a)
+    reach = v1 * 0.5 * dt * (1.0 + speed_decay) / (1.0 - speed_decay)
+    for k in range(profile.shape[1]):
+        along = heading + swing * profile[1, k]
+        d = reach * profile[0, k]
+        x += d * math.cos(along)
+        y += d * math.sin(along)
+        points[k + 2, 0], points[k + 2, 1] = x, y
+        travel[k + 2] = d
+    return float(reach * profile[2, 0])
+
+
+@numba.njit(cache=True)
+def _obstacle_margin(
+    points: FloatArray,
+    travel: FloatArray,
+    left: float,
+    radius: float,
+    circles: FloatArray,
+    edges: FloatArray,
+    edge_owner: IntArray,
+    bounds: FloatArray,
+) -> float:  # pragma: no cover - compiled
+    """The least clearance beyond ``radius`` of a plan from obstacles and walls, bounded
+    between samples (positive: clear)."""
+    worst = np.inf
+    before = point_gap(points[0, 0], points[0, 1], circles, edges, edge_owner, bounds)[0]
+    for q in range(1, points.shape[0]):
+        gap = point_gap(points[q, 0], points[q, 1], circles, edges, edge_owner, bounds)[0]
+        worst = min(worst, 0.5 * (before + gap - travel[q]) - radius)
+        before = gap
+    return min(worst, before - left - radius)
+
+
+@numba.njit(cache=True)
+def _pair_margin(
+    points_i: FloatArray,
+    travel_i: FloatArray,
+    left_i: float,
+    points_j: FloatArray,
+    travel_j: FloatArray,
+    left_j: float,
+    contact: float,
+) -> float:  # pragma: no cover - compiled
+    """The least distance beyond ``contact`` between two plans at the same times, bounded
+    between samples (positive: clear)."""
+    worst = np.inf
+    before = math.hypot(points_i[0, 0] - points_j[0, 0], points_i[0, 1] - points_j[0, 1])
+    for q in range(1, points_i.shape[0]):
+        gap = math.hypot(points_i[q, 0] - points_j[q, 0], points_i[q, 1] - points_j[q, 1])
+        worst = min(worst, 0.5 * (before + gap - travel_i[q] - travel_j[q]) - contact)
+        before = gap
+    return min(worst, before - left_i - left_j - contact)
+
+
+@numba.njit(cache=True)
+def guard(
+    pose: FloatArray,
+    speed: FloatArray,
+    turn_rate: FloatArray,
+    v: FloatArray,
+    w: FloatArray,
+    gear_v: IntArray,
+    gear_p: IntArray,
+    gear_drive: bool,
+    speed_table: FloatArray,
+    turn_table: FloatArray,
+    circles: FloatArray,
+    edges: FloatArray,
+    edge_owner: IntArray,
+    bounds: FloatArray,
+    radius: float,
+    by_rank: IntArray,
+    order: IntArray,
+    axis: int,
+    speed_decay: float,
+    turn_decay: float,
+    dt: float,
+    speed_time_constant: float,
+    turn_time_constant: float,
+    profile: FloatArray,
+    plans: FloatArray,
+    travel: FloatArray,
+    left: FloatArray,
+    planned: NDArray[np.bool_],
+) -> int:  # pragma: no cover - compiled
+    """Replace, in place, every command (``v``, ``w`` and, for a gear-driven fish, its gears
+    ``gear_v``, ``gear_p``) whose braking plan is not clear (see the module). Commands are
+    already saturated. ``by_rank``: the fish in order of priority; ``order``, ``axis``: the
+    fish sorted along that axis (:func:`shoal.safety.sweep_order`); ``profile``: from
+    :func:`braking_profile`; ``plans`` (n, K + 2, 2), ``travel`` (n, K + 2), ``left`` (n,),
+    ``planned`` (n,): work space. Returns how many commands were replaced."""
+    n = pose.shape[0]
+    contact = 2.0 * radius * (1.0 + _TOLERANCE)
+    clear_of = radius * (1.0 + _TOLERANCE)
+    place = np.empty(n, np.int64)  # where each fish is in ``order``
+    for a in range(n):
+        place[order[a]] = a
+    # how far any fish may go under any plan: one step at the largest of its speed, its
+    # command and creeping, then its braking
+    reach = np.empty(n)
+    for i in range(n):
+        reach[i] = max(speed[i], v[i], speed_table[1]) * (dt + speed_time_constant)
+    farthest = reach.max()
+    planned[:] = False
+    candidate = np.empty((plans.shape[1], 2))
+    candidate_travel = np.empty(plans.shape[1])
+    replaced = 0
+    for i in by_rank:
+        x, y = pose[i, 0], pose[i, 1]
+        near_obstacle = (
+            point_gap(x, y, circles, edges, edge_owner, bounds)[0] - reach[i] <= clear_of
+        )
+        best_margin = -np.inf
+        best = 0
+        wants_to_stop = v[i] <= 0.0
+        for option in range(_OPTIONS):
+            if wants_to_stop and 0 < option < _STOP_TURNING:
+                continue
+            speed_gear, direction_gear, cv, cw = gear_v[i], gear_p[i], v[i], w[i]
+            if option == 1:  # half speed
+                speed_gear = gear_v[i] // 2
+                cv = speed_table[speed_gear] if gear_drive else 0.5 * v[i]
+            elif 2 <= option <= 4:  # creep: the same turn, then hard left, hard right
+                speed_gear, cv = 1, speed_table[1]
+                if option > 2:
+                    direction_gear = -7 if option == 3 else 7
+                    cw = turn_table[direction_gear + 7]
+            elif option == _STOP_TURNING:
+                speed_gear, cv = 0, 0.0
+            elif option == _STOP:
+                speed_gear, direction_gear, cv, cw = 0, 0, 0.0, 0.0  # gear 0 is 0 (validated)
+            left_here = _plan(
+                x,
+                y,
+                pose[i, 2],
+                speed[i],
+                turn_rate[i],
+                cv,
+                cw,
+                speed_decay,
+                turn_decay,
+                dt,
+                speed_time_constant,
+                turn_time_constant,
+                profile,
+                candidate,
+                candidate_travel,
+            )
+            margin = np.inf
+            if near_obstacle:
+                margin = _obstacle_margin(
+                    candidate,
+                    candidate_travel,
+                    left_here,
+                    clear_of,
+                    circles,
+                    edges,
+                    edge_owner,
+                    bounds,
+                )
+            window = reach[i] + farthest + contact
+            for direction in (-1, 1):
+                a = place[i] + direction
+                while 0 <= a < n and margin > best_margin:
+                    j = order[a]
+                    if abs(pose[j, axis] - pose[i, axis]) > window:
+                        break
+                    a += direction
+                    apart = math.hypot(pose[j, 0] - x, pose[j, 1] - y)
+                    if apart - reach[i] - reach[j] > contact:
+                        continue
+                    if not planned[j]:  # a fish still to come: its braking plan from now
+                        left[j] = _plan(
+                            pose[j, 0],
+                            pose[j, 1],
+                            pose[j, 2],
+                            speed[j],
+                            turn_rate[j],
+                            0.0,
+                            0.0,
+                            speed_decay,
+                            turn_decay,
+                            dt,
+                            speed_time_constant,
+                            turn_time_constant,
+                            profile,
+                            plans[j],
+                            travel[j],
+                        )
+                        planned[j] = True
+                    margin = min(
+                        margin,
+                        _pair_margin(
+                            candidate,
+                            candidate_travel,
+                            left_here,
+                            plans[j],
+                            travel[j],
+                            left[j],
+                            contact,
+                        ),
+                    )
+            if margin > best_margin:
+                best_margin, best = margin, option
+                plans[i] = candidate
+                travel[i] = candidate_travel
+                left[i] = left_here
+                best_v, best_w, best_speed_gear, best_direction_gear = (
+                    cv,
+                    cw,
+                    speed_gear,
+                    direction_gear,
+                )
+            if best_margin > 0.0 and option != 3:  # hard left clear: is hard right clearer?
+                break
+        planned[i] = True
+        if best != 0:
+            replaced += 1
+            v[i], w[i] = best_v, best_w
+            gear_v[i], gear_p[i] = best_speed_gear, best_direction_gear
+            reach[i] = max(speed[i], best_v, speed_table[1]) * (dt + speed_time_constant)
+    return replaced

@@ -1,0 +1,114 @@
+"""The guard (shoal.guard): whatever the fish are told, none ever touches anything."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from shoal.fish import advance, decay, pku_fish
+from shoal.geometry import Circle, Polygon
+from shoal.guard import BRAKING_SAMPLES, braking_profile, guard
+from shoal.obstacles import ObstacleArrays
+from shoal.safety import sweep_order
+
+BOUNDS = (0.0, 0.0, 4.0, 3.0)
+OBSTACLES = (
+    Circle((1.2, 1.0), 0.35),
+    Circle((2.9, 2.1), 0.25),
+    Polygon(((2.0, 0.3), (2.6, 0.3), (2.6, 0.9), (2.3, 0.6), (2.0, 0.9))),  # concave
+)
+
+
+def _start(rng: np.random.Generator, world: ObstacleArrays, n: int, radius: float):
+    """n fish at rest, at random places clear of everything and of each other."""
+    poses = np.zeros((n, 3))
+    placed = 0
+    while placed < n:
+        x, y = rng.uniform(BOUNDS[0], BOUNDS[2]), rng.uniform(BOUNDS[1], BOUNDS[3])
+        clear_of_world = world.gaps(np.array([x, y]))[0][0] > 1.5 * radius
+        clear_of_fish = np.all(np.hypot(poses[:placed, 0] - x, poses[:placed, 1] - y) > 3 * radius)
+        if clear_of_world and clear_of_fish:
+            poses[placed] = (x, y, rng.uniform(-math.pi, math.pi))
+            placed += 1
+    return poses
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_random_commands_never_make_a_fish_touch_anything(seed):
+    """An invariant: from rest, clear of everything, no sequence of commands passed through the
+    guard lets a fish touch an obstacle, a wall or another fish. The commands are random gears
+    (half of them full speed), changed every second; without the guard the same commands
+    collide (checked too, so that the test cannot pass by the fish sitting still)."""
+    fish = pku_fish(1.0)
+    rng = np.random.default_rng(seed)
+    world = ObstacleArrays.build(BOUNDS, OBSTACLES)
+    n, dt, steps = 12, 0.1, 1500
+    radius = fish.radius
+    start = _start(rng, world, n, radius)
+    speed_table, turn_table = fish.speed_table, fish.turn_table
+    speed_decay = decay(dt, fish.speed_time_constant)
+    turn_decay = decay(dt, fish.turn_time_constant)
+    profile = braking_profile(fish.speed_time_constant, fish.turn_time_constant)
+    commands = rng.integers(0, 16, size=(steps // 10 + 1, n))
+    commands[rng.random(commands.shape) < 0.5] = 15
+    turns = rng.integers(-7, 8, size=(steps // 10 + 1, n))
+
+    def run(guarded: bool) -> tuple[float, float]:
+        pose, speed, turn = start.copy(), np.zeros(n), np.zeros(n)
+        order, axis = np.arange(n), np.zeros(1, np.int64)
+        plans = np.zeros((n, BRAKING_SAMPLES + 2, 2))
+        travel, left, planned = np.zeros((n, BRAKING_SAMPLES + 2)), np.zeros(n), np.zeros(n, bool)
+        by_rank = np.arange(n)
+        least, swum = np.inf, 0.0
+        for k in range(steps):
+            gear_v, gear_p = commands[k // 10].copy(), turns[k // 10].copy()
+            v, w = speed_table[gear_v], turn_table[gear_p + 7]
+            sweep_order(pose, order, axis)
+            if guarded:
+                guard(
+                    *(pose, speed, turn, v, w, gear_v, gear_p, True, speed_table, turn_table),
+                    *(world.circles, world.edges, world.edge_owner, world.bounds, radius),
+                    *(by_rank, order, int(axis[0]), speed_decay, turn_decay, dt),
+                    *(fish.speed_time_constant, fish.turn_time_constant, profile),
+                    *(plans, travel, left, planned),
+                )
+                # what the guard sends is what gears it names
+                np.testing.assert_array_equal(v, speed_table[gear_v])
+                np.testing.assert_array_equal(w, turn_table[gear_p + 7])
+            new_pose, new_speed, new_turn = np.empty_like(pose), np.empty(n), np.empty(n)
+            advance(
+                pose,
+                speed,
+                turn,
+                v,
+                w,
+                speed_decay,
+                turn_decay,
+                dt,
+                *(new_pose,),
+                new_speed,
+                new_turn,
+            )
+            swum += float(np.sum(np.hypot(*(new_pose[:, :2] - pose[:, :2]).T)))
+            pose, speed, turn = new_pose, new_speed, new_turn
+            to_world = world.gaps(pose[:, :2])[0] - radius
+            between = np.hypot(*(pose[:, None, :2] - pose[None, :, :2]).transpose(2, 0, 1))
+            between[np.diag_indices(n)] = np.inf
+            least = min(least, float(to_world.min()), float(between.min()) - 2 * radius)
+        return least, swum
+
+    least, swum = run(guarded=True)
+    assert least > 0.0  # nobody touched anything
+    assert swum > 0.25 * n * steps * dt * fish.max_speed * 0.5  # and they did swim
+    assert run(guarded=False)[0] <= 0.0  # the same commands unguarded do collide
+
+
+def test_braking_profile_splits_the_braking_distance_evenly():
+    # fractions of v tau_v: K equal parts and what is left add up to the whole distance
+    profile = braking_profile(1.5, 0.5)
+    assert profile[0].sum() + profile[2, 0] == pytest.approx(1.0)
+    assert np.all(profile[0] == profile[0, 0])
+    # the heading swing grows towards the whole w tau_w
+    assert np.all(np.diff(profile[1]) > 0) and 0 < profile[1, -1] < 1
