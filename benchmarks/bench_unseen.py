@@ -1,0 +1,70 @@
+"""Formations on scenarios never seen before: do they finish, and touch nothing?
+
+Run by hand::
+
+    python benchmarks/bench_unseen.py [--instances 5] [--shapes column wedge] [--sizes 2 5 10]
+
+The five kinds of random scenario of ``bench_plan_quality.py`` (open water; a wall with a
+narrow gap; a concave U; a field of 30 circles; polygons), drawn fresh per seed (seeds 2000
+on, not those the examples were tuned on), with the default fish, controller and safety layer.
+Prints, per kind, shape and school size, how many runs completed without a collision, and the
+collisions and timeouts of the rest.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+
+import numpy as np
+from bench_plan_quality import CLEARANCE, KINDS, _points
+
+from shoal import plan
+from shoal.scenario import FormationSettings, Mission, PlannerSettings, Scenario, World
+from shoal.simulation import simulate
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--instances", type=int, default=5)
+    parser.add_argument("--shapes", nargs="+", default=["column", "wedge"])
+    parser.add_argument("--sizes", nargs="+", type=int, default=[2, 5, 10])
+    parser.add_argument("--controller", default="fuzzy")
+    args = parser.parse_args()
+    print("| kind | shape | fish | clean runs | collisions | timeouts |")
+    print("|---|---|---|---|---|---|")
+    for label, (make, n_targets) in KINDS.items():
+        scenarios = []
+        for seed in range(args.instances):
+            rng = np.random.default_rng(2000 + seed)
+            obstacles = make(rng)
+            points = _points(rng, obstacles, n_targets + 1)
+            scenario = Scenario(
+                world=World(bounds=(0.0, 0.0, 20.0, 20.0), obstacles=tuple(obstacles)),
+                mission=Mission(start=points[0], targets=tuple(points[1:])),
+                planner=PlannerSettings(clearance=CLEARANCE),
+                seed=seed,
+            )
+            scenarios.append((scenario, plan(scenario)))
+        for shape in args.shapes:
+            for n in args.sizes:
+                clean = collisions = timeouts = 0
+                for scenario, tour in scenarios:
+                    variant = dataclasses.replace(
+                        scenario,
+                        formation=FormationSettings(shape=shape, followers=n - 1),
+                        controller=dataclasses.replace(scenario.controller, kind=args.controller),
+                    )
+                    result = simulate(variant, tour)
+                    collisions += len(result.collisions)
+                    timeouts += result.status == "timeout"
+                    clean += result.status == "completed" and not result.collisions
+                print(
+                    f"| {label} | {shape} | {n} | {clean}/{len(scenarios)} | {collisions} "
+                    f"| {timeouts} |",
+                    flush=True,
+                )
+
+
+if __name__ == "__main__":
+    main()
