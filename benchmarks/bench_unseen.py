@@ -17,8 +17,8 @@ import argparse
 import dataclasses
 
 import numpy as np
-from bench_plan_quality import CLEARANCE, KINDS, _points
 
+from bench_plan_quality import CLEARANCE, KINDS, _points
 from shoal import plan
 from shoal.scenario import FormationSettings, Mission, PlannerSettings, Scenario, World
 from shoal.simulation import simulate
