@@ -366,7 +366,21 @@ def test_the_fish_behind_keeps_a_time_gap_of_one_speed_lag():
     cos, sin = np.cos(pose[:, 2]), np.sin(pose[:, 2])
     order = np.array([1, 0])
     give_way(
-        pose, cos, sin, speed, speed, np.array([0, 1]), 1.0, brake, separation, 0.75, order, 0, v, w
+        pose,
+        cos,
+        sin,
+        speed,
+        speed,
+        np.array([0, 1]),
+        1.0,
+        brake,
+        separation,
+        0.75,
+        0.03,
+        order,
+        0,
+        v,
+        w,
     )
     assert v[0] == 0.1  # the one ahead is not held back
     assert v[1] == pytest.approx(0.1 + (0.5 - separation) / brake)  # 0.233 < 0.3
@@ -374,7 +388,21 @@ def test_the_fish_behind_keeps_a_time_gap_of_one_speed_lag():
     pose[1, 0] = 1.1
     v = speed.copy()
     give_way(
-        pose, cos, sin, speed, speed, np.array([0, 1]), 1.0, brake, separation, 0.75, order, 0, v, w
+        pose,
+        cos,
+        sin,
+        speed,
+        speed,
+        np.array([0, 1]),
+        1.0,
+        brake,
+        separation,
+        0.75,
+        0.03,
+        order,
+        0,
+        v,
+        w,
     )
     assert v[1] == 0.3
 

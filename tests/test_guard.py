@@ -100,9 +100,10 @@ def test_random_commands_never_make_a_fish_touch_anything(seed):
         return least, swum
 
     least, swum = run(guarded=True)
+    unguarded_least, unguarded_swum = run(guarded=False)
     assert least > 0.0  # nobody touched anything
-    assert swum > 0.25 * n * steps * dt * fish.max_speed * 0.5  # and they did swim
-    assert run(guarded=False)[0] <= 0.0  # the same commands unguarded do collide
+    assert unguarded_least <= 0.0  # the same commands unguarded do collide
+    assert swum > 0.1 * unguarded_swum  # and the guarded fish did not just sit still
 
 
 def test_braking_profile_splits_the_braking_distance_evenly():

@@ -13,10 +13,11 @@ collision states, Fraichard & Asama 2004):
   single file), each fish's command is allowed only if its braking plan keeps clear of every
   obstacle and wall, of the plans already allowed this step, and of the braking plans, started
   now, of the fish still to come; else it tries the same turn at half speed, then creeping
-  (speed gear 1) with the same turn, then creeping with a hard turn (the side with more room),
-  then speed 0 with the same turn, then both gears 0; if none is clear it takes the one that
-  keeps furthest from trouble. Creeping rather than stopping lets a fish boxed in by others
-  turn and work its way out into open water instead of waiting for ever.
+  (speed gear 1) with a hard turn towards the way out (away from the fish it would come too
+  close to, or up the obstacle's distance field), then speed 0 turning hard that way, then both
+  gears 0; if none is clear it takes the one that keeps
+  furthest from trouble. Creeping and turning rather than stopping lets a fish boxed
+  in by others turn and work its way out into open water instead of waiting for ever.
 
 By induction this never fails: both gears 0 now continue the plan allowed the step before,
 which was clear of everything then known; so, from a start where no fish touches anything and
@@ -48,8 +49,8 @@ IntArray = NDArray[np.int64]
 
 BRAKING_SAMPLES = 8  # samples of the braking part of a plan
 _BRAKING_SPAN = 4.0  # the last sample, in speed time constants
-_OPTIONS = 7  # the command, half speed, three creeps, stop turning, stop
-_STOP_TURNING, _STOP = 5, 6
+_OPTIONS = 5  # the command, half speed, creep, stop turning, stop
+_STOP_TURNING = 3
 _TOLERANCE = 0.02  # of the radius: the samples' own error is far below it
 
 
@@ -122,21 +123,27 @@ def _obstacle_margin(
     points: FloatArray,
     travel: FloatArray,
     left: float,
+    clear_of: float,
     radius: float,
     circles: FloatArray,
     edges: FloatArray,
     edge_owner: IntArray,
     bounds: FloatArray,
 ) -> float:  # pragma: no cover - compiled
-    """The least clearance beyond ``radius`` of a plan from obstacles and walls, bounded
-    between samples (positive: clear)."""
+    """The least clearance beyond ``clear_of`` of a plan from obstacles and walls, bounded
+    between samples (positive: clear). A fish already closer than ``clear_of`` (but not
+    touching, ``radius``) is judged against where it is: it may only get further away."""
+    gap = point_gap(points[0, 0], points[0, 1], circles, edges, edge_owner, bounds)[0]
+    limit = clear_of if gap >= clear_of else max(gap, radius)
     worst = np.inf
-    before = point_gap(points[0, 0], points[0, 1], circles, edges, edge_owner, bounds)[0]
     for q in range(1, points.shape[0]):
-        gap = point_gap(points[q, 0], points[q, 1], circles, edges, edge_owner, bounds)[0]
-        worst = min(worst, 0.5 * (before + gap - travel[q]) - radius)
         before = gap
-    return min(worst, before - left - radius)
+        gap = point_gap(points[q, 0], points[q, 1], circles, edges, edge_owner, bounds)[0]
+        if q == 1 and limit < clear_of:
+            worst = gap - limit
+        else:
+            worst = min(worst, 0.5 * (before + gap - travel[q]) - limit)
+    return min(worst, gap - left - limit)
 
 
 @numba.njit(cache=True)
@@ -148,16 +155,22 @@ def _pair_margin(
     travel_j: FloatArray,
     left_j: float,
     contact: float,
+    touching: float,
 ) -> float:  # pragma: no cover - compiled
     """The least distance beyond ``contact`` between two plans at the same times, bounded
-    between samples (positive: clear)."""
+    between samples (positive: clear). Two fish already closer than ``contact`` (but not
+    touching, ``touching`` apart) are judged against where they are: they may only part."""
+    gap = math.hypot(points_i[0, 0] - points_j[0, 0], points_i[0, 1] - points_j[0, 1])
+    limit = contact if gap >= contact else max(gap, touching)
     worst = np.inf
-    before = math.hypot(points_i[0, 0] - points_j[0, 0], points_i[0, 1] - points_j[0, 1])
     for q in range(1, points_i.shape[0]):
-        gap = math.hypot(points_i[q, 0] - points_j[q, 0], points_i[q, 1] - points_j[q, 1])
-        worst = min(worst, 0.5 * (before + gap - travel_i[q] - travel_j[q]) - contact)
         before = gap
-    return min(worst, before - left_i - left_j - contact)
+        gap = math.hypot(points_i[q, 0] - points_j[q, 0], points_i[q, 1] - points_j[q, 1])
+        if q == 1 and limit < contact:
+            worst = gap - limit
+        else:
+            worst = min(worst, 0.5 * (before + gap - travel_i[q] - travel_j[q]) - limit)
+    return min(worst, gap - left_i - left_j - limit)
 
 
 @numba.njit(cache=True)
@@ -221,6 +234,7 @@ def guard(
         best_margin = -np.inf
         best = 0
         wants_to_stop = v[i] <= 0.0
+        turn_away = 7  # the direction gear that turns towards the way out (set by option 0)
         for option in range(_OPTIONS):
             if wants_to_stop and 0 < option < _STOP_TURNING:
                 continue
@@ -228,14 +242,13 @@ def guard(
             if option == 1:  # half speed
                 speed_gear = gear_v[i] // 2
                 cv = speed_table[speed_gear] if gear_drive else 0.5 * v[i]
-            elif 2 <= option <= 4:  # creep: the same turn, then hard left, hard right
+            elif option == 2:  # creep, turning towards the way out
                 speed_gear, cv = 1, speed_table[1]
-                if option > 2:
-                    direction_gear = -7 if option == 3 else 7
-                    cw = turn_table[direction_gear + 7]
-            elif option == _STOP_TURNING:
+                direction_gear, cw = turn_away, turn_table[turn_away + 7]
+            elif option == _STOP_TURNING and not wants_to_stop:
                 speed_gear, cv = 0, 0.0
-            elif option == _STOP:
+                direction_gear, cw = turn_away, turn_table[turn_away + 7]
+            elif option >= _STOP_TURNING:
                 speed_gear, direction_gear, cv, cw = 0, 0, 0.0, 0.0  # gear 0 is 0 (validated)
             left_here = _plan(
                 x,
@@ -261,11 +274,13 @@ def guard(
                     candidate_travel,
                     left_here,
                     clear_of,
+                    radius,
                     circles,
                     edges,
                     edge_owner,
                     bounds,
                 )
+            threat = -1  # for the command: the fish it comes closest to trouble with, if any
             window = reach[i] + farthest + contact
             for direction in (-1, 1):
                 a = place[i] + direction
@@ -296,18 +311,29 @@ def guard(
                             travel[j],
                         )
                         planned[j] = True
-                    margin = min(
-                        margin,
-                        _pair_margin(
-                            candidate,
-                            candidate_travel,
-                            left_here,
-                            plans[j],
-                            travel[j],
-                            left[j],
-                            contact,
-                        ),
+                    pair = _pair_margin(
+                        candidate,
+                        candidate_travel,
+                        left_here,
+                        plans[j],
+                        travel[j],
+                        left[j],
+                        contact,
+                        2.0 * radius,
                     )
+                    if pair < margin:
+                        margin, threat = pair, j
+            if option == 0 and margin <= 0.0:
+                # the way out: away from that fish, or up the obstacle's distance field
+                if threat >= 0:
+                    away_x, away_y = x - pose[threat, 0], y - pose[threat, 1]
+                else:
+                    here = point_gap(x, y, circles, edges, edge_owner, bounds)[0]
+                    step = 0.5 * radius
+                    away_x = point_gap(x + step, y, circles, edges, edge_owner, bounds)[0] - here
+                    away_y = point_gap(x, y + step, circles, edges, edge_owner, bounds)[0] - here
+                off = math.atan2(away_y, away_x) - pose[i, 2]
+                turn_away = -7 if math.sin(off) > 0.0 else 7  # gear -7 turns left
             if margin > best_margin:
                 best_margin, best = margin, option
                 plans[i] = candidate
@@ -319,7 +345,7 @@ def guard(
                     speed_gear,
                     direction_gear,
                 )
-            if best_margin > 0.0 and option != 3:  # hard left clear: is hard right clearer?
+            if best_margin > 0.0:
                 break
         planned[i] = True
         if best != 0:

@@ -242,6 +242,7 @@ def avoid(
             brake_time,
             separation,
             max_turn,
+            0.1 * max_speed,
             order,
             axis,
             first_v,
@@ -262,6 +263,7 @@ def avoid(
             brake_time,
             separation,
             max_turn,
+            0.1 * max_speed,
             order,
             axis,
             v,
@@ -281,6 +283,7 @@ def give_way(
     brake_time: float,
     separation: float,
     max_turn: float,
+    creep: float,
     order: IntArray,
     axis: int,
     v: FloatArray,
@@ -295,7 +298,9 @@ def give_way(
     ``planned`` speed); if it is too close: going the same way, the fish behind slows to half
     the speed of the one ahead; meeting head on or crossing, the fish of lower
     priority (higher ``rank``: the leader has rank 0, followers rank by their place in single
-    file) crawls and turns hard away from the other, which bears away and eases its speed.
+    file) crawls (at a quarter of the two speeds, but no slower than ``creep``, so that two
+    stopped fish do not wait for each other for ever) and turns hard away from the other,
+    which bears away and eases its speed.
     ``cos``, ``sin``: of the headings; ``order``, ``axis``: see :func:`sweep_order` (pairs are
     taken in that order, and no further once too far apart along the axis to meet).
     """
@@ -344,7 +349,7 @@ def give_way(
             # meeting or crossing: the lesser fish crawls, and both turn away from each other
             low, high = (i, j) if rank[i] > rank[j] else (j, i)
             dx, dy = pose[high, 0] - pose[low, 0], pose[high, 1] - pose[low, 1]
-            v[low] = min(v[low], 0.25 * speed[high] + 0.25 * speed[low])
+            v[low] = min(v[low], max(0.25 * speed[high] + 0.25 * speed[low], creep))
             high_on_left = cos[low] * dy - sin[low] * dx > 0  # of the lesser fish
             low_on_left = cos[high] * dy - sin[high] * dx < 0  # of the other
             w[low] = -max_turn if high_on_left else max_turn
