@@ -61,6 +61,7 @@ def test_random_commands_never_make_a_fish_touch_anything(seed):
         plans = np.zeros((n, BRAKING_SAMPLES + 2, 2))
         travel, left, planned = np.zeros((n, BRAKING_SAMPLES + 2)), np.zeros(n), np.zeros(n, bool)
         by_rank = np.arange(n)
+        escape_turn, escape_left = np.zeros(n, np.int64), np.zeros(n, np.int64)
         least, swum = np.inf, 0.0
         for k in range(steps):
             gear_v, gear_p = commands[k // 10].copy(), turns[k // 10].copy()
@@ -68,11 +69,12 @@ def test_random_commands_never_make_a_fish_touch_anything(seed):
             sweep_order(pose, order, axis)
             if guarded:
                 guard(
-                    *(pose, speed, turn, v, w, gear_v, gear_p, True, speed_table, turn_table),
+                    *(pose, speed, turn, v.copy(), v, w, gear_v, gear_p, True),
+                    *(speed_table, turn_table),
                     *(world.circles, world.edges, world.edge_owner, world.bounds, radius),
                     *(by_rank, order, int(axis[0]), speed_decay, turn_decay, dt),
                     *(fish.speed_time_constant, fish.turn_time_constant, profile),
-                    *(plans, travel, left, planned),
+                    *(plans, travel, left, planned, escape_turn, escape_left, 20),
                 )
                 # what the guard sends is what gears it names
                 np.testing.assert_array_equal(v, speed_table[gear_v])

@@ -174,10 +174,51 @@ def _pair_margin(
 
 
 @numba.njit(cache=True)
+def _way_out(
+    i: int,
+    pose: FloatArray,
+    order: IntArray,
+    place: IntArray,
+    axis: int,
+    window: float,
+    contact: float,
+    clear_of: float,
+    circles: FloatArray,
+    edges: FloatArray,
+    edge_owner: IntArray,
+    bounds: FloatArray,
+    radius: float,
+) -> int:  # pragma: no cover - compiled
+    """The direction gear (-7 left, 7 right) that turns fish ``i`` towards the way out from
+    whatever is nearest to it: the fish within ``window`` whose distance beyond ``contact`` is
+    least, or the obstacle or wall if its gap beyond ``clear_of`` is less."""
+    x, y = pose[i, 0], pose[i, 1]
+    here = point_gap(x, y, circles, edges, edge_owner, bounds)[0]
+    step = 0.5 * radius
+    away_x = point_gap(x + step, y, circles, edges, edge_owner, bounds)[0] - here
+    away_y = point_gap(x, y + step, circles, edges, edge_owner, bounds)[0] - here
+    nearest = here - clear_of
+    for direction in (-1, 1):
+        a = place[i] + direction
+        while 0 <= a < pose.shape[0]:
+            j = order[a]
+            if abs(pose[j, axis] - pose[i, axis]) > window:
+                break
+            a += direction
+            dx, dy = x - pose[j, 0], y - pose[j, 1]
+            apart = math.hypot(dx, dy)
+            if apart - contact < nearest:
+                nearest, away_x, away_y = apart - contact, dx, dy
+    off = math.atan2(away_y, away_x) - pose[i, 2]
+    return -7 if math.sin(off) > 0.0 else 7  # gear -7 turns left
+
+
+@numba.njit(cache=True)
 def guard(
     pose: FloatArray,
     speed: FloatArray,
     turn_rate: FloatArray,
+    wanted: FloatArray,
     v: FloatArray,
     w: FloatArray,
     gear_v: IntArray,
@@ -203,13 +244,24 @@ def guard(
     travel: FloatArray,
     left: FloatArray,
     planned: NDArray[np.bool_],
+    escape_turn: IntArray,
+    escape_left: IntArray,
+    escape_steps: int,
 ) -> int:  # pragma: no cover - compiled
     """Replace, in place, every command (``v``, ``w`` and, for a gear-driven fish, its gears
     ``gear_v``, ``gear_p``) whose braking plan is not clear (see the module). Commands are
-    already saturated. ``by_rank``: the fish in order of priority; ``order``, ``axis``: the
-    fish sorted along that axis (:func:`shoal.safety.sweep_order`); ``profile``: from
-    :func:`braking_profile`; ``plans`` (n, K + 2, 2), ``travel`` (n, K + 2), ``left`` (n,),
-    ``planned`` (n,): work space. Returns how many commands were replaced."""
+    already saturated. ``wanted``: the speeds the fish's own controller asked for, before the
+    safety layer; a fish held at speed 0 although it wants to go is *held*: it creeps or turns
+    in place towards the way out from whatever is nearest (fish, obstacle or wall), so that a
+    fish pinned between a wall and another fish turns free instead of waiting there. It keeps
+    to that turn for ``escape_steps`` steps (``escape_turn``, ``escape_left`` (n,): each fish's
+    turn and the steps it has left, kept from step to step), so that the layers above do not
+    turn it back and forth.
+    ``by_rank``: the fish in order of priority; ``order``, ``axis``: the fish sorted along that
+    axis (:func:`shoal.safety.sweep_order`); ``profile``: from :func:`braking_profile`;
+    ``plans`` (n, K + 2, 2), ``travel`` (n, K + 2), ``left`` (n,), ``planned`` (n,): work space.
+    Returns how many commands were replaced.
+    """
     n = pose.shape[0]
     contact = 2.0 * radius * (1.0 + _TOLERANCE)
     clear_of = radius * (1.0 + _TOLERANCE)
@@ -233,10 +285,32 @@ def guard(
         )
         best_margin = -np.inf
         best = 0
-        wants_to_stop = v[i] <= 0.0
+        wants_to_stop = wanted[i] <= 0.0
+        held = v[i] <= 0.0 and not wants_to_stop
         turn_away = 7  # the direction gear that turns towards the way out (set by option 0)
+        if escape_left[i] > 0 and not wants_to_stop:  # still turning free: keep at it
+            escape_left[i] -= 1
+            held = True
+            turn_away = escape_turn[i]
+        elif held:
+            escape_left[i] = escape_steps
+            escape_turn[i] = turn_away = _way_out(
+                i,
+                pose,
+                order,
+                place,
+                axis,
+                2.0 * farthest + contact,
+                contact,
+                clear_of,
+                circles,
+                edges,
+                edge_owner,
+                bounds,
+                radius,
+            )
         for option in range(_OPTIONS):
-            if wants_to_stop and 0 < option < _STOP_TURNING:
+            if (wants_to_stop and 0 < option < _STOP_TURNING) or (held and option < 2):
                 continue
             speed_gear, direction_gear, cv, cw = gear_v[i], gear_p[i], v[i], w[i]
             if option == 1:  # half speed
@@ -323,7 +397,7 @@ def guard(
                     )
                     if pair < margin:
                         margin, threat = pair, j
-            if option == 0 and margin <= 0.0:
+            if option == 0 and margin <= 0.0 and not held:
                 # the way out: away from that fish, or up the obstacle's distance field
                 if threat >= 0:
                     away_x, away_y = x - pose[threat, 0], y - pose[threat, 1]

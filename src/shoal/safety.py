@@ -291,16 +291,17 @@ def give_way(
 ) -> None:  # pragma: no cover - compiled
     """Fish that would come closer than ``separation`` within ``horizon`` give way, in place.
 
-    Going the same way in the same lane (within ``separation`` sideways), the fish behind keeps
-    a time gap: no faster than the one ahead plus its gap beyond ``separation`` over
-    ``brake_time`` (its speed lag: what it covers while slowing down). For each pair, the
-    closest approach over the horizon is found at constant velocities (each fish at its
-    ``planned`` speed); if it is too close: going the same way, the fish behind slows to half
-    the speed of the one ahead; meeting head on or crossing, the fish of lower
-    priority (higher ``rank``: the leader has rank 0, followers rank by their place in single
-    file) crawls (at a quarter of the two speeds, but no slower than ``creep``, so that two
-    stopped fish do not wait for each other for ever) and turns hard away from the other,
-    which bears away and eases its speed.
+    Going the same way in the same lane (within ``separation`` sideways), the fish behind (the
+    one that sees the other ahead and is not itself ahead of it) keeps a time gap if the one
+    ahead has the higher priority (lower ``rank``): no faster than the one ahead plus its gap
+    beyond ``separation`` over ``brake_time`` (its speed lag: what it covers while slowing
+    down). For each pair, the closest approach over the horizon is found at constant velocities
+    (each fish at its ``planned`` speed); if it is too close: following as above, the fish
+    behind slows to half the speed of the one ahead; otherwise (meeting head on, crossing, or in
+    the way of a fish of higher priority), the fish of lower priority (higher ``rank``: the
+    leader has rank 0, followers rank by their place in single file) crawls (at a quarter of the
+    two speeds, but no slower than ``creep``, so that two stopped fish do not wait for each
+    other for ever) and turns hard away from the other, which bears away and eases its speed.
     ``cos``, ``sin``: of the headings; ``order``, ``axis``: see :func:`sweep_order` (pairs are
     taken in that order, and no further once too far apart along the axis to meet).
     """
@@ -322,28 +323,34 @@ def give_way(
             if rx * rx + ry * ry >= reach * reach:
                 continue
             cj, sj = cos[j], sin[j]
-            if ci * cj + si * sj > 0.5:
-                # same way, one behind the other in the same lane: the one behind keeps a time
-                # gap, no faster than the one ahead plus what it can still close in a lag
-                ahead = rx * ci + ry * si
-                if ahead > 0 and abs(ry * ci - rx * si) < separation:
-                    limit = speed[j] * (ci * cj + si * sj) + (ahead - separation) / brake_time
-                    v[i] = min(v[i], max(limit, 0.0))
-                behind = -(rx * cj + ry * sj)
-                if behind > 0 and abs(ry * cj - rx * sj) < separation:
-                    limit = speed[i] * (ci * cj + si * sj) + (behind - separation) / brake_time
-                    v[j] = min(v[j], max(limit, 0.0))
+            same_way = ci * cj + si * sj > 0.5
+            ahead = rx * ci + ry * si  # j ahead of i, along i's heading
+            behind = -(rx * cj + ry * sj)  # i ahead of j, along j's heading
+            # one follows the other only if each sees it on its own side (two fish converging
+            # side by side each see the other ahead: they cross) and the one ahead has the
+            # higher priority (no fish waits behind one that may be waiting for it: a follower
+            # in the leader's way gets out of it by the priority rule below)
+            i_follows = same_way and ahead > 0 and behind <= 0 and rank[j] < rank[i]
+            j_follows = same_way and behind > 0 and ahead <= 0 and rank[i] < rank[j]
+            # in the same lane, the one behind keeps a time gap, no faster than the one ahead
+            # plus what it can still close in a lag
+            if i_follows and abs(ry * ci - rx * si) < separation:
+                limit = speed[j] * (ci * cj + si * sj) + (ahead - separation) / brake_time
+                v[i] = min(v[i], max(limit, 0.0))
+            if j_follows and abs(ry * cj - rx * sj) < separation:
+                limit = speed[i] * (ci * cj + si * sj) + (behind - separation) / brake_time
+                v[j] = min(v[j], max(limit, 0.0))
             ux, uy = planned[j] * cj - planned[i] * ci, planned[j] * sj - planned[i] * si
             u2 = ux * ux + uy * uy
             t = 0.0 if u2 < 1e-18 else min(max(-(rx * ux + ry * uy) / u2, 0.0), horizon)
             cx, cy = rx + ux * t, ry + uy * t
             if cx * cx + cy * cy >= separation2:
                 continue
-            if ci * cj + si * sj > 0.5:
+            if i_follows or j_follows:
                 # going the same way: the one behind slows to half the speed of the one ahead
-                if rx * ci + ry * si > 0:
+                if i_follows:
                     v[i] = min(v[i], 0.5 * speed[j])
-                if -(rx * cj + ry * sj) > 0:
+                else:
                     v[j] = min(v[j], 0.5 * speed[i])
                 continue
             # meeting or crossing: the lesser fish crawls, and both turn away from each other

@@ -342,6 +342,9 @@ def _drive(
     travel: FloatArray,
     left: FloatArray,
     planned: NDArray[np.bool_],
+    escape_turn: IntArray,
+    escape_left: IntArray,
+    escape_steps: int,
     new_pose: FloatArray,
     new_speed: FloatArray,
     new_turn: FloatArray,
@@ -383,6 +386,8 @@ def _drive(
         if i == 0 or not gears_chosen or changed:
             gear_v[i] = nearest_gear(v[i], speed_table)
             gear_p[i] = nearest_gear(w[i], turn_table) - 7
+            if changed and v[i] > 0.0 and gear_v[i] == 0:
+                gear_v[i] = 1  # a crawl the safety layer asked for is not rounded to a stop
         if gear_drive:
             v[i], w[i] = speed_table[gear_v[i]], turn_table[gear_p[i] + 7]
         v[i] = min(max(v[i], 0.0), max_speed)
@@ -393,6 +398,7 @@ def _drive(
             pose,
             speed,
             turn_rate,
+            original_v,
             v,
             w,
             gear_v,
@@ -418,6 +424,9 @@ def _drive(
             travel,
             left,
             planned,
+            escape_turn,
+            escape_left,
+            escape_steps,
         )
     advance(
         pose, speed, turn_rate, v, w, speed_decay, turn_decay, dt, new_pose, new_speed, new_turn
@@ -557,6 +566,9 @@ def simulate(
     plan_travel = np.zeros((n, BRAKING_SAMPLES + 2))
     plan_left = np.zeros(n)
     planned = np.zeros(n, dtype=bool)
+    escape_turn = np.zeros(n, dtype=np.int64)
+    escape_left = np.zeros(n, dtype=np.int64)
+    escape_steps = max(1, round(4.0 * fish.turn_time_constant / dt))  # turn free for 4 tau_w
     guarded = 0
     lead_speed = np.zeros(m)
     lead_turn = np.zeros(m)
@@ -723,6 +735,9 @@ def simulate(
             plan_travel,
             plan_left,
             planned,
+            escape_turn,
+            escape_left,
+            escape_steps,
             poses[k + 1],
             speeds[k + 1],
             turns[k + 1],
