@@ -40,6 +40,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from .fish import wrap
 from .obstacles import point_gap
 
 __all__ = ["BRAKING_SAMPLES", "braking_profile", "guard"]
@@ -116,6 +117,27 @@ def _plan(
         points[k + 2, 0], points[k + 2, 1] = x, y
         travel[k + 2] = d
     return float(reach * profile[2, 0])
+
+
+@numba.njit(cache=True)
+def _summary(
+    speed: float,
+    turn_rate: float,
+    v: float,
+    w: float,
+    speed_decay: float,
+    turn_decay: float,
+    dt: float,
+    turn_time_constant: float,
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """What bounds a braking plan without sampling it: the speed after the step ``v1``, how
+    far the heading may turn from where it is now (the step's turn plus the yaw decay's), and
+    the whole distance swum."""
+    v1 = v + (speed - v) * speed_decay
+    w1 = w + (turn_rate - w) * turn_decay
+    turn = abs(0.5 * dt * (turn_rate + w1)) + abs(w1) * turn_time_constant
+    distance = 0.5 * dt * (speed + v1) + v1 * 0.5 * dt * (1.0 + speed_decay) / (1.0 - speed_decay)
+    return v1, turn, distance
 
 
 @numba.njit(cache=True)
@@ -259,7 +281,8 @@ def guard(
     turn it back and forth.
     ``by_rank``: the fish in order of priority; ``order``, ``axis``: the fish sorted along that
     axis (:func:`shoal.safety.sweep_order`); ``profile``: from :func:`braking_profile`;
-    ``plans`` (n, K + 2, 2), ``travel`` (n, K + 2), ``left`` (n,), ``planned`` (n,): work space.
+    ``plans`` (n, K + 2, 2), ``travel`` (n, K + 2), ``left`` (n,), ``planned`` (n,): work space
+    for the plans' samples (computed only for pairs that the cheap bound cannot clear).
     Returns how many commands were replaced.
     """
     n = pose.shape[0]
@@ -275,6 +298,14 @@ def guard(
         reach[i] = max(speed[i], v[i], speed_table[1]) * (dt + speed_time_constant)
     farthest = reach.max()
     planned[:] = False
+    # each fish's plan in brief (see _summary): braking from now, until it is decided
+    plan_v1, plan_turn, plan_distance = np.empty(n), np.empty(n), np.empty(n)
+    plan_v, plan_w = np.zeros(n), np.zeros(n)  # its command: both gears 0 until decided
+    for i in range(n):
+        plan_v1[i], plan_turn[i], plan_distance[i] = _summary(
+            speed[i], turn_rate[i], 0.0, 0.0, speed_decay, turn_decay, dt, turn_time_constant
+        )
+    braking = 0.5 * dt * (1.0 + speed_decay) / (1.0 - speed_decay)  # distance per unit v1
     candidate = np.empty((plans.shape[1], 2))
     candidate_travel = np.empty(plans.shape[1])
     replaced = 0
@@ -324,25 +355,31 @@ def guard(
                 direction_gear, cw = turn_away, turn_table[turn_away + 7]
             elif option >= _STOP_TURNING:
                 speed_gear, direction_gear, cv, cw = 0, 0, 0.0, 0.0  # gear 0 is 0 (validated)
-            left_here = _plan(
-                x,
-                y,
-                pose[i, 2],
-                speed[i],
-                turn_rate[i],
-                cv,
-                cw,
-                speed_decay,
-                turn_decay,
-                dt,
-                speed_time_constant,
-                turn_time_constant,
-                profile,
-                candidate,
-                candidate_travel,
+            c_v1, c_turn, c_distance = _summary(
+                speed[i], turn_rate[i], cv, cw, speed_decay, turn_decay, dt, turn_time_constant
             )
+            sampled = False  # the candidate's samples, computed only when a bound needs them
+            left_here = 0.0
             margin = np.inf
             if near_obstacle:
+                sampled = True
+                left_here = _plan(
+                    x,
+                    y,
+                    pose[i, 2],
+                    speed[i],
+                    turn_rate[i],
+                    cv,
+                    cw,
+                    speed_decay,
+                    turn_decay,
+                    dt,
+                    speed_time_constant,
+                    turn_time_constant,
+                    profile,
+                    candidate,
+                    candidate_travel,
+                )
                 margin = _obstacle_margin(
                     candidate,
                     candidate_travel,
@@ -366,35 +403,68 @@ def guard(
                     apart = math.hypot(pose[j, 0] - x, pose[j, 1] - y)
                     if apart - reach[i] - reach[j] > contact:
                         continue
-                    if not planned[j]:  # a fish still to come: its braking plan from now
-                        left[j] = _plan(
-                            pose[j, 0],
-                            pose[j, 1],
-                            pose[j, 2],
-                            speed[j],
-                            turn_rate[j],
-                            0.0,
-                            0.0,
-                            speed_decay,
-                            turn_decay,
-                            dt,
-                            speed_time_constant,
-                            turn_time_constant,
-                            profile,
+                    # the plans can part no more than their speeds and headings allow:
+                    # D(t) >= apart - what one can move relative to the other
+                    spread = min(
+                        2.0,
+                        abs(wrap(pose[i, 2] - pose[j, 2])) + c_turn + plan_turn[j],
+                    )
+                    unlike = abs(c_v1 - plan_v1[j])
+                    relative = (
+                        dt * max(abs(speed[i] - speed[j]), unlike)
+                        + unlike * braking
+                        + min(c_distance, plan_distance[j]) * spread
+                    )
+                    pair = apart - relative - contact
+                    if pair <= 0.0:  # too close to tell: compare the samples
+                        if not sampled:
+                            sampled = True
+                            left_here = _plan(
+                                x,
+                                y,
+                                pose[i, 2],
+                                speed[i],
+                                turn_rate[i],
+                                cv,
+                                cw,
+                                speed_decay,
+                                turn_decay,
+                                dt,
+                                speed_time_constant,
+                                turn_time_constant,
+                                profile,
+                                candidate,
+                                candidate_travel,
+                            )
+                        if not planned[j]:  # not sampled yet: its plan's samples
+                            left[j] = _plan(
+                                pose[j, 0],
+                                pose[j, 1],
+                                pose[j, 2],
+                                speed[j],
+                                turn_rate[j],
+                                plan_v[j],
+                                plan_w[j],
+                                speed_decay,
+                                turn_decay,
+                                dt,
+                                speed_time_constant,
+                                turn_time_constant,
+                                profile,
+                                plans[j],
+                                travel[j],
+                            )
+                            planned[j] = True
+                        pair = _pair_margin(
+                            candidate,
+                            candidate_travel,
+                            left_here,
                             plans[j],
                             travel[j],
+                            left[j],
+                            contact,
+                            2.0 * radius,
                         )
-                        planned[j] = True
-                    pair = _pair_margin(
-                        candidate,
-                        candidate_travel,
-                        left_here,
-                        plans[j],
-                        travel[j],
-                        left[j],
-                        contact,
-                        2.0 * radius,
-                    )
                     if pair < margin:
                         margin, threat = pair, j
             if option == 0 and margin <= 0.0 and not held:
@@ -410,9 +480,12 @@ def guard(
                 turn_away = -7 if math.sin(off) > 0.0 else 7  # gear -7 turns left
             if margin > best_margin:
                 best_margin, best = margin, option
-                plans[i] = candidate
-                travel[i] = candidate_travel
-                left[i] = left_here
+                plan_v1[i], plan_turn[i], plan_distance[i] = c_v1, c_turn, c_distance
+                best_sampled = sampled
+                if sampled:
+                    plans[i] = candidate
+                    travel[i] = candidate_travel
+                    left[i] = left_here
                 best_v, best_w, best_speed_gear, best_direction_gear = (
                     cv,
                     cw,
@@ -421,7 +494,9 @@ def guard(
                 )
             if best_margin > 0.0:
                 break
-        planned[i] = True
+        # decided: later fish compare against this plan (its samples now, or when needed)
+        plan_v[i], plan_w[i] = best_v, best_w
+        planned[i] = best_sampled
         if best != 0:
             replaced += 1
             v[i], w[i] = best_v, best_w
