@@ -515,3 +515,43 @@ def test_a_fish_too_close_to_a_wall_stops_and_turns_the_way_away_from_it():
     )
     assert v[0] == 0.0  # heading in: stop
     assert w[0] < 0.0  # and turn right, through south to west, not left through east
+
+
+def test_give_way_follow_rule_needs_the_one_ahead_to_lead_and_not_to_be_behind():
+    from shoal.safety import give_way
+
+    def given_way(pose, speed, rank):
+        v, w = speed.copy(), np.zeros(2)
+        cos, sin = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+        order = np.argsort(pose[:, 0]).astype(np.int64)
+        give_way(pose, cos, sin, speed, speed, rank, 1.0, 1.5, 0.3, 0.75, 0.03, order, 0, v, w)
+        return v
+
+    # fish 1 is 0.45 ahead of fish 0 in its lane and slower (they would not meet within the
+    # 1 s horizon): the follower keeps the time gap 0.2 + (0.45 - 0.3) / 1.5, the leader is
+    # not held back
+    ahead = np.array([[0.0, 0.0, 0.0], [0.45, 0.0, 0.0]])
+    faster = np.array([0.32, 0.2])
+    assert given_way(ahead, faster, np.array([1, 0]))[0] == pytest.approx(0.2 + 0.15 / 1.5)
+    assert given_way(ahead, faster, np.array([1, 0]))[1] == 0.2
+    # the same with fish 0 the leader: it does not wait behind a follower (which gets out of
+    # its way by the priority rule instead)
+    assert given_way(ahead, faster, np.array([0, 1]))[0] == 0.32
+    speed = np.array([0.2, 0.2])
+    # two fish converging side by side (headings 70 and 110 degrees, 0.2 apart) each see the
+    # other ahead: neither follows, so neither is stopped; the lesser one crawls
+    side_by_side = np.array([[0.0, 0.0, math.radians(70)], [0.2, 0.0, math.radians(110)]])
+    v = given_way(side_by_side, speed, np.array([0, 1]))
+    assert v[0] == 0.2 and v[1] == pytest.approx(0.25 * 0.4)
+
+
+@pytest.mark.parametrize("shape", ["line", "wedge", "diamond"])
+def test_paper_school_of_10_in_lateral_shapes_completes_untouched(shape):
+    scenario = shoal.load_scenario(EXAMPLES / "paper_2013.toml")
+    scenario = dataclasses.replace(
+        scenario, formation=dataclasses.replace(scenario.formation, shape=shape, followers=9)
+    )
+    result = simulate(scenario, shoal.plan(scenario))
+    assert result.status == "completed" and result.collisions == []
+    separation = evaluate(result, scenario).min_fish_separation
+    assert separation is not None and separation > 2 * result.fish.radius

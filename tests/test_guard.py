@@ -69,7 +69,7 @@ def test_random_commands_never_make_a_fish_touch_anything(seed):
             sweep_order(pose, order, axis)
             if guarded:
                 guard(
-                    *(pose, speed, turn, v.copy(), v, w, gear_v, gear_p, True),
+                    *(pose, speed, turn, np.zeros(n, bool), v, w, gear_v, gear_p, True),
                     *(speed_table, turn_table),
                     *(world.circles, world.edges, world.edge_owner, world.bounds, radius),
                     *(by_rank, order, int(axis[0]), speed_decay, turn_decay, dt),
@@ -115,3 +115,72 @@ def test_braking_profile_splits_the_braking_distance_evenly():
     assert np.all(profile[0] == profile[0, 0])
     # the heading swing grows towards the whole w tau_w
     assert np.all(np.diff(profile[1]) > 0) and 0 < profile[1, -1] < 1
+
+
+def _guard_once(pose, speed, turn, held, v, w, world, fish, escape_turn, escape_left):
+    """One call of the guard for a small scene (every fish gear-driven, dt 0.1 s)."""
+    n = len(pose)
+    dt = 0.1
+    gear_v = np.rint(v / fish.speed_table[1]).astype(np.int64)
+    gear_p = np.rint(-w / fish.turn_table[0] * 7).astype(np.int64)
+    order, axis = np.arange(n), np.zeros(1, np.int64)
+    sweep_order(pose, order, axis)
+    guard(
+        *(pose, speed, turn, held, v, w, gear_v, gear_p, True),
+        *(fish.speed_table, fish.turn_table),
+        *(world.circles, world.edges, world.edge_owner, world.bounds, fish.radius),
+        *(np.arange(n), order, int(axis[0]), decay(dt, fish.speed_time_constant)),
+        *(decay(dt, fish.turn_time_constant), dt, fish.speed_time_constant),
+        fish.turn_time_constant,
+        braking_profile(fish.speed_time_constant, fish.turn_time_constant),
+        *(np.zeros((n, BRAKING_SAMPLES + 2, 2)), np.zeros((n, BRAKING_SAMPLES + 2))),
+        *(np.zeros(n), np.zeros(n, bool), escape_turn, escape_left, 20),
+    )
+    return v, w, gear_v, gear_p
+
+
+def test_a_clear_command_passes_unchanged_and_one_into_a_fish_at_rest_does_not():
+    fish = pku_fish(1.0)
+    world = ObstacleArrays.build((-10.0, -10.0, 10.0, 10.0), ())
+    escape = np.zeros(2, np.int64), np.zeros(2, np.int64)
+    # fish 1 at rest 0.5 m ahead of fish 0, which swims at it at top speed: braking from
+    # 0.3 m/s takes 0.45 m, more than the 0.3 m between their discs
+    pose = np.array([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]])
+    speed, turn = np.array([0.3, 0.0]), np.zeros(2)
+    v, w = np.array([0.3, 0.0]), np.zeros(2)
+    v, w, *_ = _guard_once(pose, speed, turn, np.zeros(2, bool), v, w, world, fish, *escape)
+    assert v[0] < 0.3
+    # three metres apart instead: nothing to do
+    pose[1, 0] = 3.0
+    v, w = np.array([0.3, 0.0]), np.zeros(2)
+    v, w, *_ = _guard_once(pose, speed, turn, np.zeros(2, bool), v, w, world, fish, *escape)
+    assert v[0] == 0.3 and w[0] == 0.0
+
+
+def test_a_fish_held_against_a_wall_turns_away_from_it_and_keeps_turning():
+    fish = pku_fish(1.0)
+    world = ObstacleArrays.build((-10.0, -10.0, 10.0, 1.0), ())  # a wall at y = 1
+    escape_turn, escape_left = np.zeros(1, np.int64), np.zeros(1, np.int64)
+    # at rest 0.105 from the wall (radius 0.1), facing it a little left of straight on; its
+    # controller wants to go, the layer above held it (v = 0) and asked for a left turn
+    pose = np.array([[0.0, 0.895, math.radians(80.0)]])
+    turns = []
+    for _ in range(5):
+        v, w = np.array([0.0]), np.array([0.5])
+        _, w, _, gear_p = _guard_once(
+            pose,
+            np.zeros(1),
+            np.zeros(1),
+            np.array([0.2]),
+            v,
+            w,
+            world,
+            fish,
+            escape_turn,
+            escape_left,
+        )
+        turns.append(int(gear_p[0]))
+    # the way out is straight down (-90 deg): from 80 deg the shorter way is right (gear 7),
+    # and it keeps to it whatever it is asked
+    assert turns == [7] * 5
+    assert escape_left[0] == 20 - 4

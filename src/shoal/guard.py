@@ -240,7 +240,7 @@ def guard(
     pose: FloatArray,
     speed: FloatArray,
     turn_rate: FloatArray,
-    wanted: FloatArray,
+    held: NDArray[np.bool_],
     v: FloatArray,
     w: FloatArray,
     gear_v: IntArray,
@@ -272,8 +272,8 @@ def guard(
 ) -> int:  # pragma: no cover - compiled
     """Replace, in place, every command (``v``, ``w`` and, for a gear-driven fish, its gears
     ``gear_v``, ``gear_p``) whose braking plan is not clear (see the module). Commands are
-    already saturated. ``wanted``: the speeds the fish's own controller asked for, before the
-    safety layer; a fish held at speed 0 although it wants to go is *held*: it creeps or turns
+    already saturated. ``held``: the fish that the safety layer stopped although their own
+    controllers asked them to go (:func:`shoal.safety.avoid`); a held fish creeps or turns
     in place towards the way out from whatever is nearest (fish, obstacle or wall), so that a
     fish pinned between a wall and another fish turns free instead of waiting there. It keeps
     to that turn for ``escape_steps`` steps (``escape_turn``, ``escape_left`` (n,): each fish's
@@ -316,14 +316,14 @@ def guard(
         )
         best_margin = -np.inf
         best = 0
-        wants_to_stop = wanted[i] <= 0.0
-        held = v[i] <= 0.0 and not wants_to_stop
+        wants_to_stop = v[i] <= 0.0 and not held[i]
+        held_here = held[i]
         turn_away = 7  # the direction gear that turns towards the way out (set by option 0)
         if escape_left[i] > 0 and not wants_to_stop:  # still turning free: keep at it
             escape_left[i] -= 1
-            held = True
+            held_here = True
             turn_away = escape_turn[i]
-        elif held:
+        elif held_here:
             escape_left[i] = escape_steps
             escape_turn[i] = turn_away = _way_out(
                 i,
@@ -341,7 +341,7 @@ def guard(
                 radius,
             )
         for option in range(_OPTIONS):
-            if (wants_to_stop and 0 < option < _STOP_TURNING) or (held and option < 2):
+            if (wants_to_stop and 0 < option < _STOP_TURNING) or (held_here and option < 2):
                 continue
             speed_gear, direction_gear, cv, cw = gear_v[i], gear_p[i], v[i], w[i]
             if option == 1:  # half speed
@@ -467,7 +467,7 @@ def guard(
                         )
                     if pair < margin:
                         margin, threat = pair, j
-            if option == 0 and margin <= 0.0 and not held:
+            if option == 0 and margin <= 0.0 and not held_here:
                 # the way out: away from that fish, or up the obstacle's distance field
                 if threat >= 0:
                     away_x, away_y = x - pose[threat, 0], y - pose[threat, 1]

@@ -381,6 +381,7 @@ def _drive(
             axis[0],
         )
     n = pose.shape[0]
+    held = (v <= 0.0) & (original_v > 0.0)  # stopped by the safety layer, not by choice
     for i in range(n):
         changed = safety and (v[i] != original_v[i] or w[i] != original_w[i])
         if i == 0 or not gears_chosen or changed:
@@ -398,7 +399,7 @@ def _drive(
             pose,
             speed,
             turn_rate,
-            original_v,
+            held,
             v,
             w,
             gear_v,
