@@ -32,7 +32,8 @@ class Metrics:
     """The numbers of one run; lengths in world units, angles in degrees, times in seconds.
 
     Per-follower lists are in follower order (follower 1 first); per-fish lists start with the
-    leader.
+    leader. ``guard_interventions``: how many commands the guard replaced (:mod:`shoal.guard`),
+    over all fish and steps.
     """
 
     status: str
@@ -50,6 +51,7 @@ class Metrics:
     distance_swum: list[float]
     gear_changes: list[int]
     gear_jumps: list[int]
+    guard_interventions: int
 
     def to_dict(self) -> dict[str, object]:
         return asdict(self)
@@ -130,4 +132,5 @@ def evaluate(result: SimulationResult, scenario: Scenario) -> Metrics:
         distance_swum=[float(v) for v in swum],
         gear_changes=[int(v) for v in changes],
         gear_jumps=[int(v) for v in jumps],
+        guard_interventions=result.guarded,
     )

@@ -310,8 +310,11 @@ class SimulationSettings:
         and that the followers' slots keep when the safety layer squeezes them; default half
         the fish radius.
     safety : bool
-        Squeeze followers' slots that fall too close to obstacles or walls towards the
-        leader's trail (default true).
+        The safety layer (default true): followers' slots that fall too close to obstacles or
+        walls are squeezed towards the leader's trail, a reactive layer turns and slows fish
+        about to come too close to anything, and the guard (:mod:`shoal.guard`) sends no
+        command after which a fish could not brake to a stop clear of everything. Off, every
+        fish swims exactly as its controller says, and may collide.
     """
 
     dt: float = 0.1

@@ -10,6 +10,9 @@ whole run is recorded in preallocated arrays. Each step:
    leader's trail (the planned path behind the leader, which keeps the path clearance) until it
    is clear: the formation narrows to single file where the water is narrow, and widens again;
 3. the controller's commands for all followers at once, quantised to gears on a gear-driven fish;
+   with ``safety`` on, the reactive layer (:func:`~shoal.safety.avoid`) turns and slows fish
+   about to come too close to anything, and the guard (:func:`~shoal.guard.guard`) replaces
+   any command after which a fish could not brake to a stop clear of everything;
 4. the fish model's step, then exact collision checks: fish are discs of radius ``radius``;
    touching an obstacle, a wall or another fish is a collision.
 
