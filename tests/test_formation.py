@@ -440,6 +440,23 @@ def test_a_long_contact_counts_once_and_a_new_one_again():
 
 
 @pytest.mark.parametrize("followers", [4, 9])
+@pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*.toml")), ids=lambda p: p.stem)
+def test_every_example_with_5_and_10_fish_completes_untouched(path, followers):
+    # the scenario as written (its shape and controller; the default fuzzy column if it says
+    # none), with more fish: no contact between any two discs, or with anything else
+    scenario = shoal.load_scenario(path)
+    scenario = dataclasses.replace(
+        scenario, formation=dataclasses.replace(scenario.formation, followers=followers)
+    )
+    result = simulate(scenario, shoal.plan(scenario))
+    assert result.status == "completed" and result.collisions == []
+    metrics = evaluate(result, scenario)
+    assert metrics.min_obstacle_clearance > 0.0  # between disc and obstacle
+    separation = metrics.min_fish_separation
+    assert separation is not None and separation > 2 * result.fish.radius
+
+
+@pytest.mark.parametrize("followers", [4, 9])
 def test_paper_column_of_5_and_10_lpsi_has_no_collision(followers):
     scenario = shoal.load_scenario(EXAMPLES / "paper_2013.toml")
     scenario = dataclasses.replace(
