@@ -6,16 +6,19 @@ Run by hand::
 
 Prints one Markdown row per example and shape: for each school size and controller, the
 number of collisions in the run (0 means the mission completed without touching anything;
-``t`` marks a timeout).
+``t`` marks a timeout); then, per column, the clean runs, the commands the guard replaced
+(over all fish and steps) and the median mission time; and the least gaps over all runs.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import statistics
 from pathlib import Path
 
 import shoal
+from shoal.metrics import evaluate
 from shoal.simulation import simulate
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -30,6 +33,9 @@ def main() -> None:
     print("| example | shape | " + " | ".join(columns) + " |")
     print("|---|---|" + "---|" * len(columns))
     totals = dict.fromkeys(columns, 0)
+    guarded = dict.fromkeys(columns, 0)
+    times: dict[str, list[float]] = {c: [] for c in columns}
+    least_clearance, least_separation = float("inf"), float("inf")
     runs = 0
     for path in sorted(EXAMPLES.glob("*.toml")):
         scenario = shoal.load_scenario(path)
@@ -48,10 +54,30 @@ def main() -> None:
                     )
                     result = simulate(variant, tour)
                     count = len(result.collisions)
-                    totals[f"{n} fish {kind}"] += count == 0 and result.status == "completed"
+                    column = f"{n} fish {kind}"
+                    totals[column] += count == 0 and result.status == "completed"
+                    metrics = evaluate(result, variant)
+                    guarded[column] += metrics.guard_interventions
+                    times[column].append(metrics.mission_time)
+                    # in fish radii: disc to obstacle, and between discs
+                    radius = result.fish.radius
+                    least_clearance = min(least_clearance, metrics.min_obstacle_clearance / radius)
+                    if metrics.min_fish_separation is not None:
+                        gap = metrics.min_fish_separation / radius - 2.0
+                        least_separation = min(least_separation, gap)
                     cells.append(f"{count}{' t' if result.status == 'timeout' else ''}")
             print(f"| {scenario.name} | {shape} | " + " | ".join(cells) + " |", flush=True)
     print("| clean runs | | " + " | ".join(f"{totals[c]}/{runs}" for c in columns) + " |")
+    print("| guard interventions | | " + " | ".join(str(guarded[c]) for c in columns) + " |")
+    print(
+        "| median mission time | | "
+        + " | ".join(f"{statistics.median(times[c]):.0f} s" for c in columns)
+        + " |"
+    )
+    print(
+        f"\nLeast gap over all runs, in fish radii: disc to obstacle or wall "
+        f"{least_clearance:.3f}, disc to disc {least_separation:.3f}."
+    )
 
 
 if __name__ == "__main__":

@@ -35,10 +35,12 @@ def _start(rng: np.random.Generator, world: ObstacleArrays, n: int, radius: floa
     return poses
 
 
+@pytest.mark.parametrize("buffer", [0.0, 0.025])
 @pytest.mark.parametrize("seed", range(4))
-def test_random_commands_never_make_a_fish_touch_anything(seed):
+def test_random_commands_never_make_a_fish_touch_anything(seed, buffer):
     """An invariant: from rest, clear of everything, no sequence of commands passed through the
-    guard lets a fish touch an obstacle, a wall or another fish. The commands are random gears
+    guard lets a fish touch an obstacle, a wall or another fish, or come within the buffer it
+    keeps (0, or a quarter of its radius). The commands are random gears
     (half of them full speed), changed every second; without the guard the same commands
     collide (checked too, so that the test cannot pass by the fish sitting still)."""
     fish = pku_fish(1.0)
@@ -71,7 +73,7 @@ def test_random_commands_never_make_a_fish_touch_anything(seed):
                 guard(
                     *(pose, speed, turn, np.zeros(n, bool), v, w, gear_v, gear_p, True),
                     *(speed_table, turn_table),
-                    *(world.circles, world.edges, world.edge_owner, world.bounds, radius),
+                    *(world.circles, world.edges, world.edge_owner, world.bounds, radius, buffer),
                     *(by_rank, order, int(axis[0]), speed_decay, turn_decay, dt),
                     *(fish.speed_time_constant, fish.turn_time_constant, profile),
                     *(plans, travel, left, planned, escape_turn, escape_left, 20),
@@ -98,12 +100,14 @@ def test_random_commands_never_make_a_fish_touch_anything(seed):
             to_world = world.gaps(pose[:, :2])[0] - radius
             between = np.hypot(*(pose[:, None, :2] - pose[None, :, :2]).transpose(2, 0, 1))
             between[np.diag_indices(n)] = np.inf
-            least = min(least, float(to_world.min()), float(between.min()) - 2 * radius)
+            # what each disc keeps beyond its own radius: from the world, and half of what
+            # lies between two discs
+            least = min(least, float(to_world.min()), 0.5 * (float(between.min()) - 2 * radius))
         return least, swum
 
     least, swum = run(guarded=True)
     unguarded_least, unguarded_swum = run(guarded=False)
-    assert least > 0.0  # nobody touched anything
+    assert least > 0.99 * buffer  # nobody came within the buffer of anything
     assert unguarded_least <= 0.0  # the same commands unguarded do collide
     assert swum > 0.1 * unguarded_swum  # and the guarded fish did not just sit still
 
@@ -128,7 +132,7 @@ def _guard_once(pose, speed, turn, held, v, w, world, fish, escape_turn, escape_
     guard(
         *(pose, speed, turn, held, v, w, gear_v, gear_p, True),
         *(fish.speed_table, fish.turn_table),
-        *(world.circles, world.edges, world.edge_owner, world.bounds, fish.radius),
+        *(world.circles, world.edges, world.edge_owner, world.bounds, fish.radius, 0.0),
         *(np.arange(n), order, int(axis[0]), decay(dt, fish.speed_time_constant)),
         *(decay(dt, fish.turn_time_constant), dt, fish.speed_time_constant),
         fish.turn_time_constant,

@@ -10,26 +10,31 @@ collision states, Fraichard & Asama 2004):
 * every fish's *braking plan* for a command is one step of that command, then speed and
   direction gears 0 (its speed and yaw rate decay freely) for ever after;
 * taking the fish in order of priority (the leader first, then the followers by their place in
-  single file), each fish's command is allowed only if its braking plan keeps clear of every
-  obstacle and wall, of the plans already allowed this step, and of the braking plans, started
-  now, of the fish still to come; else it tries the same turn at half speed, then creeping
-  (speed gear 1) with a hard turn towards the way out (away from the fish it would come too
-  close to, or up the obstacle's distance field), then speed 0 turning hard that way, then both
-  gears 0; if none is clear it takes the one that keeps
-  furthest from trouble. Creeping and turning rather than stopping lets a fish boxed
-  in by others turn and work its way out into open water instead of waiting for ever.
+  single file), each fish's command is allowed only if its braking plan keeps ``buffer``
+  beyond its radius from every obstacle and wall, and twice that from the plans already
+  allowed this step and from the braking plans, started now, of the fish still to come;
+* else it tries the same turn at half speed, then creeping (speed gear 1) with a hard turn
+  towards the way out (away from the fish it would come too close to, or up the obstacle's
+  distance field), then speed 0 turning hard that way, then both gears 0; if none is clear it
+  takes the one that keeps furthest from trouble. A fish that the layer above has stopped
+  although it wants to go (*held*) goes straight to creeping or turning in place, and keeps
+  that turn for a while: it works its way out into open water instead of waiting for ever.
 
 By induction this never fails: both gears 0 now continue the plan allowed the step before,
 which was clear of everything then known; so, from a start where no fish touches anything and
-every fish is at rest, no fish ever touches an obstacle, a wall or another fish (up to the
-tolerances below). A test drives whole schools with random commands to check it.
+every fish is at rest, no fish ever touches an obstacle, a wall or another fish. A test drives
+whole schools with random commands to check it.
 
 Plans are sampled at the same times for every fish: now, after the step, then at ``K`` times
 during the braking that split its distance into equal parts (the last at ``4 tau_v``; what is
 left, ``e^-4`` of it, is added at the end as a disc). Between samples the clearance is bounded
 from the samples: two fish ``D_a`` and ``D_b`` apart at the ends of an interval in which they
 swim ``s_i`` and ``s_j`` are never closer than ``(D_a + D_b - s_i - s_j) / 2`` in it (and a fish
-``g_a``, ``g_b`` from an obstacle never closer than ``(g_a + g_b - s) / 2``).
+``g_a``, ``g_b`` from an obstacle never closer than ``(g_a + g_b - s) / 2``). Most pairs need
+no samples: two plans can part by no more than their speeds and headings allow (the step's
+speed difference, the braking distance of the difference of their speeds, and the shorter
+distance times the angle between their headings, bounded by how far each may still turn), so
+a pair further apart than that plus the contact distance is clear.
 """
 
 from __future__ import annotations
@@ -52,7 +57,7 @@ BRAKING_SAMPLES = 8  # samples of the braking part of a plan
 _BRAKING_SPAN = 4.0  # the last sample, in speed time constants
 _OPTIONS = 5  # the command, half speed, creep, stop turning, stop
 _STOP_TURNING = 3
-_TOLERANCE = 0.02  # of the radius: the samples' own error is far below it
+_LEAST_BUFFER = 0.02  # of the radius: the samples' own error is far below it
 
 
 def braking_profile(speed_time_constant: float, turn_time_constant: float) -> FloatArray:
@@ -253,6 +258,7 @@ def guard(
     edge_owner: IntArray,
     bounds: FloatArray,
     radius: float,
+    buffer: float,
     by_rank: IntArray,
     order: IntArray,
     axis: int,
@@ -272,22 +278,23 @@ def guard(
 ) -> int:  # pragma: no cover - compiled
     """Replace, in place, every command (``v``, ``w`` and, for a gear-driven fish, its gears
     ``gear_v``, ``gear_p``) whose braking plan is not clear (see the module). Commands are
-    already saturated. ``held``: the fish that the safety layer stopped although their own
-    controllers asked them to go (:func:`shoal.safety.avoid`); a held fish creeps or turns
-    in place towards the way out from whatever is nearest (fish, obstacle or wall), so that a
-    fish pinned between a wall and another fish turns free instead of waiting there. It keeps
-    to that turn for ``escape_steps`` steps (``escape_turn``, ``escape_left`` (n,): each fish's
-    turn and the steps it has left, kept from step to step), so that the layers above do not
-    turn it back and forth.
+    already saturated. ``buffer``: what each fish keeps beyond its ``radius`` (the simulation
+    passes half the safety margin; never less than 2% of the radius). ``held``: the fish that
+    the safety layer stopped although their own controllers asked them to go
+    (:func:`shoal.safety.avoid`); a held fish creeps or turns in place towards the way out from
+    whatever is nearest (fish, obstacle or wall), so that a fish pinned between a wall and
+    another fish turns free instead of waiting there. It keeps to that turn for ``escape_steps``
+    steps (``escape_turn``, ``escape_left`` (n,): each fish's turn and the steps it has left,
+    kept from step to step), so that the layers above do not turn it back and forth.
     ``by_rank``: the fish in order of priority; ``order``, ``axis``: the fish sorted along that
     axis (:func:`shoal.safety.sweep_order`); ``profile``: from :func:`braking_profile`;
     ``plans`` (n, K + 2, 2), ``travel`` (n, K + 2), ``left`` (n,), ``planned`` (n,): work space
-    for the plans' samples (computed only for pairs that the cheap bound cannot clear).
-    Returns how many commands were replaced.
+    for the plans' samples (computed only for pairs that the cheap bound cannot clear). Returns
+    how many commands were replaced.
     """
     n = pose.shape[0]
-    contact = 2.0 * radius * (1.0 + _TOLERANCE)
-    clear_of = radius * (1.0 + _TOLERANCE)
+    clear_of = radius + max(buffer, _LEAST_BUFFER * radius)
+    contact = 2.0 * clear_of
     place = np.empty(n, np.int64)  # where each fish is in ``order``
     for a in range(n):
         place[order[a]] = a

@@ -415,6 +415,7 @@ def _drive(
             edge_owner,
             bounds,
             radius,
+            max(0.5 * (keep - radius), 0.0),
             by_rank,
             order,
             axis[0],
