@@ -19,6 +19,8 @@ collision states, Fraichard & Asama 2004):
   takes the one that keeps furthest from trouble. A fish that the layer above has stopped
   although it wants to go (*held*) goes straight to creeping or turning in place, and keeps
   that turn for a while: it works its way out into open water instead of waiting for ever.
+  A fish left creeping or stopped by a fish of lower priority has that fish make way: it
+  creeps or turns away from it in the same step, whatever its own controller wants.
 
 By induction this never fails: both gears 0 now continue the plan allowed the step before,
 which was clear of everything then known; so, from a start where no fish touches anything and
@@ -316,6 +318,8 @@ def guard(
     candidate = np.empty((plans.shape[1], 2))
     candidate_travel = np.empty(plans.shape[1])
     replaced = 0
+    decided = np.zeros(n, dtype=np.bool_)
+    make_way = np.zeros(n, dtype=np.int64)  # 0, or the turn a fish is asked to make way with
     for i in by_rank:
         x, y = pose[i, 0], pose[i, 1]
         near_obstacle = (
@@ -323,10 +327,15 @@ def guard(
         )
         best_margin = -np.inf
         best = 0
+        first_threat = -2  # the fish that kept it from its first choice (-1: none)
         wants_to_stop = v[i] <= 0.0 and not held[i]
         held_here = held[i]
         turn_away = 7  # the direction gear that turns towards the way out (set by option 0)
-        if escape_left[i] > 0 and not wants_to_stop:  # still turning free: keep at it
+        if make_way[i] != 0:  # a fish of higher priority is stuck against it: move off
+            wants_to_stop, held_here = False, True
+            escape_left[i], escape_turn[i] = escape_steps, make_way[i]
+            turn_away = make_way[i]
+        elif escape_left[i] > 0 and not wants_to_stop:  # still turning free: keep at it
             escape_left[i] -= 1
             held_here = True
             turn_away = escape_turn[i]
@@ -474,6 +483,8 @@ def guard(
                         )
                     if pair < margin:
                         margin, threat = pair, j
+            if first_threat == -2:
+                first_threat = threat
             if option == 0 and margin <= 0.0 and not held_here:
                 # the way out: away from that fish, or up the obstacle's distance field
                 if threat >= 0:
@@ -504,6 +515,13 @@ def guard(
         # decided: later fish compare against this plan (its samples now, or when needed)
         plan_v[i], plan_w[i] = best_v, best_w
         planned[i] = best_sampled
+        decided[i] = True
+        # left creeping or stopped by a fish still to come (of lower priority): that fish
+        # makes way this step, turning away from this one
+        j = first_threat
+        if best >= 2 and j >= 0 and not decided[j]:
+            off = math.atan2(pose[j, 1] - y, pose[j, 0] - x) - pose[j, 2]
+            make_way[j] = -7 if math.sin(off) > 0.0 else 7
         if best != 0:
             replaced += 1
             v[i], w[i] = best_v, best_w
