@@ -188,3 +188,23 @@ def test_a_fish_held_against_a_wall_turns_away_from_it_and_keeps_turning():
     # and it keeps to it whatever it is asked
     assert turns == [7] * 5
     assert escape_left[0] == 20 - 4
+
+
+def test_a_fish_in_the_way_of_one_of_higher_priority_makes_way():
+    fish = pku_fish(1.0)
+    world = ObstacleArrays.build((-10.0, -10.0, 10.0, 10.0), ())
+    escape_turn, escape_left = np.zeros(2, np.int64), np.zeros(2, np.int64)
+    # the leader (fish 0) at rest wants to swim east at top speed (braking from its first
+    # step would take it 0.03 further); fish 1 rests across its bow, 0.21 away (the discs
+    # 0.01 apart), and wants to stay where it is
+    pose = np.array([[0.0, 0.0, 0.0], [0.21, 0.0, 0.5 * math.pi]])
+    v, w = np.array([0.3, 0.0]), np.zeros(2)
+    v, w, gear_v, gear_p = _guard_once(
+        pose, np.zeros(2), np.zeros(2), np.zeros(2, bool), v, w, world, fish,
+        escape_turn, escape_left,
+    )  # fmt: skip
+    # the leader may only creep; fish 1 creeps too, turning right (to the east, away from the
+    # leader), and keeps to that turn
+    assert gear_v[0] <= 1
+    assert gear_v[1] == 1 and v[1] == fish.speed_table[1]
+    assert gear_p[1] == 7 and escape_left[1] == 20
