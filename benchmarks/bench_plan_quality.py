@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import statistics
+from collections.abc import Callable
 
 import numpy as np
 import shapely
@@ -83,6 +84,22 @@ def polygons(rng: np.random.Generator) -> list:
     return shapes
 
 
+def random_scenario(
+    make: Callable[[np.random.Generator], list], n_targets: int, draw: int, seed: int
+) -> Scenario:
+    """A 20 x 20 scenario of one kind: obstacles and points drawn with the generator of
+    seed ``draw``; ``seed`` is the scenario's own (its planner's)."""
+    rng = np.random.default_rng(draw)
+    obstacles = make(rng)
+    points = _points(rng, obstacles, n_targets + 1)
+    return Scenario(
+        world=World(bounds=(0.0, 0.0, 20.0, 20.0), obstacles=tuple(obstacles)),
+        mission=Mission(start=points[0], targets=tuple(points[1:])),
+        planner=PlannerSettings(clearance=CLEARANCE),
+        seed=seed,
+    )
+
+
 KINDS = {
     "open water, 8 targets": (open_water, 8),
     "wall with a narrow gap, 7 targets": (narrow_gap, 7),
@@ -101,15 +118,7 @@ def main() -> None:
     for label, (make, n_targets) in KINDS.items():
         gaps, times, hits = [], [], 0
         for seed in range(args.instances):
-            rng = np.random.default_rng(1000 + seed)
-            obstacles = make(rng)
-            points = _points(rng, obstacles, n_targets + 1)
-            scenario = Scenario(
-                world=World(bounds=(0.0, 0.0, 20.0, 20.0), obstacles=tuple(obstacles)),
-                mission=Mission(start=points[0], targets=tuple(points[1:])),
-                planner=PlannerSettings(clearance=CLEARANCE),
-                seed=seed,
-            )
+            scenario = random_scenario(make, n_targets, 1000 + seed, seed)
             result = plan(scenario)
             assert result.gap_percent is not None
             gaps.append(result.gap_percent)

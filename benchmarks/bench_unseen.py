@@ -16,11 +16,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
-import numpy as np
-
-from bench_plan_quality import CLEARANCE, KINDS, _points
+from bench_plan_quality import KINDS, random_scenario
 from shoal import plan
-from shoal.scenario import FormationSettings, Mission, PlannerSettings, Scenario, World
+from shoal.scenario import FormationSettings
 from shoal.simulation import simulate
 
 
@@ -36,15 +34,7 @@ def main() -> None:
     for label, (make, n_targets) in KINDS.items():
         scenarios = []
         for seed in range(args.instances):
-            rng = np.random.default_rng(2000 + seed)
-            obstacles = make(rng)
-            points = _points(rng, obstacles, n_targets + 1)
-            scenario = Scenario(
-                world=World(bounds=(0.0, 0.0, 20.0, 20.0), obstacles=tuple(obstacles)),
-                mission=Mission(start=points[0], targets=tuple(points[1:])),
-                planner=PlannerSettings(clearance=CLEARANCE),
-                seed=seed,
-            )
+            scenario = random_scenario(make, n_targets, 2000 + seed, seed)
             scenarios.append((scenario, plan(scenario)))
         for shape in args.shapes:
             for n in args.sizes:

@@ -315,6 +315,7 @@ def guard(
             speed[i], turn_rate[i], 0.0, 0.0, speed_decay, turn_decay, dt, turn_time_constant
         )
     braking = 0.5 * dt * (1.0 + speed_decay) / (1.0 - speed_decay)  # distance per unit v1
+    close = np.empty(n, np.int64)  # the fish whose plans a candidate is compared with
     candidate = np.empty((plans.shape[1], 2))
     candidate_travel = np.empty(plans.shape[1])
     replaced = 0
@@ -374,44 +375,14 @@ def guard(
             c_v1, c_turn, c_distance = _summary(
                 speed[i], turn_rate[i], cv, cw, speed_decay, turn_decay, dt, turn_time_constant
             )
-            sampled = False  # the candidate's samples, computed only when a bound needs them
-            left_here = 0.0
+            # the fish near enough to matter: cleared by the cheap bound, or to be sampled
             margin = np.inf
-            if near_obstacle:
-                sampled = True
-                left_here = _plan(
-                    x,
-                    y,
-                    pose[i, 2],
-                    speed[i],
-                    turn_rate[i],
-                    cv,
-                    cw,
-                    speed_decay,
-                    turn_decay,
-                    dt,
-                    speed_time_constant,
-                    turn_time_constant,
-                    profile,
-                    candidate,
-                    candidate_travel,
-                )
-                margin = _obstacle_margin(
-                    candidate,
-                    candidate_travel,
-                    left_here,
-                    clear_of,
-                    radius,
-                    circles,
-                    edges,
-                    edge_owner,
-                    bounds,
-                )
-            threat = -1  # for the command: the fish it comes closest to trouble with, if any
+            threat = -1  # the fish it comes closest to trouble with, if any
+            n_close = 0
             window = reach[i] + farthest + contact
             for direction in (-1, 1):
                 a = place[i] + direction
-                while 0 <= a < n and margin > best_margin:
+                while 0 <= a < n:
                     j = order[a]
                     if abs(pose[j, axis] - pose[i, axis]) > window:
                         break
@@ -432,57 +403,80 @@ def guard(
                         + min(c_distance, plan_distance[j]) * spread
                     )
                     pair = apart - relative - contact
-                    if pair <= 0.0:  # too close to tell: compare the samples
-                        if not sampled:
-                            sampled = True
-                            left_here = _plan(
-                                x,
-                                y,
-                                pose[i, 2],
-                                speed[i],
-                                turn_rate[i],
-                                cv,
-                                cw,
-                                speed_decay,
-                                turn_decay,
-                                dt,
-                                speed_time_constant,
-                                turn_time_constant,
-                                profile,
-                                candidate,
-                                candidate_travel,
-                            )
-                        if not planned[j]:  # not sampled yet: its plan's samples
-                            left[j] = _plan(
-                                pose[j, 0],
-                                pose[j, 1],
-                                pose[j, 2],
-                                speed[j],
-                                turn_rate[j],
-                                plan_v[j],
-                                plan_w[j],
-                                speed_decay,
-                                turn_decay,
-                                dt,
-                                speed_time_constant,
-                                turn_time_constant,
-                                profile,
-                                plans[j],
-                                travel[j],
-                            )
-                            planned[j] = True
-                        pair = _pair_margin(
-                            candidate,
-                            candidate_travel,
-                            left_here,
-                            plans[j],
-                            travel[j],
-                            left[j],
-                            contact,
-                            2.0 * radius,
-                        )
-                    if pair < margin:
+                    if pair <= 0.0:  # too close to tell: compare the samples below
+                        close[n_close] = j
+                        n_close += 1
+                    elif pair < margin:
                         margin, threat = pair, j
+            sampled = near_obstacle or n_close > 0
+            left_here = 0.0
+            if sampled:  # the candidate's samples, only when something needs them
+                left_here = _plan(
+                    x,
+                    y,
+                    pose[i, 2],
+                    speed[i],
+                    turn_rate[i],
+                    cv,
+                    cw,
+                    speed_decay,
+                    turn_decay,
+                    dt,
+                    speed_time_constant,
+                    turn_time_constant,
+                    profile,
+                    candidate,
+                    candidate_travel,
+                )
+            if near_obstacle:
+                gap = _obstacle_margin(
+                    candidate,
+                    candidate_travel,
+                    left_here,
+                    clear_of,
+                    radius,
+                    circles,
+                    edges,
+                    edge_owner,
+                    bounds,
+                )
+                if gap < margin:
+                    margin, threat = gap, -1
+            for q in range(n_close):
+                if margin <= best_margin:  # no better than an option already tried
+                    break
+                j = close[q]
+                if not planned[j]:  # not sampled yet: its plan's samples
+                    left[j] = _plan(
+                        pose[j, 0],
+                        pose[j, 1],
+                        pose[j, 2],
+                        speed[j],
+                        turn_rate[j],
+                        plan_v[j],
+                        plan_w[j],
+                        speed_decay,
+                        turn_decay,
+                        dt,
+                        speed_time_constant,
+                        turn_time_constant,
+                        profile,
+                        plans[j],
+                        travel[j],
+                    )
+                    planned[j] = True
+                pair = _pair_margin(
+                    candidate,
+                    candidate_travel,
+                    left_here,
+                    plans[j],
+                    travel[j],
+                    left[j],
+                    contact,
+                    2.0 * radius,
+                )
+                if pair < margin:
+                    margin, threat = pair, j
             if first_threat == -2:
                 first_threat = threat
             if option == 0 and margin <= 0.0 and not held_here:
