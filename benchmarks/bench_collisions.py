@@ -7,7 +7,8 @@ Run by hand::
 Prints one Markdown row per example and shape: for each school size and controller, the
 number of collisions in the run (0 means the mission completed without touching anything;
 ``t`` marks a timeout); then, per column, the clean runs, the commands the guard replaced
-(over all fish and steps) and the median mission time; and the least gaps over all runs.
+(over all fish and steps), the median mission time and the median of each run's worst
+follower distance error (RMS, in body lengths L); and the least gaps over all runs.
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ def main() -> None:
     totals = dict.fromkeys(columns, 0)
     guarded = dict.fromkeys(columns, 0)
     times: dict[str, list[float]] = {c: [] for c in columns}
+    errors: dict[str, list[float]] = {c: [] for c in columns}
     least_clearance, least_separation = float("inf"), float("inf")
     runs = 0
     for path in sorted(EXAMPLES.glob("*.toml")):
@@ -59,6 +61,8 @@ def main() -> None:
                     metrics = evaluate(result, variant)
                     guarded[column] += metrics.guard_interventions
                     times[column].append(metrics.mission_time)
+                    worst = max(metrics.distance_error_rms, default=0.0)
+                    errors[column].append(worst / result.fish.length)
                     # in fish radii: disc to obstacle, and between discs
                     radius = result.fish.radius
                     least_clearance = min(least_clearance, metrics.min_obstacle_clearance / radius)
@@ -72,6 +76,11 @@ def main() -> None:
     print(
         "| median mission time | | "
         + " | ".join(f"{statistics.median(times[c]):.0f} s" for c in columns)
+        + " |"
+    )
+    print(
+        "| median worst distance error RMS | | "
+        + " | ".join(f"{statistics.median(errors[c]):.2f} L" for c in columns)
         + " |"
     )
     print(
