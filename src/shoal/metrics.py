@@ -32,8 +32,14 @@ class Metrics:
     """The numbers of one run; lengths in world units, angles in degrees, times in seconds.
 
     Per-follower lists are in follower order (follower 1 first); per-fish lists start with the
-    leader. ``guard_interventions``: how many commands the guard replaced (:mod:`shoal.guard`),
-    over all fish and steps.
+    leader.
+
+    ``min_obstacle_clearance`` is measured from the fish's disc (centre distance minus the
+    radius: 0 is touching), ``min_fish_separation`` between centres (twice the radius is
+    touching; None for a lone fish). ``gear_changes`` counts every change of either gear,
+    ``gear_jumps`` those of two gears or more at once (maximum-membership chatter).
+    ``guard_interventions``: how many commands the guard replaced (:mod:`shoal.guard`), over
+    all fish and steps.
     """
 
     status: str
