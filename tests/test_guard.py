@@ -63,7 +63,7 @@ def test_random_commands_never_make_a_fish_touch_anything(seed, buffer):
         plans = np.zeros((n, BRAKING_SAMPLES + 2, 2))
         travel, left, planned = np.zeros((n, BRAKING_SAMPLES + 2)), np.zeros(n), np.zeros(n, bool)
         by_rank = np.arange(n)
-        escape_turn, escape_left = np.zeros(n, np.int64), np.zeros(n, np.int64)
+        escape_turn, escape_left = np.zeros(n, np.int64), np.zeros((n, 3), np.int64)
         least, swum = np.inf, 0.0
         for k in range(steps):
             gear_v, gear_p = commands[k // 10].copy(), turns[k // 10].copy()
@@ -146,7 +146,7 @@ def _guard_once(pose, speed, turn, held, v, w, world, fish, escape_turn, escape_
 def test_a_clear_command_passes_unchanged_and_one_into_a_fish_at_rest_does_not():
     fish = pku_fish(1.0)
     world = ObstacleArrays.build((-10.0, -10.0, 10.0, 10.0), ())
-    escape = np.zeros(2, np.int64), np.zeros(2, np.int64)
+    escape = np.zeros(2, np.int64), np.zeros((2, 3), np.int64)
     # fish 1 at rest 0.5 m ahead of fish 0, which swims at it at top speed: braking from
     # 0.3 m/s takes 0.45 m, more than the 0.3 m between their discs
     pose = np.array([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]])
@@ -164,7 +164,7 @@ def test_a_clear_command_passes_unchanged_and_one_into_a_fish_at_rest_does_not()
 def test_a_fish_held_against_a_wall_turns_away_from_it_and_keeps_turning():
     fish = pku_fish(1.0)
     world = ObstacleArrays.build((-10.0, -10.0, 10.0, 1.0), ())  # a wall at y = 1
-    escape_turn, escape_left = np.zeros(1, np.int64), np.zeros(1, np.int64)
+    escape_turn, escape_left = np.zeros(1, np.int64), np.zeros((1, 3), np.int64)
     # at rest 0.105 from the wall (radius 0.1), facing it a little left of straight on; its
     # controller wants to go, the layer above held it (v = 0) and asked for a left turn
     pose = np.array([[0.0, 0.895, math.radians(80.0)]])
@@ -187,13 +187,13 @@ def test_a_fish_held_against_a_wall_turns_away_from_it_and_keeps_turning():
     # the way out is straight down (-90 deg): from 80 deg the shorter way is right (gear 7),
     # and it keeps to it whatever it is asked
     assert turns == [7] * 5
-    assert escape_left[0] == 20 - 4
+    assert escape_left[0, 0] == 20 - 4
 
 
 def test_a_fish_in_the_way_of_one_of_higher_priority_makes_way():
     fish = pku_fish(1.0)
     world = ObstacleArrays.build((-10.0, -10.0, 10.0, 10.0), ())
-    escape_turn, escape_left = np.zeros(2, np.int64), np.zeros(2, np.int64)
+    escape_turn, escape_left = np.zeros(2, np.int64), np.zeros((2, 3), np.int64)
     # the leader (fish 0) at rest wants to swim east at top speed (braking from its first
     # step would take it 0.03 further); fish 1 rests across its bow, 0.21 away (the discs
     # 0.01 apart), and wants to stay where it is
@@ -207,4 +207,4 @@ def test_a_fish_in_the_way_of_one_of_higher_priority_makes_way():
     # leader), and keeps to that turn
     assert gear_v[0] <= 1
     assert gear_v[1] == 1 and v[1] == fish.speed_table[1]
-    assert gear_p[1] == 7 and escape_left[1] == 20
+    assert gear_p[1] == 7 and escape_left[1, 2] == 0  # one step, renewed while in the way

@@ -286,13 +286,16 @@ def guard(
     (:func:`shoal.safety.avoid`); a held fish creeps or turns in place towards the way out from
     whatever is nearest (fish, obstacle or wall), so that a fish pinned between a wall and
     another fish turns free instead of waiting there. It keeps to that turn for ``escape_steps``
-    steps (``escape_turn``, ``escape_left`` (n,): each fish's turn and the steps it has left,
-    kept from step to step), so that the layers above do not turn it back and forth.
-    ``by_rank``: the fish in order of priority; ``order``, ``axis``: the fish sorted along that
-    axis (:func:`shoal.safety.sweep_order`); ``profile``: from :func:`braking_profile`;
-    ``plans`` (n, K + 2, 2), ``travel`` (n, K + 2), ``left`` (n,), ``planned`` (n,): work space
-    for the plans' samples (computed only for pairs that the cheap bound cannot clear). Returns
-    how many commands were replaced.
+    steps (``escape_turn`` (n,): each fish's turn; ``escape_left`` (n, 3): the steps it has left
+    to keep to it, the steps during which a fish whose command failed still takes the same way
+    out rather than turning back, and the steps it has left making way for another; all kept
+    from step to step), so that the layers above do
+    not turn it back and forth. ``by_rank``: the fish in order of
+    priority; ``order``, ``axis``: the fish sorted along that axis
+    (:func:`shoal.safety.sweep_order`); ``profile``: from :func:`braking_profile`; ``plans`` (n,
+    K + 2, 2), ``travel`` (n, K + 2), ``left`` (n,), ``planned`` (n,): work space for the plans'
+    samples (computed only for pairs that the cheap bound cannot clear). Returns how many
+    commands were replaced.
     """
     n = pose.shape[0]
     clear_of = radius + max(buffer, _LEAST_BUFFER * radius)
@@ -319,8 +322,9 @@ def guard(
     candidate = np.empty((plans.shape[1], 2))
     candidate_travel = np.empty(plans.shape[1])
     replaced = 0
-    decided = np.zeros(n, dtype=np.bool_)
-    make_way = np.zeros(n, dtype=np.int64)  # 0, or the turn a fish is asked to make way with
+    priority = np.empty(n, np.int64)  # each fish's place in ``by_rank``
+    for q in range(n):
+        priority[by_rank[q]] = q
     for i in by_rank:
         x, y = pose[i, 0], pose[i, 1]
         near_obstacle = (
@@ -332,16 +336,19 @@ def guard(
         wants_to_stop = v[i] <= 0.0 and not held[i]
         held_here = held[i]
         turn_away = 7  # the direction gear that turns towards the way out (set by option 0)
-        if make_way[i] != 0:  # a fish of higher priority is stuck against it: move off
+        if escape_left[i, 1] > 0:
+            escape_left[i, 1] -= 1
+        making_way = escape_left[i, 2] > 0
+        if making_way:  # a fish of higher priority is stuck against it: move off
+            escape_left[i, 2] -= 1
             wants_to_stop, held_here = False, True
-            escape_left[i], escape_turn[i] = escape_steps, make_way[i]
-            turn_away = make_way[i]
-        elif escape_left[i] > 0 and not wants_to_stop:  # still turning free: keep at it
-            escape_left[i] -= 1
+            turn_away = escape_turn[i]
+        elif escape_left[i, 0] > 0 and not wants_to_stop:  # still turning free: keep at it
+            escape_left[i, 0] -= 1
             held_here = True
             turn_away = escape_turn[i]
         elif held_here:
-            escape_left[i] = escape_steps
+            escape_left[i, 0] = escape_steps
             escape_turn[i] = turn_away = _way_out(
                 i,
                 pose,
@@ -479,7 +486,9 @@ def guard(
                     margin, threat = pair, j
             if first_threat == -2:
                 first_threat = threat
-            if option == 0 and margin <= 0.0 and not held_here:
+            if option == 0 and margin <= 0.0 and not held_here and escape_left[i, 1] > 0:
+                turn_away = escape_turn[i]  # the way out it took lately: no turning back
+            elif option == 0 and margin <= 0.0 and not held_here:
                 # the way out: away from that fish, or up the obstacle's distance field
                 if threat >= 0:
                     away_x, away_y = x - pose[threat, 0], y - pose[threat, 1]
@@ -509,13 +518,17 @@ def guard(
         # decided: later fish compare against this plan (its samples now, or when needed)
         plan_v[i], plan_w[i] = best_v, best_w
         planned[i] = best_sampled
-        decided[i] = True
-        # left creeping or stopped by a fish still to come (of lower priority): that fish
-        # makes way this step, turning away from this one
+        # left creeping or stopped by a fish of lower priority (or, while making way itself,
+        # by any follower): that fish makes way, turning away from this one (at once if it is
+        # still to come this step, else from the next)
         j = first_threat
-        if best >= 2 and j >= 0 and not decided[j]:
+        if best >= 2:  # remember the way out it takes, for a while
+            escape_turn[i], escape_left[i, 1] = turn_away, escape_steps
+        pushes = j >= 0 and (priority[j] > priority[i] or (making_way and priority[j] > 0))
+        if best >= 2 and pushes and escape_left[j, 2] == 0:
             off = math.atan2(pose[j, 1] - y, pose[j, 0] - x) - pose[j, 2]
-            make_way[j] = -7 if math.sin(off) > 0.0 else 7
+            escape_turn[j] = -7 if math.sin(off) > 0.0 else 7
+            escape_left[j, 2] = 1  # renewed each step while it is in the way
         if best != 0:
             replaced += 1
             v[i], w[i] = best_v, best_w
