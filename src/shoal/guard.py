@@ -18,9 +18,12 @@ collision states, Fraichard & Asama 2004):
   distance field), then speed 0 turning hard that way, then both gears 0; if none is clear it
   takes the one that keeps furthest from trouble. A fish that the layer above has stopped
   although it wants to go (*held*) goes straight to creeping or turning in place, and keeps
-  that turn for a while: it works its way out into open water instead of waiting for ever.
-  A fish left creeping or stopped by a fish of lower priority has that fish make way: it
-  creeps or turns away from it in the same step, whatever its own controller wants.
+  that turn for a while: it works its way out into open water instead of waiting for ever;
+  a fish whose command failed keeps to the way out it took for a while too, rather than
+  turning back and forth between two neighbours. A fish left creeping or stopped by a fish of
+  lower priority has that fish make way: it creeps or turns away from it in the same step,
+  whatever its own controller wants; a fish making way that is itself blocked passes the
+  request on to the follower in its way (from the next step if that one has already moved).
 
 By induction this never fails: both gears 0 now continue the plan allowed the step before,
 which was clear of everything then known; so, from a start where no fish touches anything and
