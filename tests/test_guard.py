@@ -208,3 +208,20 @@ def test_a_fish_in_the_way_of_one_of_higher_priority_makes_way():
     assert gear_v[0] <= 1
     assert gear_v[1] == 1 and v[1] == fish.speed_table[1]
     assert gear_p[1] == 7 and escape_left[1, 2] == 0  # one step, renewed while in the way
+
+
+def test_making_way_is_passed_on_to_the_follower_in_the_way():
+    fish = pku_fish(1.0)
+    world = ObstacleArrays.build((-10.0, -10.0, 10.0, 10.0), ())
+    escape_turn, escape_left = np.zeros(3, np.int64), np.zeros((3, 3), np.int64)
+    # the leader (0) wants to swim east; fish 2 rests across its bow, 0.21 away, and fish 1
+    # (of higher priority than fish 2) rests 0.205 north of fish 2: fish 2 cannot make way
+    # without coming closer to fish 1 (the discs keep 0.204 apart here)
+    pose = np.array([[0.0, 0.0, 0.0], [0.21, 0.205, 0.0], [0.21, 0.0, 0.5 * math.pi]])
+    args = (np.zeros(3), np.zeros(3), np.zeros(3, bool))
+    v, w = np.array([0.3, 0.0, 0.0]), np.zeros(3)
+    _guard_once(pose, *args, v, w, world, fish, escape_turn, escape_left)
+    assert escape_left[1, 2] == 1  # fish 1 is asked to make way, from the next step
+    v, w = np.array([0.3, 0.0, 0.0]), np.zeros(3)
+    v, w, gear_v, gear_p = _guard_once(pose, *args, v, w, world, fish, escape_turn, escape_left)
+    assert (gear_v[1], gear_p[1]) != (0, 0)  # and does, although it wants to stay
