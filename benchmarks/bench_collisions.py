@@ -3,6 +3,7 @@
 Run by hand::
 
     python benchmarks/bench_collisions.py [--shapes column wedge line diamond] [--sizes 2 5 10]
+        [--dt 0.05]
 
 Prints one Markdown row per example and shape: for each school size and controller, the
 number of collisions in the run (0 means the mission completed without touching anything;
@@ -29,6 +30,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--shapes", nargs="+", default=["column", "wedge", "line", "diamond"])
     parser.add_argument("--sizes", nargs="+", type=int, default=[2, 5, 10])
+    parser.add_argument("--dt", type=float, help="the simulation step (default: each example's)")
     args = parser.parse_args()
     columns = [f"{n} fish {kind}" for n in args.sizes for kind in ("fuzzy", "l-psi")]
     print("| example | shape | " + " | ".join(columns) + " |")
@@ -53,6 +55,9 @@ def main() -> None:
                             scenario.formation, shape=shape, followers=n - 1
                         ),
                         controller=dataclasses.replace(scenario.controller, kind=kind),
+                        simulation=dataclasses.replace(
+                            scenario.simulation, dt=args.dt or scenario.simulation.dt
+                        ),
                     )
                     result = simulate(variant, tour)
                     count = len(result.collisions)

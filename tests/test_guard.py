@@ -63,7 +63,7 @@ def test_random_commands_never_make_a_fish_touch_anything(seed, buffer):
         plans = np.zeros((n, BRAKING_SAMPLES + 2, 2))
         travel, left, planned = np.zeros((n, BRAKING_SAMPLES + 2)), np.zeros(n), np.zeros(n, bool)
         by_rank = np.arange(n)
-        escape_turn, escape_left = np.zeros(n, np.int64), np.zeros((n, 3), np.int64)
+        escape_turn, escape_left = np.zeros(n, np.int64), np.zeros((n, 4), np.int64)
         least, swum = np.inf, 0.0
         for k in range(steps):
             gear_v, gear_p = commands[k // 10].copy(), turns[k // 10].copy()
@@ -146,7 +146,7 @@ def _guard_once(pose, speed, turn, held, v, w, world, fish, escape_turn, escape_
 def test_a_clear_command_passes_unchanged_and_one_into_a_fish_at_rest_does_not():
     fish = pku_fish(1.0)
     world = ObstacleArrays.build((-10.0, -10.0, 10.0, 10.0), ())
-    escape = np.zeros(2, np.int64), np.zeros((2, 3), np.int64)
+    escape = np.zeros(2, np.int64), np.zeros((2, 4), np.int64)
     # fish 1 at rest 0.5 m ahead of fish 0, which swims at it at top speed: braking from
     # 0.3 m/s takes 0.45 m, more than the 0.3 m between their discs
     pose = np.array([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]])
@@ -164,7 +164,7 @@ def test_a_clear_command_passes_unchanged_and_one_into_a_fish_at_rest_does_not()
 def test_a_fish_held_against_a_wall_turns_away_from_it_and_keeps_turning():
     fish = pku_fish(1.0)
     world = ObstacleArrays.build((-10.0, -10.0, 10.0, 1.0), ())  # a wall at y = 1
-    escape_turn, escape_left = np.zeros(1, np.int64), np.zeros((1, 3), np.int64)
+    escape_turn, escape_left = np.zeros(1, np.int64), np.zeros((1, 4), np.int64)
     # at rest 0.105 from the wall (radius 0.1), facing it a little left of straight on; its
     # controller wants to go, the layer above held it (v = 0) and asked for a left turn
     pose = np.array([[0.0, 0.895, math.radians(80.0)]])
@@ -193,7 +193,7 @@ def test_a_fish_held_against_a_wall_turns_away_from_it_and_keeps_turning():
 def test_a_fish_in_the_way_of_one_of_higher_priority_makes_way():
     fish = pku_fish(1.0)
     world = ObstacleArrays.build((-10.0, -10.0, 10.0, 10.0), ())
-    escape_turn, escape_left = np.zeros(2, np.int64), np.zeros((2, 3), np.int64)
+    escape_turn, escape_left = np.zeros(2, np.int64), np.zeros((2, 4), np.int64)
     # the leader (fish 0) at rest wants to swim east at top speed (braking from its first
     # step would take it 0.03 further); fish 1 rests across its bow, 0.21 away (the discs
     # 0.01 apart), and wants to stay where it is
@@ -213,15 +213,18 @@ def test_a_fish_in_the_way_of_one_of_higher_priority_makes_way():
 def test_making_way_is_passed_on_to_the_follower_in_the_way():
     fish = pku_fish(1.0)
     world = ObstacleArrays.build((-10.0, -10.0, 10.0, 10.0), ())
-    escape_turn, escape_left = np.zeros(3, np.int64), np.zeros((3, 3), np.int64)
+    escape_turn, escape_left = np.zeros(3, np.int64), np.zeros((3, 4), np.int64)
     # the leader (0) wants to swim east; fish 2 rests across its bow, 0.21 away, and fish 1
     # (of higher priority than fish 2) rests 0.205 north of fish 2: fish 2 cannot make way
     # without coming closer to fish 1 (the discs keep 0.204 apart here)
+    # (the scene is not advanced: the guard is called on the same poses again and again)
     pose = np.array([[0.0, 0.0, 0.0], [0.21, 0.205, 0.0], [0.21, 0.0, 0.5 * math.pi]])
     args = (np.zeros(3), np.zeros(3), np.zeros(3, bool))
-    v, w = np.array([0.3, 0.0, 0.0]), np.zeros(3)
-    _guard_once(pose, *args, v, w, world, fish, escape_turn, escape_left)
-    assert escape_left[1, 2] == 1  # fish 1 is asked to make way, from the next step
-    v, w = np.array([0.3, 0.0, 0.0]), np.zeros(3)
-    v, w, gear_v, gear_p = _guard_once(pose, *args, v, w, world, fish, escape_turn, escape_left)
-    assert (gear_v[1], gear_p[1]) != (0, 0)  # and does, although it wants to stay
+    asked = []
+    for _ in range(21):  # the same moment, over and over: fish 2 stays blocked
+        v, w = np.array([0.3, 0.0, 0.0]), np.zeros(3)
+        v, w, gear_v, gear_p = _guard_once(pose, *args, v, w, world, fish, escape_turn, escape_left)
+        asked.append(int(escape_left[1, 2]))
+    # blocked for 20 steps (4 tau_w), fish 2 asks fish 1 to make way, from the next step
+    assert asked[:19] == [0] * 19 and asked[19] == 1
+    assert (gear_v[1], gear_p[1]) != (0, 0)  # and fish 1 does, although it wants to stay

@@ -22,8 +22,9 @@ collision states, Fraichard & Asama 2004):
   a fish whose command failed keeps to the way out it took for a while too, rather than
   turning back and forth between two neighbours. A fish left creeping or stopped by a fish of
   lower priority has that fish make way: it creeps or turns away from it in the same step,
-  whatever its own controller wants; a fish making way that is itself blocked passes the
-  request on to the follower in its way (from the next step if that one has already moved).
+  whatever its own controller wants; a fish making way that has been blocked for a while
+  passes the request on to the follower in its way (from the next step if that one has
+  already moved).
 
 By induction this never fails: both gears 0 now continue the plan allowed the step before,
 which was clear of everything then known; so, from a start where no fish touches anything and
@@ -291,14 +292,13 @@ def guard(
     another fish turns free instead of waiting there. It keeps to that turn for ``escape_steps``
     steps (``escape_turn`` (n,): each fish's turn; ``escape_left`` (n, 3): the steps it has left
     to keep to it, the steps during which a fish whose command failed still takes the same way
-    out rather than turning back, and the steps it has left making way for another; all kept
-    from step to step), so that the layers above do
-    not turn it back and forth. ``by_rank``: the fish in order of
-    priority; ``order``, ``axis``: the fish sorted along that axis
-    (:func:`shoal.safety.sweep_order`); ``profile``: from :func:`braking_profile`; ``plans`` (n,
-    K + 2, 2), ``travel`` (n, K + 2), ``left`` (n,), ``planned`` (n,): work space for the plans'
-    samples (computed only for pairs that the cheap bound cannot clear). Returns how many
-    commands were replaced.
+    out rather than turning back, the steps it has left making way for another, and for how many
+    steps in a row its command has failed; all kept from step to step), so that the layers above
+    do not turn it back and forth. ``by_rank``: the fish in order of priority; ``order``,
+    ``axis``: the fish sorted along that axis (:func:`shoal.safety.sweep_order`); ``profile``:
+    from :func:`braking_profile`; ``plans`` (n, K + 2, 2), ``travel`` (n, K + 2), ``left`` (n,),
+    ``planned`` (n,): work space for the plans' samples (computed only for pairs that the cheap
+    bound cannot clear). Returns how many commands were replaced.
     """
     n = pose.shape[0]
     clear_of = radius + max(buffer, _LEAST_BUFFER * radius)
@@ -373,6 +373,8 @@ def guard(
             speed_gear, direction_gear, cv, cw = gear_v[i], gear_p[i], v[i], w[i]
             if option == 1:  # half speed
                 speed_gear = gear_v[i] // 2
+                if gear_drive and speed_gear == 0:
+                    continue  # that is a stop: the creep and the stops below try it
                 cv = speed_table[speed_gear] if gear_drive else 0.5 * v[i]
             elif option == 2:  # creep, turning towards the way out
                 speed_gear, cv = 1, speed_table[1]
@@ -527,7 +529,13 @@ def guard(
         j = first_threat
         if best >= 2:  # remember the way out it takes, for a while
             escape_turn[i], escape_left[i, 1] = turn_away, escape_steps
-        pushes = j >= 0 and (priority[j] > priority[i] or (making_way and priority[j] > 0))
+            escape_left[i, 3] += 1
+        else:
+            escape_left[i, 3] = 0
+        stuck = escape_left[i, 3] >= escape_steps  # making way, and blocked, for a while
+        pushes = j >= 0 and (
+            priority[j] > priority[i] or (making_way and stuck and priority[j] > 0)
+        )
         if best >= 2 and pushes and escape_left[j, 2] == 0:
             off = math.atan2(pose[j, 1] - y, pose[j, 0] - x) - pose[j, 2]
             escape_turn[j] = -7 if math.sin(off) > 0.0 else 7

@@ -572,7 +572,7 @@ def simulate(
     plan_left = np.zeros(n)
     planned = np.zeros(n, dtype=bool)
     escape_turn = np.zeros(n, dtype=np.int64)
-    escape_left = np.zeros((n, 3), dtype=np.int64)
+    escape_left = np.zeros((n, 4), dtype=np.int64)
     escape_steps = max(1, round(4.0 * fish.turn_time_constant / dt))  # turn free for 4 tau_w
     guarded = 0
     lead_speed = np.zeros(m)
