@@ -352,6 +352,25 @@ def test_followers_trail_leaves_a_straight_path_and_long_loops_alone():
     # a hairpin whose chord would cross an obstacle
     hairpin = _trail([[0.0, 0.0], [10.0, 0.0], [0.0, 1.0]])
     assert followers_trail(hairpin, 0.5, 30.0, lambda p: np.zeros(len(p), bool))[0] is hairpin
+    # the same loop with a school longer than it (window 100): still no cut straight from
+    # the start back to it, which would leave the followers nothing to swim
+    assert followers_trail(loop, 0.5, 100.0, always)[0] is loop
+
+
+def test_a_school_longer_than_half_the_tour_still_swims_it():
+    # 20 fish in column in the paper's tank: the school (28.5 dm in single file) is longer
+    # than half the tour (46.5 dm); every follower leaves the start and swims the course
+    # (l-psi: its followers stop dead in a slot that does not move, the fuzzy ones never do)
+    scenario = shoal.load_scenario(EXAMPLES / "paper_2013.toml")
+    scenario = dataclasses.replace(
+        scenario,
+        formation=dataclasses.replace(scenario.formation, followers=19),
+        controller=dataclasses.replace(scenario.controller, kind="l-psi"),
+    )
+    result = simulate(scenario, shoal.plan(scenario))
+    assert result.status == "completed" and result.collisions == []
+    swum = evaluate(result, scenario).distance_swum
+    assert min(swum[1:]) > 5.0  # dm; the last of them trails the leader by the school's length
 
 
 def test_the_fish_behind_keeps_a_time_gap_of_one_speed_lag():

@@ -153,9 +153,10 @@ def followers_trail(
     targets, so their trail takes the chord instead, from the first point of the way in that
     is within ``width`` of the way out to the furthest point of the way out still within
     ``width`` of it. Only detours shorter than ``window`` (the length of the school along the
-    trail and a little more: longer ones are never occupied at both ends at once) and longer
-    than twice their chord are cut, and only where the chord is clear (``is_clear`` of points
-    along it).
+    trail and a little more: longer ones are never occupied at both ends at once) and than half
+    the trail (a school as long as the mission would otherwise cut the whole tour, from the
+    start straight back to it), longer than twice their chord, are cut, and only where the
+    chord is clear (``is_clear`` of points along it).
 
     Returns the followers' trail and the map from the leader's arc length to theirs, as
     breakpoints (leader's, followers') of a piecewise linear function: while the leader swims
@@ -169,7 +170,8 @@ def followers_trail(
     if len(pairs):
         gap = arcs[pairs[:, 1]] - arcs[pairs[:, 0]]
         chord = np.hypot(*(samples[pairs[:, 1]] - samples[pairs[:, 0]]).T)
-        pairs = pairs[(gap <= window) & (gap > 2.0 * np.maximum(chord, width))]
+        longest = min(window, 0.5 * trail.length)  # more is most of the mission, not a hairpin
+        pairs = pairs[(gap <= longest) & (gap > 2.0 * np.maximum(chord, width))]
     cuts: list[tuple[float, float]] = []
     position = 0
     for i in np.unique(pairs[:, 0]) if len(pairs) else []:
