@@ -376,54 +376,24 @@ def test_a_school_longer_than_half_the_tour_still_swims_it():
 def test_the_fish_behind_keeps_a_time_gap_of_one_speed_lag():
     from shoal.safety import give_way
 
+    separation, brake = 0.3, 1.5
+    speed = np.array([0.1, 0.3])
+
+    def given_way(pose):
+        v, w = speed.copy(), np.zeros(2)
+        cos, sin = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+        order, rank = np.array([1, 0]), np.array([0, 1])
+        give_way(pose, cos, sin, speed, speed, rank, 1.0, brake, separation, 0.75, 0.03, order,
+                 0, v, w)  # fmt: skip
+        return v
+
     # fish 1 half a metre behind fish 0, in its lane, faster (a 1 s horizon: the closest
     # approach rule stays out of it)
-    pose = np.array([[2.0, 0.0, 0.0], [1.5, 0.05, 0.0]])
-    speed = np.array([0.1, 0.3])
-    v, w = speed.copy(), np.zeros(2)
-    separation, brake = 0.3, 1.5
-    cos, sin = np.cos(pose[:, 2]), np.sin(pose[:, 2])
-    order = np.array([1, 0])
-    give_way(
-        pose,
-        cos,
-        sin,
-        speed,
-        speed,
-        np.array([0, 1]),
-        1.0,
-        brake,
-        separation,
-        0.75,
-        0.03,
-        order,
-        0,
-        v,
-        w,
-    )
+    v = given_way(np.array([[2.0, 0.0, 0.0], [1.5, 0.05, 0.0]]))
     assert v[0] == 0.1  # the one ahead is not held back
     assert v[1] == pytest.approx(0.1 + (0.5 - separation) / brake)  # 0.233 < 0.3
     # further back: the limit (0.1 + 0.6 / 1.5 = 0.5) does not bite
-    pose[1, 0] = 1.1
-    v = speed.copy()
-    give_way(
-        pose,
-        cos,
-        sin,
-        speed,
-        speed,
-        np.array([0, 1]),
-        1.0,
-        brake,
-        separation,
-        0.75,
-        0.03,
-        order,
-        0,
-        v,
-        w,
-    )
-    assert v[1] == 0.3
+    assert given_way(np.array([[2.0, 0.0, 0.0], [1.1, 0.05, 0.0]]))[1] == 0.3
 
 
 def test_a_long_contact_counts_once_and_a_new_one_again():
