@@ -357,19 +357,30 @@ def test_followers_trail_leaves_a_straight_path_and_long_loops_alone():
     assert followers_trail(loop, 0.5, 100.0, always)[0] is loop
 
 
+def _school_run(path, kind=None, **formation):
+    """Simulate the example at ``path`` with its formation changed as given (and its
+    controller, if ``kind``); the run must complete without a contact. Returns the result and
+    its metrics."""
+    scenario = shoal.load_scenario(path)
+    controller = (
+        scenario.controller if kind is None else dataclasses.replace(scenario.controller, kind=kind)
+    )
+    scenario = dataclasses.replace(
+        scenario,
+        formation=dataclasses.replace(scenario.formation, **formation),
+        controller=controller,
+    )
+    result = simulate(scenario, shoal.plan(scenario))
+    assert result.status == "completed" and result.collisions == []
+    return result, evaluate(result, scenario)
+
+
 def test_a_school_longer_than_half_the_tour_still_swims_it():
     # 20 fish in column in the paper's tank: the school (28.5 dm in single file) is longer
     # than half the tour (46.5 dm); every follower leaves the start and swims the course
     # (l-psi: its followers stop dead in a slot that does not move, the fuzzy ones never do)
-    scenario = shoal.load_scenario(EXAMPLES / "paper_2013.toml")
-    scenario = dataclasses.replace(
-        scenario,
-        formation=dataclasses.replace(scenario.formation, followers=19),
-        controller=dataclasses.replace(scenario.controller, kind="l-psi"),
-    )
-    result = simulate(scenario, shoal.plan(scenario))
-    assert result.status == "completed" and result.collisions == []
-    swum = evaluate(result, scenario).distance_swum
+    _, metrics = _school_run(EXAMPLES / "paper_2013.toml", "l-psi", followers=19)
+    swum = metrics.distance_swum
     assert min(swum[1:]) > 5.0  # dm; the last of them trails the leader by the school's length
 
 
@@ -433,13 +444,7 @@ def test_a_long_contact_counts_once_and_a_new_one_again():
 def test_every_example_with_5_and_10_fish_completes_untouched(path, followers):
     # the scenario as written (its shape and controller; the default fuzzy column if it says
     # none), with more fish: no contact between any two discs, or with anything else
-    scenario = shoal.load_scenario(path)
-    scenario = dataclasses.replace(
-        scenario, formation=dataclasses.replace(scenario.formation, followers=followers)
-    )
-    result = simulate(scenario, shoal.plan(scenario))
-    assert result.status == "completed" and result.collisions == []
-    metrics = evaluate(result, scenario)
+    result, metrics = _school_run(path, followers=followers)
     assert metrics.min_obstacle_clearance > 0.0  # between disc and obstacle
     separation = metrics.min_fish_separation
     assert separation is not None and separation > 2 * result.fish.radius
@@ -447,46 +452,30 @@ def test_every_example_with_5_and_10_fish_completes_untouched(path, followers):
 
 @pytest.mark.parametrize("followers", [4, 9])
 def test_paper_column_of_5_and_10_lpsi_has_no_collision(followers):
-    scenario = shoal.load_scenario(EXAMPLES / "paper_2013.toml")
-    scenario = dataclasses.replace(
-        scenario,
-        formation=dataclasses.replace(scenario.formation, followers=followers),
-        controller=dataclasses.replace(scenario.controller, kind="l-psi"),
-    )
-    result = simulate(scenario, shoal.plan(scenario))
-    assert result.status == "completed" and result.collisions == []
-    metrics = evaluate(result, scenario)
+    result, metrics = _school_run(EXAMPLES / "paper_2013.toml", "l-psi", followers=followers)
     separation = metrics.min_fish_separation  # between centres
     assert separation is not None and separation > 2 * result.fish.radius
 
 
-def test_a_stopped_fish_facing_a_wall_may_crawl_towards_the_safe_water_ahead():
+def _avoid_one(pose, speed, v, w, world, radius):
+    """The reactive layer for one fish (keep 0.15, horizon 2 s, brake time 1.5 s, top speed
+    0.3, top turn 0.75): its commands (v, w) after it."""
     from shoal.safety import avoid
 
+    v, w = np.array([v]), np.array([w])
+    one = np.zeros(1, np.int64)
+    avoid(pose, np.array([speed]), np.zeros(1), v, w, *world, radius, 0.15, 2.0, 1.5, 0.3, 0.75,
+          one, one, 0)  # fmt: skip
+    return v[0], w[0]
+
+
+def test_a_stopped_fish_facing_a_wall_may_crawl_towards_the_safe_water_ahead():
     world = (np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(0, np.int64), np.array([-9.0, -9, 1, 9]))
     pose = np.array([[0.5, 0.0, 0.0]])  # heading for the wall at x = 1
 
     def commanded_after_avoid(speed):
-        v, w = np.array([0.5]), np.zeros(1)
         # radius 0.1, keep 0.15, horizon 2 s, top speed 0.3: probes 0.15, 0.3 and 0.6 ahead
-        avoid(
-            pose,
-            np.array([speed]),
-            np.zeros(1),
-            v,
-            w,
-            *world,
-            0.1,
-            0.15,
-            2.0,
-            1.5,
-            0.3,
-            0.75,
-            np.zeros(1, np.int64),
-            np.zeros(1, np.int64),
-            0,
-        )
-        return v[0]
+        return _avoid_one(pose, speed, 0.5, 0.0, world, 0.1)[0]
 
     # the last probe is past the wall: safe water for 0.6 - 0.15 = 0.45 ahead, crossed in no
     # less than the horizon: 0.225; a fish still under way is stopped instead
@@ -495,32 +484,13 @@ def test_a_stopped_fish_facing_a_wall_may_crawl_towards_the_safe_water_ahead():
 
 
 def test_a_fish_too_close_to_a_wall_stops_and_turns_the_way_away_from_it():
-    from shoal.safety import avoid
-
     world = (np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(0, np.int64), np.array([-9.0, -9, 1, 9]))
     # 0.12 from the wall at x = 1 (radius 0.05, keep 0.15), heading a little east of south,
     # and its controller asks for a left turn: that would sweep the bow across the wall
     pose = np.array([[0.88, 0.0, math.radians(-80.0)]])
-    v, w = np.array([0.2]), np.array([0.75])
-    avoid(
-        pose,
-        np.array([0.1]),
-        np.zeros(1),
-        v,
-        w,
-        *world,
-        0.05,
-        0.15,
-        2.0,
-        1.5,
-        0.3,
-        0.75,
-        np.zeros(1, np.int64),
-        np.zeros(1, np.int64),
-        0,
-    )
-    assert v[0] == 0.0  # heading in: stop
-    assert w[0] < 0.0  # and turn right, through south to west, not left through east
+    v, w = _avoid_one(pose, 0.1, 0.2, 0.75, world, 0.05)
+    assert v == 0.0  # heading in: stop
+    assert w < 0.0  # and turn right, through south to west, not left through east
 
 
 def test_give_way_follow_rule_needs_the_one_ahead_to_lead_and_not_to_be_behind():
@@ -553,11 +523,6 @@ def test_give_way_follow_rule_needs_the_one_ahead_to_lead_and_not_to_be_behind()
 
 @pytest.mark.parametrize("shape", ["line", "wedge", "diamond"])
 def test_paper_school_of_10_in_lateral_shapes_completes_untouched(shape):
-    scenario = shoal.load_scenario(EXAMPLES / "paper_2013.toml")
-    scenario = dataclasses.replace(
-        scenario, formation=dataclasses.replace(scenario.formation, shape=shape, followers=9)
-    )
-    result = simulate(scenario, shoal.plan(scenario))
-    assert result.status == "completed" and result.collisions == []
-    separation = evaluate(result, scenario).min_fish_separation
+    result, metrics = _school_run(EXAMPLES / "paper_2013.toml", shape=shape, followers=9)
+    separation = metrics.min_fish_separation
     assert separation is not None and separation > 2 * result.fish.radius

@@ -52,7 +52,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .fish import wrap
-from .obstacles import point_gap
+from .obstacles import gap_gradient, point_gap
 
 __all__ = ["BRAKING_SAMPLES", "braking_profile", "guard"]
 
@@ -61,8 +61,12 @@ IntArray = NDArray[np.int64]
 
 BRAKING_SAMPLES = 8  # samples of the braking part of a plan
 _BRAKING_SPAN = 4.0  # the last sample, in speed time constants
-_OPTIONS = 5  # the command, half speed, creep, stop turning, stop
-_STOP_TURNING = 3
+# the options tried for a command, in order
+_COMMAND, _HALF_SPEED, _CREEP, _STOP_TURNING, _STOP = range(5)
+_OPTIONS = 5
+# the columns of ``escape_left``: steps left to keep to the turn free, to keep the way out
+# taken, to make way for another fish; and how many steps in a row the command failed
+_TURNING_FREE, _WAY_OUT, _MAKING_WAY, _BLOCKED = range(4)
 _LEAST_BUFFER = 0.02  # of the radius: the samples' own error is far below it
 
 
@@ -81,6 +85,20 @@ def braking_profile(speed_time_constant: float, turn_time_constant: float) -> Fl
     profile[1] = 1.0 - middle**ratio
     profile[2, 0] = left
     return profile
+
+
+@numba.njit(cache=True)
+def _braking(dt: float, speed_decay: float) -> float:  # pragma: no cover - compiled
+    """The whole distance braking swims per unit of speed, as the fish model's steps add it
+    up: the sum of dt (v_k + v_k+1) / 2 with v_k = a^k, i.e. (dt / 2) (1 + a) / (1 - a)."""
+    return 0.5 * dt * (1.0 + speed_decay) / (1.0 - speed_decay)
+
+
+@numba.njit(cache=True)
+def _turn_towards(dx: float, dy: float, heading: float) -> int:  # pragma: no cover - compiled
+    """The hard direction gear (-7 left, 7 right) that turns a fish heading ``heading``
+    towards the direction (dx, dy) the shorter way."""
+    return -7 if math.sin(math.atan2(dy, dx) - heading) > 0.0 else 7
 
 
 @numba.njit(cache=True)
@@ -117,9 +135,7 @@ def _plan(
     points[1, 0], points[1, 1] = x, y
     travel[1] = step
     swing = w1 * turn_time_constant
-    # the whole distance braking swims, as the fish model's steps add it up:
-    # sum of dt (v_k + v_k+1) / 2 with v_k = v1 a^k, i.e. v1 (dt / 2) (1 + a) / (1 - a)
-    reach = v1 * 0.5 * dt * (1.0 + speed_decay) / (1.0 - speed_decay)
+    reach = v1 * _braking(dt, speed_decay)
     for k in range(profile.shape[1]):
         along = heading + swing * profile[1, k]
         d = reach * profile[0, k]
@@ -147,8 +163,27 @@ def _summary(
     v1 = v + (speed - v) * speed_decay
     w1 = w + (turn_rate - w) * turn_decay
     turn = abs(0.5 * dt * (turn_rate + w1)) + abs(w1) * turn_time_constant
-    distance = 0.5 * dt * (speed + v1) + v1 * 0.5 * dt * (1.0 + speed_decay) / (1.0 - speed_decay)
+    distance = 0.5 * dt * (speed + v1) + v1 * _braking(dt, speed_decay)
     return v1, turn, distance
+
+
+@numba.njit(cache=True)
+def _margin(
+    gaps: FloatArray, swum: FloatArray, left: float, keep: float, touching: float
+) -> float:  # pragma: no cover - compiled
+    """The least of a plan's gaps beyond ``keep`` (positive: clear), bounded between samples:
+    ``gaps`` at the samples (to an obstacle, or to another fish), ``swum`` between them (entry q
+    for the interval ending at sample q; for two fish, both), ``left`` after the last. Already
+    closer than ``keep`` (but not ``touching``), a plan is judged against where it is: it may
+    only get further away."""
+    limit = keep if gaps[0] >= keep else max(gaps[0], touching)
+    worst = np.inf
+    for q in range(1, gaps.shape[0]):
+        if q == 1 and limit < keep:
+            worst = gaps[1] - limit
+        else:
+            worst = min(worst, 0.5 * (gaps[q - 1] + gaps[q] - swum[q]) - limit)
+    return float(min(worst, gaps[-1] - left - limit))
 
 
 @numba.njit(cache=True)
@@ -162,21 +197,12 @@ def _obstacle_margin(
     edges: FloatArray,
     edge_owner: IntArray,
     bounds: FloatArray,
+    gaps: FloatArray,
 ) -> float:  # pragma: no cover - compiled
-    """The least clearance beyond ``clear_of`` of a plan from obstacles and walls, bounded
-    between samples (positive: clear). A fish already closer than ``clear_of`` (but not
-    touching, ``radius``) is judged against where it is: it may only get further away."""
-    gap = point_gap(points[0, 0], points[0, 1], circles, edges, edge_owner, bounds)[0]
-    limit = clear_of if gap >= clear_of else max(gap, radius)
-    worst = np.inf
-    for q in range(1, points.shape[0]):
-        before = gap
-        gap = point_gap(points[q, 0], points[q, 1], circles, edges, edge_owner, bounds)[0]
-        if q == 1 and limit < clear_of:
-            worst = gap - limit
-        else:
-            worst = min(worst, 0.5 * (before + gap - travel[q]) - limit)
-    return min(worst, gap - left - limit)
+    """:func:`_margin` of a plan from obstacles and walls (``gaps``: work space)."""
+    for q in range(points.shape[0]):
+        gaps[q] = point_gap(points[q, 0], points[q, 1], circles, edges, edge_owner, bounds)[0]
+    return _margin(gaps, travel, left, clear_of, radius)
 
 
 @numba.njit(cache=True)
@@ -189,21 +215,14 @@ def _pair_margin(
     left_j: float,
     contact: float,
     touching: float,
+    gaps: FloatArray,
+    swum: FloatArray,
 ) -> float:  # pragma: no cover - compiled
-    """The least distance beyond ``contact`` between two plans at the same times, bounded
-    between samples (positive: clear). Two fish already closer than ``contact`` (but not
-    touching, ``touching`` apart) are judged against where they are: they may only part."""
-    gap = math.hypot(points_i[0, 0] - points_j[0, 0], points_i[0, 1] - points_j[0, 1])
-    limit = contact if gap >= contact else max(gap, touching)
-    worst = np.inf
-    for q in range(1, points_i.shape[0]):
-        before = gap
-        gap = math.hypot(points_i[q, 0] - points_j[q, 0], points_i[q, 1] - points_j[q, 1])
-        if q == 1 and limit < contact:
-            worst = gap - limit
-        else:
-            worst = min(worst, 0.5 * (before + gap - travel_i[q] - travel_j[q]) - limit)
-    return min(worst, gap - left_i - left_j - limit)
+    """:func:`_margin` of two plans at the same times (``gaps``, ``swum``: work space)."""
+    for q in range(points_i.shape[0]):
+        gaps[q] = math.hypot(points_i[q, 0] - points_j[q, 0], points_i[q, 1] - points_j[q, 1])
+        swum[q] = travel_i[q] + travel_j[q]
+    return _margin(gaps, swum, left_i + left_j, contact, touching)
 
 
 @numba.njit(cache=True)
@@ -227,9 +246,7 @@ def _way_out(
     least, or the obstacle or wall if its gap beyond ``clear_of`` is less."""
     x, y = pose[i, 0], pose[i, 1]
     here = point_gap(x, y, circles, edges, edge_owner, bounds)[0]
-    step = 0.5 * radius
-    away_x = point_gap(x + step, y, circles, edges, edge_owner, bounds)[0] - here
-    away_y = point_gap(x, y + step, circles, edges, edge_owner, bounds)[0] - here
+    away_x, away_y = gap_gradient(x, y, here, 0.5 * radius, circles, edges, edge_owner, bounds)
     nearest = here - clear_of
     for direction in (-1, 1):
         a = place[i] + direction
@@ -242,8 +259,7 @@ def _way_out(
             apart = math.hypot(dx, dy)
             if apart - contact < nearest:
                 nearest, away_x, away_y = apart - contact, dx, dy
-    off = math.atan2(away_y, away_x) - pose[i, 2]
-    return -7 if math.sin(off) > 0.0 else 7  # gear -7 turns left
+    return _turn_towards(away_x, away_y, pose[i, 2])
 
 
 @numba.njit(cache=True)
@@ -290,11 +306,12 @@ def guard(
     (:func:`shoal.safety.avoid`); a held fish creeps or turns in place towards the way out from
     whatever is nearest (fish, obstacle or wall), so that a fish pinned between a wall and
     another fish turns free instead of waiting there. It keeps to that turn for ``escape_steps``
-    steps (``escape_turn`` (n,): each fish's turn; ``escape_left`` (n, 3): the steps it has left
+    steps (``escape_turn`` (n,): each fish's turn; ``escape_left`` (n, 4): the steps it has left
     to keep to it, the steps during which a fish whose command failed still takes the same way
     out rather than turning back, the steps it has left making way for another, and for how many
-    steps in a row its command has failed; all kept from step to step), so that the layers above
-    do not turn it back and forth. ``by_rank``: the fish in order of priority; ``order``,
+    steps in a row its command has failed (columns ``_TURNING_FREE``, ``_WAY_OUT``,
+    ``_MAKING_WAY``, ``_BLOCKED``); all kept from step to step), so that the layers above do not
+    turn it back and forth. ``by_rank``: the fish in order of priority; ``order``,
     ``axis``: the fish sorted along that axis (:func:`shoal.safety.sweep_order`); ``profile``:
     from :func:`braking_profile`; ``plans`` (n, K + 2, 2), ``travel`` (n, K + 2), ``left`` (n,),
     ``planned`` (n,): work space for the plans' samples (computed only for pairs that the cheap
@@ -320,10 +337,11 @@ def guard(
         plan_v1[i], plan_turn[i], plan_distance[i] = _summary(
             speed[i], turn_rate[i], 0.0, 0.0, speed_decay, turn_decay, dt, turn_time_constant
         )
-    braking = 0.5 * dt * (1.0 + speed_decay) / (1.0 - speed_decay)  # distance per unit v1
+    braking = _braking(dt, speed_decay)
     close = np.empty(n, np.int64)  # the fish whose plans a candidate is compared with
     candidate = np.empty((plans.shape[1], 2))
     candidate_travel = np.empty(plans.shape[1])
+    gaps, swum = np.empty(plans.shape[1]), np.empty(plans.shape[1])  # for the margins
     replaced = 0
     priority = np.empty(n, np.int64)  # each fish's place in ``by_rank``
     for q in range(n):
@@ -334,24 +352,26 @@ def guard(
             point_gap(x, y, circles, edges, edge_owner, bounds)[0] - reach[i] <= clear_of
         )
         best_margin = -np.inf
-        best = 0
+        best = _COMMAND
         first_threat = -2  # the fish that kept it from its first choice (-1: none)
         wants_to_stop = v[i] <= 0.0 and not held[i]
         held_here = held[i]
         turn_away = 7  # the direction gear that turns towards the way out (set by option 0)
-        if escape_left[i, 1] > 0:
-            escape_left[i, 1] -= 1
-        making_way = escape_left[i, 2] > 0
+        if escape_left[i, _WAY_OUT] > 0:
+            escape_left[i, _WAY_OUT] -= 1
+        making_way = escape_left[i, _MAKING_WAY] > 0
         if making_way:  # a fish of higher priority is stuck against it: move off
-            escape_left[i, 2] -= 1
+            escape_left[i, _MAKING_WAY] -= 1
             wants_to_stop, held_here = False, True
             turn_away = escape_turn[i]
-        elif escape_left[i, 0] > 0 and not wants_to_stop:  # still turning free: keep at it
-            escape_left[i, 0] -= 1
+        elif (
+            escape_left[i, _TURNING_FREE] > 0 and not wants_to_stop
+        ):  # still turning free: keep at it
+            escape_left[i, _TURNING_FREE] -= 1
             held_here = True
             turn_away = escape_turn[i]
         elif held_here:
-            escape_left[i, 0] = escape_steps
+            escape_left[i, _TURNING_FREE] = escape_steps
             escape_turn[i] = turn_away = _way_out(
                 i,
                 pose,
@@ -368,21 +388,23 @@ def guard(
                 radius,
             )
         for option in range(_OPTIONS):
-            if (wants_to_stop and 0 < option < _STOP_TURNING) or (held_here and option < 2):
+            if (wants_to_stop and _COMMAND < option < _STOP_TURNING) or (
+                held_here and option < _CREEP
+            ):
                 continue
             speed_gear, direction_gear, cv, cw = gear_v[i], gear_p[i], v[i], w[i]
-            if option == 1:  # half speed
+            if option == _HALF_SPEED:
                 speed_gear = gear_v[i] // 2
                 if gear_drive and speed_gear == 0:
                     continue  # that is a stop: the creep and the stops below try it
                 cv = speed_table[speed_gear] if gear_drive else 0.5 * v[i]
-            elif option == 2:  # creep, turning towards the way out
+            elif option == _CREEP:  # turning towards the way out
                 speed_gear, cv = 1, speed_table[1]
                 direction_gear, cw = turn_away, turn_table[turn_away + 7]
             elif option == _STOP_TURNING and not wants_to_stop:
                 speed_gear, cv = 0, 0.0
                 direction_gear, cw = turn_away, turn_table[turn_away + 7]
-            elif option >= _STOP_TURNING:
+            elif option == _STOP or option == _STOP_TURNING:
                 speed_gear, direction_gear, cv, cw = 0, 0, 0.0, 0.0  # gear 0 is 0 (validated)
             c_v1, c_turn, c_distance = _summary(
                 speed[i], turn_rate[i], cv, cw, speed_decay, turn_decay, dt, turn_time_constant
@@ -451,6 +473,7 @@ def guard(
                     edges,
                     edge_owner,
                     bounds,
+                    gaps,
                 )
                 if gap < margin:
                     margin, threat = gap, -1
@@ -486,24 +509,30 @@ def guard(
                     left[j],
                     contact,
                     2.0 * radius,
+                    gaps,
+                    swum,
                 )
                 if pair < margin:
                     margin, threat = pair, j
             if first_threat == -2:
                 first_threat = threat
-            if option == 0 and margin <= 0.0 and not held_here and escape_left[i, 1] > 0:
+            if (
+                option == _COMMAND
+                and margin <= 0.0
+                and not held_here
+                and escape_left[i, _WAY_OUT] > 0
+            ):
                 turn_away = escape_turn[i]  # the way out it took lately: no turning back
-            elif option == 0 and margin <= 0.0 and not held_here:
+            elif option == _COMMAND and margin <= 0.0 and not held_here:
                 # the way out: away from that fish, or up the obstacle's distance field
                 if threat >= 0:
                     away_x, away_y = x - pose[threat, 0], y - pose[threat, 1]
                 else:
                     here = point_gap(x, y, circles, edges, edge_owner, bounds)[0]
-                    step = 0.5 * radius
-                    away_x = point_gap(x + step, y, circles, edges, edge_owner, bounds)[0] - here
-                    away_y = point_gap(x, y + step, circles, edges, edge_owner, bounds)[0] - here
-                off = math.atan2(away_y, away_x) - pose[i, 2]
-                turn_away = -7 if math.sin(off) > 0.0 else 7  # gear -7 turns left
+                    away_x, away_y = gap_gradient(
+                        x, y, here, 0.5 * radius, circles, edges, edge_owner, bounds
+                    )
+                turn_away = _turn_towards(away_x, away_y, pose[i, 2])
             if margin > best_margin:
                 best_margin, best = margin, option
                 plan_v1[i], plan_turn[i], plan_distance[i] = c_v1, c_turn, c_distance
@@ -527,20 +556,19 @@ def guard(
         # by any follower): that fish makes way, turning away from this one (at once if it is
         # still to come this step, else from the next)
         j = first_threat
-        if best >= 2:  # remember the way out it takes, for a while
-            escape_turn[i], escape_left[i, 1] = turn_away, escape_steps
-            escape_left[i, 3] += 1
+        if best >= _CREEP:  # remember the way out it takes, for a while
+            escape_turn[i], escape_left[i, _WAY_OUT] = turn_away, escape_steps
+            escape_left[i, _BLOCKED] += 1
         else:
-            escape_left[i, 3] = 0
-        stuck = escape_left[i, 3] >= escape_steps  # making way, and blocked, for a while
+            escape_left[i, _BLOCKED] = 0
+        stuck = escape_left[i, _BLOCKED] >= escape_steps  # making way, and blocked, for a while
         pushes = j >= 0 and (
             priority[j] > priority[i] or (making_way and stuck and priority[j] > 0)
         )
-        if best >= 2 and pushes and escape_left[j, 2] == 0:
-            off = math.atan2(pose[j, 1] - y, pose[j, 0] - x) - pose[j, 2]
-            escape_turn[j] = -7 if math.sin(off) > 0.0 else 7
-            escape_left[j, 2] = 1  # renewed each step while it is in the way
-        if best != 0:
+        if best >= _CREEP and pushes and escape_left[j, _MAKING_WAY] == 0:
+            escape_turn[j] = _turn_towards(pose[j, 0] - x, pose[j, 1] - y, pose[j, 2])
+            escape_left[j, _MAKING_WAY] = 1  # renewed each step while it is in the way
+        if best != _COMMAND:
             replaced += 1
             v[i], w[i] = best_v, best_w
             gear_v[i], gear_p[i] = best_speed_gear, best_direction_gear

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from .geometry import Circle, Obstacle
 
-__all__ = ["ObstacleArrays", "obstacle_gaps", "point_gap"]
+__all__ = ["ObstacleArrays", "gap_gradient", "obstacle_gaps", "point_gap"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -142,6 +142,24 @@ def point_gap(
         best = min(best, -1e-12)
         nearest = n_circles + first_edge
     return best, nearest
+
+
+@numba.njit(cache=True)
+def gap_gradient(
+    x: float,
+    y: float,
+    here: float,
+    step: float,
+    circles: FloatArray,
+    edges: FloatArray,
+    edge_owner: IntArray,
+    bounds: FloatArray,
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """Forward differences over ``step`` of the distance field at (x, y), whose value there is
+    ``here``: the way out of the nearest obstacle's or wall's reach (not normalised)."""
+    gap_x = point_gap(x + step, y, circles, edges, edge_owner, bounds)[0]
+    gap_y = point_gap(x, y + step, circles, edges, edge_owner, bounds)[0]
+    return gap_x - here, gap_y - here
 
 
 @numba.njit(cache=True)

@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .fish import wrap
-from .obstacles import point_gap
+from .obstacles import gap_gradient, point_gap
 from .trail import trail_frame, trail_point
 
 __all__ = ["avoid", "contacts", "give_way", "school_slots", "sweep_order"]
@@ -204,9 +204,10 @@ def avoid(
         near_x, near_y, near_gap = (
             (x, y, gap_here) if gap_here < keep else (ahead_x, ahead_y, gap_ahead)
         )
-        gap_x = point_gap(near_x + step, near_y, circles, edges, edge_owner, bounds)[0]
-        gap_y = point_gap(near_x, near_y + step, circles, edges, edge_owner, bounds)[0]
-        away = math.atan2(gap_y - near_gap, gap_x - near_gap)
+        away_x, away_y = gap_gradient(
+            near_x, near_y, near_gap, step, circles, edges, edge_owner, bounds
+        )
+        away = math.atan2(away_y, away_x)
         # where the fish means to go: its heading turned by a second of its commanded rate
         intended = heading + min(max(w[i], -0.5 * math.pi), 0.5 * math.pi)
         if math.cos(intended - away) < 0.0:  # towards the obstacle: steer
