@@ -3,25 +3,30 @@
 Run by hand::
 
     python benchmarks/bench_collisions.py [--shapes column wedge line diamond] [--sizes 2 5 10]
-        [--dt 0.05]
+        [--dt 0.05] [--digest FILE]
 
 Prints one Markdown row per example and shape: for each school size and controller, the
 number of collisions in the run (0 means the mission completed without touching anything;
 ``t`` marks a timeout); then, per column, the clean runs, the commands the guard replaced
 (over all fish and steps), the median mission time and the median of each run's worst
 follower distance error (RMS, in body lengths L); and the least gaps over all runs.
+
+``--digest FILE`` also writes one line per run with a SHA-256 of its whole record (times,
+poses, speeds, gears, slots, status, collisions): a refactor that changes nothing leaves the
+file identical, bit for bit.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import statistics
 from pathlib import Path
 
 import shoal
 from shoal.metrics import evaluate
-from shoal.simulation import simulate
+from shoal.simulation import SimulationResult, simulate
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -31,7 +36,9 @@ def main() -> None:
     parser.add_argument("--shapes", nargs="+", default=["column", "wedge", "line", "diamond"])
     parser.add_argument("--sizes", nargs="+", type=int, default=[2, 5, 10])
     parser.add_argument("--dt", type=float, help="the simulation step (default: each example's)")
+    parser.add_argument("--digest", type=Path, help="write a SHA-256 of every run's record here")
     args = parser.parse_args()
+    digests: list[str] = []
     columns = [f"{n} fish {kind}" for n in args.sizes for kind in ("fuzzy", "l-psi")]
     print("| example | shape | " + " | ".join(columns) + " |")
     print("|---|---|" + "---|" * len(columns))
@@ -60,6 +67,7 @@ def main() -> None:
                         ),
                     )
                     result = simulate(variant, tour)
+                    digests.append(f"{scenario.name} {shape} {n} {kind} {_digest(result)}")
                     count = len(result.collisions)
                     column = f"{n} fish {kind}"
                     totals[column] += count == 0 and result.status == "completed"
@@ -92,6 +100,28 @@ def main() -> None:
         f"\nLeast gap over all runs, in fish radii: disc to obstacle or wall "
         f"{least_clearance:.3f}, disc to disc {least_separation:.3f}."
     )
+    if args.digest is not None:
+        args.digest.write_text("\n".join(digests) + "\n")
+
+
+def _digest(result: SimulationResult) -> str:
+    """A SHA-256 of everything a run recorded."""
+    record = hashlib.sha256()
+    for name in (
+        "times",
+        "poses",
+        "speeds",
+        "turn_rates",
+        "speed_gears",
+        "direction_gears",
+        "reference_poses",
+        "desired_distance",
+        "desired_bearing",
+        "target_times",
+    ):
+        record.update(getattr(result, name).tobytes())
+    record.update(repr((result.status, result.collisions, result.guarded)).encode())
+    return record.hexdigest()
 
 
 if __name__ == "__main__":
