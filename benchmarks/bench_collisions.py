@@ -26,7 +26,7 @@ from pathlib import Path
 
 import shoal
 from shoal.metrics import evaluate
-from shoal.simulation import SimulationResult, simulate
+from shoal.sim import SimulationResult, simulate
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

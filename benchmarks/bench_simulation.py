@@ -27,7 +27,7 @@ from shoal.scenario import (
     SimulationSettings,
     World,
 )
-from shoal.simulation import simulate
+from shoal.sim import simulate
 
 
 def school(n_fish: int, kind: str) -> Scenario:

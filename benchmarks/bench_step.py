@@ -1,117 +1,78 @@
-"""Where a simulation step goes: the compiled kernels of one step of 100 fish, timed one by one.
+"""Where a simulation step goes: each stage of a step of 100 fish, timed.
 
 Run by hand::
 
     python benchmarks/bench_simulation.py  # the whole runs
-    python benchmarks/bench_step.py [--fish 100] [--repeats 300]
+    python benchmarks/bench_step.py [--fish 100] [--controller l-psi] [--repeats 3]
 
-The 100-fish diamond school of ``bench_simulation.py`` (l-psi controller) is simulated once with
-the step's kernels wrapped to keep a copy of their inputs at mid-run; each kernel is then run
-``repeats`` times on copies of that input, and the median per call is printed, beside the
-whole step (the median run's time over its steps, unwrapped).
+The diamond school of ``bench_simulation.py`` is simulated with every stage of the step wrapped
+in a timer (after a warm-up run that compiles the kernels); prints the median time per call of
+each stage over the run's steps (the median over the repeats), beside the whole step unwrapped
+(the median run's time over its steps). A stage's time includes its Python and numba's
+dispatch.
 """
 
 from __future__ import annotations
 
 import argparse
-import inspect
 import statistics
 import time
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-import shoal.simulation as simulation
 from bench_simulation import school
-from shoal.guard import guard
 from shoal.planning import plan_from_waypoints
-from shoal.safety import avoid
+from shoal.sim import Simulation, Step
 
 
-def _copies(args: list[Any]) -> list[Any]:
-    return [a.copy() if isinstance(a, np.ndarray) else a for a in args]
+class _Timed:
+    """A stage that times the stage it wraps."""
 
+    def __init__(self, stage: Any) -> None:
+        self.stage, self.name, self.times = stage, stage.name, []
 
-def _median_us(call: Callable[[list[Any]], object], args: list[Any], repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        fresh = _copies(args)
+    def reset(self, setup: Any) -> None:
+        reset = getattr(self.stage, "reset", None)
+        if reset is not None:
+            reset(setup)
+
+    def __call__(self, step: Step) -> None:
         started = time.perf_counter()
-        call(fresh)
-        times.append(time.perf_counter() - started)
-    return 1e6 * statistics.median(times)
+        self.stage(step)
+        self.times.append(time.perf_counter() - started)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--fish", type=int, default=100)
-    parser.add_argument("--repeats", type=int, default=300)
+    parser.add_argument("--controller", default="l-psi")
+    parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
-    scenario = school(args.fish, "l-psi")
+    scenario = school(args.fish, args.controller)
     tour = plan_from_waypoints(scenario, np.array([[0.0, 0.0], [200.0, 0.0]]))
-    simulation.simulate(scenario, tour)  # warm-up: compile
-    runs = []
-    for _ in range(3):
+    simulation = Simulation(scenario, tour)
+    simulation.run()  # warm-up: compile
+    whole = []
+    for _ in range(args.repeats):
+        simulation.reset()
         started = time.perf_counter()
-        result = simulation.simulate(scenario, tour)
-        runs.append(time.perf_counter() - started)
-    whole = 1e6 * statistics.median(runs) / len(result.times)
-
-    captured: dict[str, list[Any]] = {}
-    calls = {"n": 0}
-    originals = {
-        name: getattr(simulation, name) for name in ("_drive", "_formation_step", "contacts")
-    }
-
-    def keep(name: str) -> Callable[..., object]:
-        def wrapped(*a: Any) -> object:
-            if name == "_drive":
-                calls["n"] += 1
-            if calls["n"] == 1500 and name not in captured:
-                captured[name] = _copies(list(a))
-            return originals[name](*a)
-
-        return wrapped
-
-    for name in originals:
-        setattr(simulation, name, keep(name))
-    simulation.simulate(scenario, tour)
-    for name, original in originals.items():
-        setattr(simulation, name, original)
-
-    # the reactive layer's and the guard's arguments, by name, from those of _drive
-    named = dict(
-        zip(
-            inspect.signature(simulation._drive.py_func).parameters, captured["_drive"], strict=True
-        )
-    )
-    named["axis"] = int(named["axis"][0])
-    named["held"] = np.zeros(len(named["pose"]), dtype=bool)
-    named["buffer"] = 0.5 * (named["keep"] - named["radius"])
-    by_name = {"avoid": avoid, "guard": guard}
-    inputs = {
-        name: [named[p] for p in inspect.signature(kernel.py_func).parameters]
-        for name, kernel in by_name.items()
-    }
-    rows = [
-        ("whole step (median of 3 runs, time / steps)", whole),
-        ("_drive: reactive layer, gears, guard, fish model", "_drive", captured["_drive"]),
-        ("  reactive layer (safety.avoid)", "avoid", inputs["avoid"]),
-        ("  guard (guard.guard)", "guard", inputs["guard"]),
-        ("slots (_formation_step)", "_formation_step", captured["_formation_step"]),
-        ("collision checks (safety.contacts)", "contacts", captured["contacts"]),
-    ]
-    kernels = {**originals, **by_name}
-    print(f"| {args.fish} fish, diamond, l-psi | median per call |")
+        result = simulation.run()
+        whole.append((time.perf_counter() - started) / len(result.times))
+    per_stage: dict[str, list[float]] = {}
+    for _ in range(args.repeats):
+        timed = Simulation(scenario, tour)
+        timed.stages = [_Timed(stage) for stage in timed.stages]
+        timed.reset()
+        timed.run()
+        for stage in timed.stages:
+            per_stage.setdefault(stage.name, []).append(statistics.median(stage.times))
+    print(f"| {args.fish} fish, diamond, {args.controller} | median per call |")
     print("|---|---|")
-    for label, *call in rows:
-        if len(call) == 1:
-            micros = call[0]
-        else:
-            name, inputs_ = call
-            micros = _median_us(lambda a, k=kernels[name]: k(*a), inputs_, args.repeats)
-        print(f"| {label} | {micros:.1f} us |")
+    print(f"| whole step (median of {args.repeats} runs, time / steps) | "
+          f"{1e6 * statistics.median(whole):.1f} us |")  # fmt: skip
+    for name, times in per_stage.items():
+        print(f"| {name} | {1e6 * statistics.median(times):.1f} us |")
 
 
 if __name__ == "__main__":

@@ -19,7 +19,7 @@ import dataclasses
 from bench_plan_quality import KINDS, random_scenario
 from shoal import plan
 from shoal.scenario import FormationSettings
-from shoal.simulation import simulate
+from shoal.sim import simulate
 
 
 def main() -> None:

@@ -28,7 +28,7 @@ from shoal.scenario import (
     SimulationSettings,
     World,
 )
-from shoal.simulation import simulate
+from shoal.sim import simulate
 
 # --- fish --------------------------------------------------------------------------------------
 
@@ -310,14 +310,14 @@ def test_shoal_run_on_every_example_has_no_collision(path, tmp_path):
 
 
 def _trail(points, back=(-1.0, 0.0)):
-    from shoal.trail import Trail
+    from shoal.sim.trail import Trail
 
     tour = plan_from_waypoints(_open_water("l-psi"), np.asarray(points, dtype=float))
     return Trail.from_plan(tour, np.asarray(back))
 
 
 def test_followers_trail_cuts_a_hairpin_where_the_legs_are_one_width_apart():
-    from shoal.trail import followers_trail
+    from shoal.sim.trail import followers_trail
 
     trail = _trail([[0.0, 0.0], [10.0, 0.0], [0.0, 1.0]])  # a hairpin at (10, 0)
     width = 0.5
@@ -340,7 +340,7 @@ def test_followers_trail_cuts_a_hairpin_where_the_legs_are_one_width_apart():
 
 
 def test_followers_trail_leaves_a_straight_path_and_long_loops_alone():
-    from shoal.trail import followers_trail
+    from shoal.sim.trail import followers_trail
 
     always = lambda p: np.ones(len(p), bool)  # noqa: E731
     straight = _trail([[0.0, 0.0], [10.0, 0.0]])
@@ -384,19 +384,31 @@ def test_a_school_longer_than_half_the_tour_still_swims_it():
     assert min(swum[1:]) > 5.0  # dm; the last of them trails the leader by the school's length
 
 
-def test_the_fish_behind_keeps_a_time_gap_of_one_speed_lag():
-    from shoal.safety import give_way
+def _given_way(pose, speed, rank, order, brake_time=1.5, separation=0.3):
+    """give_way for a few fish (horizon 1 s, top turn 0.75, creep 0.03) along x: their v."""
+    from shoal.sim.avoid import GiveWayRules, give_way
+    from shoal.sim.bundles import SweepIndex
 
+    v, w = speed.copy(), np.zeros(len(speed))
+    cos, sin = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+    rules = GiveWayRules(rank, 1.0, brake_time, separation, 0.75, 0.03)
+    sweep = SweepIndex(np.asarray(order, dtype=np.int64), np.zeros(1, np.int64))
+    give_way(pose, cos, sin, speed, speed, rules, sweep, v, w)
+    return v
+
+
+def _world(bounds, circles=()):
+    from shoal.sim.world import ObstacleArrays
+
+    return ObstacleArrays.build(bounds, tuple(circles))
+
+
+def test_the_fish_behind_keeps_a_time_gap_of_one_speed_lag():
     separation, brake = 0.3, 1.5
     speed = np.array([0.1, 0.3])
 
     def given_way(pose):
-        v, w = speed.copy(), np.zeros(2)
-        cos, sin = np.cos(pose[:, 2]), np.sin(pose[:, 2])
-        order, rank = np.array([1, 0]), np.array([0, 1])
-        give_way(pose, cos, sin, speed, speed, rank, 1.0, brake, separation, 0.75, 0.03, order,
-                 0, v, w)  # fmt: skip
-        return v
+        return _given_way(pose, speed, np.array([0, 1]), np.array([1, 0]), brake, separation)
 
     # fish 1 half a metre behind fish 0, in its lane, faster (a 1 s horizon: the closest
     # approach rule stays out of it)
@@ -408,35 +420,25 @@ def test_the_fish_behind_keeps_a_time_gap_of_one_speed_lag():
 
 
 def test_a_long_contact_counts_once_and_a_new_one_again():
-    from shoal.safety import contacts
+    from shoal.sim.bundles import ContactMemory, SweepIndex
+    from shoal.sim.contacts import contacts
 
     n = 3
-    touching_obstacle = np.zeros(n, bool)
-    touching_fish = np.zeros((n, n), np.int8)
-    touching_pairs = np.full((n * n, 2), -1, np.int64)
-    hit_obstacle = np.zeros((n, 2), np.int64)
-    hit_pair = np.zeros((n * n, 2), np.int64)
-    order, axis = np.arange(n), np.zeros(1, np.int64)
-    world = (np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(0, np.int64), np.array([-9.0, -9, 9, 9]))
+    memory = ContactMemory(
+        touching_obstacle=np.zeros(n, bool),
+        touching_fish=np.zeros((n, n), np.int8),
+        touching_pairs=np.full((n * n, 2), -1, np.int64),
+        hit_obstacle=np.zeros((n, 2), np.int64),
+        hit_pair=np.zeros((n * n, 2), np.int64),
+    )
+    sweep = SweepIndex(np.arange(n), np.zeros(1, np.int64))
+    world = _world((-9.0, -9.0, 9.0, 9.0))
     counts = []
     for gap in [1.0, 0.15, 0.15, 0.12, 1.0, 0.19]:  # radius 0.1: touching at <= 0.2
         pose = np.array([[0.0, 0.0, 0.0], [gap, 0.0, 0.0], [5.0, 5.0, 0.0]])
-        counts.append(
-            contacts(
-                pose,
-                0.1,
-                *world,
-                touching_obstacle,
-                touching_fish,
-                touching_pairs,
-                hit_obstacle,
-                hit_pair,
-                order,
-                axis,
-            )[1]
-        )
+        counts.append(contacts(pose, 0.1, world, memory, sweep)[1])
     assert counts == [0, 1, 0, 0, 0, 1]
-    assert tuple(hit_pair[0]) == (0, 1)
+    assert tuple(memory.hit_pair[0]) == (0, 1)
 
 
 @pytest.mark.parametrize("followers", [4, 9])
@@ -460,17 +462,19 @@ def test_paper_column_of_5_and_10_lpsi_has_no_collision(followers):
 def _avoid_one(pose, speed, v, w, world, radius):
     """The reactive layer for one fish (keep 0.15, horizon 2 s, brake time 1.5 s, top speed
     0.3, top turn 0.75): its commands (v, w) after it."""
-    from shoal.safety import avoid
+    from shoal.sim.avoid import AvoidRules, avoid
+    from shoal.sim.bundles import FishModel, School, SweepIndex
 
     v, w = np.array([v]), np.array([w])
     one = np.zeros(1, np.int64)
-    avoid(pose, np.array([speed]), np.zeros(1), v, w, *world, radius, 0.15, 2.0, 1.5, 0.3, 0.75,
-          one, one, 0)  # fmt: skip
+    fish = FishModel(radius, 0.3, 0.75, 1.5, 0.5, 0.9, 0.8, 0.1, np.zeros(16), np.zeros(15), True)
+    school = School(pose, np.array([speed]), np.zeros(1))
+    avoid(school, v, w, world, fish, AvoidRules(0.15, 2.0, 1.5, one), SweepIndex(one, one))
     return v[0], w[0]
 
 
 def test_a_stopped_fish_facing_a_wall_may_crawl_towards_the_safe_water_ahead():
-    world = (np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(0, np.int64), np.array([-9.0, -9, 1, 9]))
+    world = _world((-9.0, -9.0, 1.0, 9.0))
     pose = np.array([[0.5, 0.0, 0.0]])  # heading for the wall at x = 1
 
     def commanded_after_avoid(speed):
@@ -484,7 +488,7 @@ def test_a_stopped_fish_facing_a_wall_may_crawl_towards_the_safe_water_ahead():
 
 
 def test_a_fish_too_close_to_a_wall_stops_and_turns_the_way_away_from_it():
-    world = (np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(0, np.int64), np.array([-9.0, -9, 1, 9]))
+    world = _world((-9.0, -9.0, 1.0, 9.0))
     # 0.12 from the wall at x = 1 (radius 0.05, keep 0.15), heading a little east of south,
     # and its controller asks for a left turn: that would sweep the bow across the wall
     pose = np.array([[0.88, 0.0, math.radians(-80.0)]])
@@ -494,14 +498,8 @@ def test_a_fish_too_close_to_a_wall_stops_and_turns_the_way_away_from_it():
 
 
 def test_give_way_follow_rule_needs_the_one_ahead_to_lead_and_not_to_be_behind():
-    from shoal.safety import give_way
-
     def given_way(pose, speed, rank):
-        v, w = speed.copy(), np.zeros(2)
-        cos, sin = np.cos(pose[:, 2]), np.sin(pose[:, 2])
-        order = np.argsort(pose[:, 0]).astype(np.int64)
-        give_way(pose, cos, sin, speed, speed, rank, 1.0, 1.5, 0.3, 0.75, 0.03, order, 0, v, w)
-        return v
+        return _given_way(pose, speed, rank, np.argsort(pose[:, 0]))
 
     # fish 1 is 0.45 ahead of fish 0 in its lane and slower (they would not meet within the
     # 1 s horizon): the follower keeps the time gap 0.2 + (0.45 - 0.3) / 1.5, the leader is

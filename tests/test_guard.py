@@ -1,4 +1,4 @@
-"""The guard (shoal.guard): whatever the fish are told, none ever touches anything."""
+"""The guard (shoal.sim.guard): whatever the fish are told, none ever touches anything."""
 
 from __future__ import annotations
 
@@ -9,9 +9,18 @@ import pytest
 
 from shoal.fish import advance, decay, pku_fish
 from shoal.geometry import Circle, Polygon
-from shoal.guard import BRAKING_SAMPLES, braking_profile, guard
-from shoal.obstacles import ObstacleArrays
-from shoal.safety import sweep_order
+from shoal.sim.bundles import (
+    Commands,
+    GuardMemory,
+    GuardRules,
+    GuardWork,
+    School,
+    SweepIndex,
+    fish_model,
+)
+from shoal.sim.contacts import sweep_order
+from shoal.sim.guard import BRAKING_SAMPLES, braking_profile, guard
+from shoal.sim.world import ObstacleArrays
 
 BOUNDS = (0.0, 0.0, 4.0, 3.0)
 OBSTACLES = (
@@ -19,6 +28,30 @@ OBSTACLES = (
     Circle((2.9, 2.1), 0.25),
     Polygon(((2.0, 0.3), (2.6, 0.3), (2.6, 0.9), (2.3, 0.6), (2.0, 0.9))),  # concave
 )
+
+
+def _memory(n):
+    return GuardMemory(*(np.zeros(n, np.int64) for _ in range(5)))
+
+
+def _guard(pose, speed, turn, held, v, w, gear_v, gear_p, world, fish, dt, buffer, memory):
+    """One call of the guard, every fish gear-driven, priority in fish order; ``v``, ``w``,
+    the gears and ``memory`` are changed in place."""
+    n = len(pose)
+    sweep = SweepIndex(np.arange(n), np.zeros(1, np.int64))
+    sweep_order(pose, sweep.order, sweep.axis)
+    rules = GuardRules(
+        buffer, np.arange(n), 20, braking_profile(fish.speed_time_constant, fish.turn_time_constant)
+    )
+    work = GuardWork(
+        np.zeros((n, BRAKING_SAMPLES + 2, 2)),
+        np.zeros((n, BRAKING_SAMPLES + 2)),
+        np.zeros(n),
+        np.zeros(n, bool),
+    )
+    commands = Commands(v, w, gear_v, gear_p, v.copy(), w.copy(), np.ones(n, bool), held)
+    school = School(pose, speed, turn)
+    return guard(school, commands, world, fish_model(fish, dt), rules, memory, work, sweep)
 
 
 def _start(rng: np.random.Generator, world: ObstacleArrays, n: int, radius: float):
@@ -52,31 +85,21 @@ def test_random_commands_never_make_a_fish_touch_anything(seed, buffer):
     speed_table, turn_table = fish.speed_table, fish.turn_table
     speed_decay = decay(dt, fish.speed_time_constant)
     turn_decay = decay(dt, fish.turn_time_constant)
-    profile = braking_profile(fish.speed_time_constant, fish.turn_time_constant)
     commands = rng.integers(0, 16, size=(steps // 10 + 1, n))
     commands[rng.random(commands.shape) < 0.5] = 15
     turns = rng.integers(-7, 8, size=(steps // 10 + 1, n))
 
     def run(guarded: bool) -> tuple[float, float]:
         pose, speed, turn = start.copy(), np.zeros(n), np.zeros(n)
-        order, axis = np.arange(n), np.zeros(1, np.int64)
-        plans = np.zeros((n, BRAKING_SAMPLES + 2, 2))
-        travel, left, planned = np.zeros((n, BRAKING_SAMPLES + 2)), np.zeros(n), np.zeros(n, bool)
-        by_rank = np.arange(n)
-        escape_turn, escape_left = np.zeros(n, np.int64), np.zeros((n, 4), np.int64)
+        memory = _memory(n)
         least, swum = np.inf, 0.0
         for k in range(steps):
             gear_v, gear_p = commands[k // 10].copy(), turns[k // 10].copy()
             v, w = speed_table[gear_v], turn_table[gear_p + 7]
-            sweep_order(pose, order, axis)
             if guarded:
-                guard(
-                    *(pose, speed, turn, np.zeros(n, bool), v, w, gear_v, gear_p, True),
-                    *(speed_table, turn_table),
-                    *(world.circles, world.edges, world.edge_owner, world.bounds, radius, buffer),
-                    *(by_rank, order, int(axis[0]), speed_decay, turn_decay, dt),
-                    *(fish.speed_time_constant, fish.turn_time_constant, profile),
-                    *(plans, travel, left, planned, escape_turn, escape_left, 20),
+                held = np.zeros(n, bool)
+                _guard(
+                    pose, speed, turn, held, v, w, gear_v, gear_p, world, fish, dt, buffer, memory
                 )
                 # what the guard sends is what gears it names
                 np.testing.assert_array_equal(v, speed_table[gear_v])
@@ -121,32 +144,19 @@ def test_braking_profile_splits_the_braking_distance_evenly():
     assert np.all(np.diff(profile[1]) > 0) and 0 < profile[1, -1] < 1
 
 
-def _guard_once(pose, speed, turn, held, v, w, world, fish, escape_turn, escape_left):
+def _guard_once(pose, speed, turn, held, v, w, world, fish, memory):
     """One call of the guard for a small scene (every fish gear-driven, dt 0.1 s)."""
-    n = len(pose)
-    dt = 0.1
     gear_v = np.rint(v / fish.speed_table[1]).astype(np.int64)
     gear_p = np.rint(-w / fish.turn_table[0] * 7).astype(np.int64)
-    order, axis = np.arange(n), np.zeros(1, np.int64)
-    sweep_order(pose, order, axis)
-    guard(
-        *(pose, speed, turn, held, v, w, gear_v, gear_p, True),
-        *(fish.speed_table, fish.turn_table),
-        *(world.circles, world.edges, world.edge_owner, world.bounds, fish.radius, 0.0),
-        *(np.arange(n), order, int(axis[0]), decay(dt, fish.speed_time_constant)),
-        *(decay(dt, fish.turn_time_constant), dt, fish.speed_time_constant),
-        fish.turn_time_constant,
-        braking_profile(fish.speed_time_constant, fish.turn_time_constant),
-        *(np.zeros((n, BRAKING_SAMPLES + 2, 2)), np.zeros((n, BRAKING_SAMPLES + 2))),
-        *(np.zeros(n), np.zeros(n, bool), escape_turn, escape_left, 20),
-    )
+    held = np.asarray(held) != 0  # a fish with a nonzero entry is held
+    _guard(pose, speed, turn, held, v, w, gear_v, gear_p, world, fish, 0.1, 0.0, memory)
     return v, w, gear_v, gear_p
 
 
 def test_a_clear_command_passes_unchanged_and_one_into_a_fish_at_rest_does_not():
     fish = pku_fish(1.0)
     world = ObstacleArrays.build((-10.0, -10.0, 10.0, 10.0), ())
-    escape = np.zeros(2, np.int64), np.zeros((2, 4), np.int64)
+    escape = (_memory(2),)
     # fish 1 at rest 0.5 m ahead of fish 0, which swims at it at top speed: braking from
     # 0.3 m/s takes 0.45 m, more than the 0.3 m between their discs
     pose = np.array([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0]])
@@ -164,7 +174,7 @@ def test_a_clear_command_passes_unchanged_and_one_into_a_fish_at_rest_does_not()
 def test_a_fish_held_against_a_wall_turns_away_from_it_and_keeps_turning():
     fish = pku_fish(1.0)
     world = ObstacleArrays.build((-10.0, -10.0, 10.0, 1.0), ())  # a wall at y = 1
-    escape_turn, escape_left = np.zeros(1, np.int64), np.zeros((1, 4), np.int64)
+    memory = _memory(1)
     # at rest 0.105 from the wall (radius 0.1), facing it a little left of straight on; its
     # controller wants to go, the layer above held it (v = 0) and asked for a left turn
     pose = np.array([[0.0, 0.895, math.radians(80.0)]])
@@ -180,40 +190,38 @@ def test_a_fish_held_against_a_wall_turns_away_from_it_and_keeps_turning():
             w,
             world,
             fish,
-            escape_turn,
-            escape_left,
+            memory,
         )
         turns.append(int(gear_p[0]))
     # the way out is straight down (-90 deg): from 80 deg the shorter way is right (gear 7),
     # and it keeps to it whatever it is asked
     assert turns == [7] * 5
-    assert escape_left[0, 0] == 20 - 4
+    assert memory.turning_free[0] == 20 - 4
 
 
 def test_a_fish_in_the_way_of_one_of_higher_priority_makes_way():
     fish = pku_fish(1.0)
     world = ObstacleArrays.build((-10.0, -10.0, 10.0, 10.0), ())
-    escape_turn, escape_left = np.zeros(2, np.int64), np.zeros((2, 4), np.int64)
+    memory = _memory(2)
     # the leader (fish 0) at rest wants to swim east at top speed (braking from its first
     # step would take it 0.03 further); fish 1 rests across its bow, 0.21 away (the discs
     # 0.01 apart), and wants to stay where it is
     pose = np.array([[0.0, 0.0, 0.0], [0.21, 0.0, 0.5 * math.pi]])
     v, w = np.array([0.3, 0.0]), np.zeros(2)
     v, w, gear_v, gear_p = _guard_once(
-        pose, np.zeros(2), np.zeros(2), np.zeros(2, bool), v, w, world, fish,
-        escape_turn, escape_left,
-    )  # fmt: skip
+        pose, np.zeros(2), np.zeros(2), np.zeros(2, bool), v, w, world, fish, memory
+    )
     # the leader may only creep; fish 1 creeps too, turning right (to the east, away from the
     # leader), and keeps to that turn
     assert gear_v[0] <= 1
     assert gear_v[1] == 1 and v[1] == fish.speed_table[1]
-    assert gear_p[1] == 7 and escape_left[1, 2] == 0  # one step, renewed while in the way
+    assert gear_p[1] == 7 and memory.making_way[1] == 0  # one step, renewed while in the way
 
 
 def test_making_way_is_passed_on_to_the_follower_in_the_way():
     fish = pku_fish(1.0)
     world = ObstacleArrays.build((-10.0, -10.0, 10.0, 10.0), ())
-    escape_turn, escape_left = np.zeros(3, np.int64), np.zeros((3, 4), np.int64)
+    memory = _memory(3)
     # the leader (0) wants to swim east; fish 2 rests across its bow, 0.21 away, and fish 1
     # (of higher priority than fish 2) rests 0.205 north of fish 2: fish 2 cannot make way
     # without coming closer to fish 1 (the discs keep 0.204 apart here)
@@ -223,8 +231,8 @@ def test_making_way_is_passed_on_to_the_follower_in_the_way():
     asked = []
     for _ in range(21):  # the same moment, over and over: fish 2 stays blocked
         v, w = np.array([0.3, 0.0, 0.0]), np.zeros(3)
-        v, w, gear_v, gear_p = _guard_once(pose, *args, v, w, world, fish, escape_turn, escape_left)
-        asked.append(int(escape_left[1, 2]))
+        v, w, gear_v, gear_p = _guard_once(pose, *args, v, w, world, fish, memory)
+        asked.append(int(memory.making_way[1]))
     # blocked for 20 steps (4 tau_w), fish 2 asks fish 1 to make way, from the next step
     assert asked[:19] == [0] * 19 and asked[19] == 1
     assert (gear_v[1], gear_p[1]) != (0, 0)  # and fish 1 does, although it wants to stay

@@ -132,7 +132,7 @@ def describe_run(scenario: Scenario, metrics: Metrics) -> str:
 def _run(args: argparse.Namespace) -> int:
     from .metrics import evaluate
     from .results import write_run
-    from .simulation import simulate
+    from .sim import simulate
 
     scenario = load_scenario(args.scenario)
     tour = plan(scenario)

@@ -1,6 +1,6 @@
 """How well the school did: formation errors, clearances, collisions, effort.
 
-:func:`evaluate` turns a :class:`~shoal.simulation.SimulationResult` into plain numbers. The
+:func:`evaluate` turns a :class:`~shoal.sim.SimulationResult` into plain numbers. The
 formation errors are those the controllers saw: the distance error l - l_d and the bearing error
 psi - psi_d (wrapped) of each follower's controlled point from the reference it kept its slot
 from (Desai et al.'s l and psi). A follower has *settled* once both errors stay within 10% of
@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from .controllers import relative_state
 from .scenario import Scenario
-from .simulation import SimulationResult, obstacle_distances
+from .sim import SimulationResult, obstacle_distances
 
 __all__ = ["Metrics", "evaluate", "formation_errors"]
 
@@ -38,7 +38,7 @@ class Metrics:
     radius: 0 is touching), ``min_fish_separation`` between centres (twice the radius is
     touching; None for a lone fish). ``gear_changes`` counts every change of either gear,
     ``gear_jumps`` those of two gears or more at once (maximum-membership chatter).
-    ``guard_interventions``: how many commands the guard replaced (:mod:`shoal.guard`), over
+    ``guard_interventions``: how many commands the guard replaced (:mod:`shoal.sim.guard`), over
     all fish and steps.
     """
 

@@ -26,7 +26,7 @@ from .metrics import Metrics, evaluate
 from .planning import Plan, plan
 from .results import result_dict, save_animation, save_figure
 from .scenario import FormationSettings, PlannerSettings, Scenario, scenario_from_dict
-from .simulation import SimulationResult, simulate
+from .sim import SimulationResult, simulate
 
 __all__ = ["PAPER_VALUES", "paper_scenario", "run_paper", "tour_history"]
 

@@ -17,7 +17,7 @@ if TYPE_CHECKING:
 
     from .planning import Plan
     from .scenario import Scenario
-    from .simulation import SimulationResult
+    from .sim import SimulationResult
 
 __all__ = [
     "animate",

@@ -13,7 +13,7 @@ from .io import atomic_path, write_json
 from .metrics import Metrics, formation_errors
 from .planning import Plan
 from .scenario import Scenario
-from .simulation import SimulationResult
+from .sim import SimulationResult
 
 __all__ = ["result_dict", "save_animation", "save_figure", "write_run", "write_trajectory"]
 

@@ -312,7 +312,7 @@ class SimulationSettings:
     safety : bool
         The safety layer (default true): followers' slots that fall too close to obstacles or
         walls are squeezed towards the leader's trail, a reactive layer turns and slows fish
-        about to come too close to anything, and the guard (:mod:`shoal.guard`) sends no
+        about to come too close to anything, and the guard (:mod:`shoal.sim.guard`) sends no
         command after which a fish could not brake to a stop clear of everything. Off, every
         fish swims exactly as its controller says, and may collide.
     """

@@ -2,7 +2,7 @@
 
 A fish cannot stop at once: its speed follows the command with a lag ``tau_v``, so from speed
 ``v`` it still swims ``v tau_v`` after being told to stop. The reactive layer
-(:func:`shoal.safety.avoid`) steers and slows the fish early, but it only looks a fixed
+(:func:`shoal.sim.avoid.avoid`) steers and slows the fish early, but it only looks a fixed
 horizon ahead along straight probes. The guard is the last check before the fish move, and it
 can prove what it allows, in the manner of safety filters with a backup manoeuvre (inevitable
 collision states, Fraichard & Asama 2004):
@@ -49,24 +49,29 @@ import math
 
 import numba
 import numpy as np
-from numpy.typing import NDArray
 
-from .fish import wrap
-from .obstacles import gap_gradient, point_gap
+from ..fish import wrap
+from .bundles import (
+    Commands,
+    FishModel,
+    FloatArray,
+    GuardMemory,
+    GuardRules,
+    GuardWork,
+    IntArray,
+    School,
+    SweepIndex,
+)
+from .state import Setup, Step
+from .world import ObstacleArrays, gap_gradient, point_gap
 
-__all__ = ["BRAKING_SAMPLES", "braking_profile", "guard"]
-
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
+__all__ = ["BRAKING_SAMPLES", "GuardStage", "braking_profile", "guard"]
 
 BRAKING_SAMPLES = 8  # samples of the braking part of a plan
 _BRAKING_SPAN = 4.0  # the last sample, in speed time constants
 # the options tried for a command, in order
 _COMMAND, _HALF_SPEED, _CREEP, _STOP_TURNING, _STOP = range(5)
 _OPTIONS = 5
-# the columns of ``escape_left``: steps left to keep to the turn free, to keep the way out
-# taken, to make way for another fish; and how many steps in a row the command failed
-_TURNING_FREE, _WAY_OUT, _MAKING_WAY, _BLOCKED = range(4)
 _LEAST_BUFFER = 0.02  # of the radius: the samples' own error is far below it
 
 
@@ -110,11 +115,7 @@ def _plan(
     turn_rate: float,
     v: float,
     w: float,
-    speed_decay: float,
-    turn_decay: float,
-    dt: float,
-    speed_time_constant: float,
-    turn_time_constant: float,
+    fish: FishModel,
     profile: FloatArray,
     points: FloatArray,
     travel: FloatArray,
@@ -123,9 +124,10 @@ def _plan(
     (K + 2, 2), what it swims between them into ``travel`` (K + 2; entry q for the interval
     ending at sample q). Returns what it swims after the last sample. The step is the fish
     model's own (:func:`shoal.fish.advance`)."""
+    dt, speed_decay = fish.dt, fish.speed_decay
     points[0, 0], points[0, 1] = x, y
     v1 = v + (speed - v) * speed_decay
-    w1 = w + (turn_rate - w) * turn_decay
+    w1 = w + (turn_rate - w) * fish.turn_decay
     mean_turn = 0.5 * (turn_rate + w1)
     step = dt * 0.5 * (speed + v1)
     middle = heading + 0.5 * dt * mean_turn
@@ -134,7 +136,7 @@ def _plan(
     heading += dt * mean_turn
     points[1, 0], points[1, 1] = x, y
     travel[1] = step
-    swing = w1 * turn_time_constant
+    swing = w1 * fish.turn_time_constant
     reach = v1 * _braking(dt, speed_decay)
     for k in range(profile.shape[1]):
         along = heading + swing * profile[1, k]
@@ -152,18 +154,16 @@ def _summary(
     turn_rate: float,
     v: float,
     w: float,
-    speed_decay: float,
-    turn_decay: float,
-    dt: float,
-    turn_time_constant: float,
+    fish: FishModel,
 ) -> tuple[float, float, float]:  # pragma: no cover - compiled
     """What bounds a braking plan without sampling it: the speed after the step ``v1``, how
     far the heading may turn from where it is now (the step's turn plus the yaw decay's), and
     the whole distance swum."""
-    v1 = v + (speed - v) * speed_decay
-    w1 = w + (turn_rate - w) * turn_decay
-    turn = abs(0.5 * dt * (turn_rate + w1)) + abs(w1) * turn_time_constant
-    distance = 0.5 * dt * (speed + v1) + v1 * _braking(dt, speed_decay)
+    dt = fish.dt
+    v1 = v + (speed - v) * fish.speed_decay
+    w1 = w + (turn_rate - w) * fish.turn_decay
+    turn = abs(0.5 * dt * (turn_rate + w1)) + abs(w1) * fish.turn_time_constant
+    distance = 0.5 * dt * (speed + v1) + v1 * _braking(dt, fish.speed_decay)
     return v1, turn, distance
 
 
@@ -193,15 +193,12 @@ def _obstacle_margin(
     left: float,
     clear_of: float,
     radius: float,
-    circles: FloatArray,
-    edges: FloatArray,
-    edge_owner: IntArray,
-    bounds: FloatArray,
+    world: ObstacleArrays,
     gaps: FloatArray,
 ) -> float:  # pragma: no cover - compiled
     """:func:`_margin` of a plan from obstacles and walls (``gaps``: work space)."""
     for q in range(points.shape[0]):
-        gaps[q] = point_gap(points[q, 0], points[q, 1], circles, edges, edge_owner, bounds)[0]
+        gaps[q] = point_gap(points[q, 0], points[q, 1], world)[0]
     return _margin(gaps, travel, left, clear_of, radius)
 
 
@@ -235,18 +232,15 @@ def _way_out(
     window: float,
     contact: float,
     clear_of: float,
-    circles: FloatArray,
-    edges: FloatArray,
-    edge_owner: IntArray,
-    bounds: FloatArray,
+    world: ObstacleArrays,
     radius: float,
 ) -> int:  # pragma: no cover - compiled
     """The direction gear (-7 left, 7 right) that turns fish ``i`` towards the way out from
     whatever is nearest to it: the fish within ``window`` whose distance beyond ``contact`` is
     least, or the obstacle or wall if its gap beyond ``clear_of`` is less."""
     x, y = pose[i, 0], pose[i, 1]
-    here = point_gap(x, y, circles, edges, edge_owner, bounds)[0]
-    away_x, away_y = gap_gradient(x, y, here, 0.5 * radius, circles, edges, edge_owner, bounds)
+    here = point_gap(x, y, world)[0]
+    away_x, away_y = gap_gradient(x, y, here, 0.5 * radius, world)
     nearest = here - clear_of
     for direction in (-1, 1):
         a = place[i] + direction
@@ -264,59 +258,48 @@ def _way_out(
 
 @numba.njit(cache=True)
 def guard(
-    pose: FloatArray,
-    speed: FloatArray,
-    turn_rate: FloatArray,
-    held: NDArray[np.bool_],
-    v: FloatArray,
-    w: FloatArray,
-    gear_v: IntArray,
-    gear_p: IntArray,
-    gear_drive: bool,
-    speed_table: FloatArray,
-    turn_table: FloatArray,
-    circles: FloatArray,
-    edges: FloatArray,
-    edge_owner: IntArray,
-    bounds: FloatArray,
-    radius: float,
-    buffer: float,
-    by_rank: IntArray,
-    order: IntArray,
-    axis: int,
-    speed_decay: float,
-    turn_decay: float,
-    dt: float,
-    speed_time_constant: float,
-    turn_time_constant: float,
-    profile: FloatArray,
-    plans: FloatArray,
-    travel: FloatArray,
-    left: FloatArray,
-    planned: NDArray[np.bool_],
-    escape_turn: IntArray,
-    escape_left: IntArray,
-    escape_steps: int,
+    school: School,
+    commands: Commands,
+    world: ObstacleArrays,
+    fish: FishModel,
+    rules: GuardRules,
+    memory: GuardMemory,
+    work: GuardWork,
+    sweep: SweepIndex,
 ) -> int:  # pragma: no cover - compiled
-    """Replace, in place, every command (``v``, ``w`` and, for a gear-driven fish, its gears
-    ``gear_v``, ``gear_p``) whose braking plan is not clear (see the module). Commands are
-    already saturated. ``buffer``: what each fish keeps beyond its ``radius`` (the simulation
-    passes half the safety margin; never less than 2% of the radius). ``held``: the fish that
-    the safety layer stopped although their own controllers asked them to go
-    (:func:`shoal.safety.avoid`); a held fish creeps or turns in place towards the way out from
-    whatever is nearest (fish, obstacle or wall), so that a fish pinned between a wall and
-    another fish turns free instead of waiting there. It keeps to that turn for ``escape_steps``
-    steps (``escape_turn`` (n,): each fish's turn; ``escape_left`` (n, 4): the steps it has left
-    to keep to it, the steps during which a fish whose command failed still takes the same way
-    out rather than turning back, the steps it has left making way for another, and for how many
-    steps in a row its command has failed (columns ``_TURNING_FREE``, ``_WAY_OUT``,
-    ``_MAKING_WAY``, ``_BLOCKED``); all kept from step to step), so that the layers above do not
-    turn it back and forth. ``by_rank``: the fish in order of priority; ``order``,
-    ``axis``: the fish sorted along that axis (:func:`shoal.safety.sweep_order`); ``profile``:
-    from :func:`braking_profile`; ``plans`` (n, K + 2, 2), ``travel`` (n, K + 2), ``left`` (n,),
-    ``planned`` (n,): work space for the plans' samples (computed only for pairs that the cheap
-    bound cannot clear). Returns how many commands were replaced.
+    """Replace, in place, every command (``commands.v``, ``.w`` and, for a gear-driven fish, its
+    gears) whose braking plan is not clear (see the module). Commands are already saturated.
+
+    ``rules.buffer``: what each fish keeps beyond its radius (the simulation passes half the
+    safety margin; never less than 2% of the radius). ``commands.held``: the fish that the
+    reactive layer stopped although their own controllers asked them to go
+    (:func:`shoal.sim.avoid.avoid`); a held fish creeps or turns in place towards the way out
+    from whatever is nearest (fish, obstacle or wall), so that a fish pinned between a wall and
+    another fish turns free instead of waiting there. It keeps to that turn for
+    ``rules.escape_steps`` steps; ``memory`` (:class:`~shoal.sim.bundles.GuardMemory`) keeps,
+    from step to step, each fish's way out and its counters, so that the layers above do not
+    turn it back and forth. ``rules.by_rank``: the fish in order of priority; ``sweep``: the
+    fish sorted along an axis (:func:`shoal.sim.contacts.sweep_order`); ``work``: space for
+    the plans' samples (computed only for pairs that the cheap bound cannot clear). Returns
+    how many commands were replaced.
     """
+    # one loop over the fish in order of priority, on local names: helpers per fish that took
+    # the bundles would pay numba's reference counting on every array of them at each call
+    pose, speed, turn_rate = school.pose, school.speed, school.turn_rate
+    v, w, gear_v, gear_p = commands.v, commands.w, commands.speed_gear, commands.direction_gear
+    held = commands.held
+    radius, dt, speed_time_constant = fish.radius, fish.dt, fish.speed_time_constant
+    speed_table, turn_table, gear_drive = fish.speed_table, fish.turn_table, fish.gear_drive
+    buffer, by_rank, escape_steps, profile = (
+        rules.buffer,
+        rules.by_rank,
+        rules.escape_steps,
+        rules.profile,
+    )
+    escape_turn, turning_free, way_out = memory.escape_turn, memory.turning_free, memory.way_out
+    making_way_left, blocked = memory.making_way, memory.blocked
+    plans, travel, left, planned = work.plans, work.travel, work.left, work.planned
+    order, axis = sweep.order, sweep.axis[0]
     n = pose.shape[0]
     clear_of = radius + max(buffer, _LEAST_BUFFER * radius)
     contact = 2.0 * clear_of
@@ -335,9 +318,9 @@ def guard(
     plan_v, plan_w = np.zeros(n), np.zeros(n)  # its command: both gears 0 until decided
     for i in range(n):
         plan_v1[i], plan_turn[i], plan_distance[i] = _summary(
-            speed[i], turn_rate[i], 0.0, 0.0, speed_decay, turn_decay, dt, turn_time_constant
+            speed[i], turn_rate[i], 0.0, 0.0, fish
         )
-    braking = _braking(dt, speed_decay)
+    braking = _braking(dt, fish.speed_decay)
     close = np.empty(n, np.int64)  # the fish whose plans a candidate is compared with
     candidate = np.empty((plans.shape[1], 2))
     candidate_travel = np.empty(plans.shape[1])
@@ -348,30 +331,26 @@ def guard(
         priority[by_rank[q]] = q
     for i in by_rank:
         x, y = pose[i, 0], pose[i, 1]
-        near_obstacle = (
-            point_gap(x, y, circles, edges, edge_owner, bounds)[0] - reach[i] <= clear_of
-        )
+        near_obstacle = point_gap(x, y, world)[0] - reach[i] <= clear_of
         best_margin = -np.inf
         best = _COMMAND
         first_threat = -2  # the fish that kept it from its first choice (-1: none)
         wants_to_stop = v[i] <= 0.0 and not held[i]
         held_here = held[i]
         turn_away = 7  # the direction gear that turns towards the way out (set by option 0)
-        if escape_left[i, _WAY_OUT] > 0:
-            escape_left[i, _WAY_OUT] -= 1
-        making_way = escape_left[i, _MAKING_WAY] > 0
+        if way_out[i] > 0:
+            way_out[i] -= 1
+        making_way = making_way_left[i] > 0
         if making_way:  # a fish of higher priority is stuck against it: move off
-            escape_left[i, _MAKING_WAY] -= 1
+            making_way_left[i] -= 1
             wants_to_stop, held_here = False, True
             turn_away = escape_turn[i]
-        elif (
-            escape_left[i, _TURNING_FREE] > 0 and not wants_to_stop
-        ):  # still turning free: keep at it
-            escape_left[i, _TURNING_FREE] -= 1
+        elif turning_free[i] > 0 and not wants_to_stop:  # still turning free: keep at it
+            turning_free[i] -= 1
             held_here = True
             turn_away = escape_turn[i]
         elif held_here:
-            escape_left[i, _TURNING_FREE] = escape_steps
+            turning_free[i] = escape_steps
             escape_turn[i] = turn_away = _way_out(
                 i,
                 pose,
@@ -381,10 +360,7 @@ def guard(
                 2.0 * farthest + contact,
                 contact,
                 clear_of,
-                circles,
-                edges,
-                edge_owner,
-                bounds,
+                world,
                 radius,
             )
         for option in range(_OPTIONS):
@@ -406,9 +382,7 @@ def guard(
                 direction_gear, cw = turn_away, turn_table[turn_away + 7]
             elif option == _STOP or option == _STOP_TURNING:
                 speed_gear, direction_gear, cv, cw = 0, 0, 0.0, 0.0  # gear 0 is 0 (validated)
-            c_v1, c_turn, c_distance = _summary(
-                speed[i], turn_rate[i], cv, cw, speed_decay, turn_decay, dt, turn_time_constant
-            )
+            c_v1, c_turn, c_distance = _summary(speed[i], turn_rate[i], cv, cw, fish)
             # the fish near enough to matter: cleared by the cheap bound, or to be sampled
             margin = np.inf
             threat = -1  # the fish it comes closest to trouble with, if any
@@ -453,27 +427,14 @@ def guard(
                     turn_rate[i],
                     cv,
                     cw,
-                    speed_decay,
-                    turn_decay,
-                    dt,
-                    speed_time_constant,
-                    turn_time_constant,
+                    fish,
                     profile,
                     candidate,
                     candidate_travel,
                 )
             if near_obstacle:
                 gap = _obstacle_margin(
-                    candidate,
-                    candidate_travel,
-                    left_here,
-                    clear_of,
-                    radius,
-                    circles,
-                    edges,
-                    edge_owner,
-                    bounds,
-                    gaps,
+                    candidate, candidate_travel, left_here, clear_of, radius, world, gaps
                 )
                 if gap < margin:
                     margin, threat = gap, -1
@@ -490,11 +451,7 @@ def guard(
                         turn_rate[j],
                         plan_v[j],
                         plan_w[j],
-                        speed_decay,
-                        turn_decay,
-                        dt,
-                        speed_time_constant,
-                        turn_time_constant,
+                        fish,
                         profile,
                         plans[j],
                         travel[j],
@@ -516,22 +473,15 @@ def guard(
                     margin, threat = pair, j
             if first_threat == -2:
                 first_threat = threat
-            if (
-                option == _COMMAND
-                and margin <= 0.0
-                and not held_here
-                and escape_left[i, _WAY_OUT] > 0
-            ):
+            if option == _COMMAND and margin <= 0.0 and not held_here and way_out[i] > 0:
                 turn_away = escape_turn[i]  # the way out it took lately: no turning back
             elif option == _COMMAND and margin <= 0.0 and not held_here:
                 # the way out: away from that fish, or up the obstacle's distance field
                 if threat >= 0:
                     away_x, away_y = x - pose[threat, 0], y - pose[threat, 1]
                 else:
-                    here = point_gap(x, y, circles, edges, edge_owner, bounds)[0]
-                    away_x, away_y = gap_gradient(
-                        x, y, here, 0.5 * radius, circles, edges, edge_owner, bounds
-                    )
+                    here = point_gap(x, y, world)[0]
+                    away_x, away_y = gap_gradient(x, y, here, 0.5 * radius, world)
                 turn_away = _turn_towards(away_x, away_y, pose[i, 2])
             if margin > best_margin:
                 best_margin, best = margin, option
@@ -557,20 +507,61 @@ def guard(
         # still to come this step, else from the next)
         j = first_threat
         if best >= _CREEP:  # remember the way out it takes, for a while
-            escape_turn[i], escape_left[i, _WAY_OUT] = turn_away, escape_steps
-            escape_left[i, _BLOCKED] += 1
+            escape_turn[i], way_out[i] = turn_away, escape_steps
+            blocked[i] += 1
         else:
-            escape_left[i, _BLOCKED] = 0
-        stuck = escape_left[i, _BLOCKED] >= escape_steps  # making way, and blocked, for a while
+            blocked[i] = 0
+        stuck = blocked[i] >= escape_steps  # making way, and blocked, for a while
         pushes = j >= 0 and (
             priority[j] > priority[i] or (making_way and stuck and priority[j] > 0)
         )
-        if best >= _CREEP and pushes and escape_left[j, _MAKING_WAY] == 0:
+        if best >= _CREEP and pushes and making_way_left[j] == 0:
             escape_turn[j] = _turn_towards(pose[j, 0] - x, pose[j, 1] - y, pose[j, 2])
-            escape_left[j, _MAKING_WAY] = 1  # renewed each step while it is in the way
+            making_way_left[j] = 1  # renewed each step while it is in the way
         if best != _COMMAND:
             replaced += 1
             v[i], w[i] = best_v, best_w
             gear_v[i], gear_p[i] = best_speed_gear, best_direction_gear
             reach[i] = max(speed[i], best_v, speed_table[1]) * (dt + speed_time_constant)
     return replaced
+
+
+class GuardStage:
+    """Stage: the guard (:func:`guard`): no command is sent after which a fish could not brake
+    to a stop clear of everything. ``replaced`` counts the commands it replaced."""
+
+    name = "guard"
+
+    def __init__(self, setup: Setup) -> None:
+        fish = setup.fish
+        self.setup = setup
+        self.rules = GuardRules(
+            buffer=max(0.5 * (setup.keep - fish.radius), 0.0),
+            by_rank=np.argsort(setup.rank, kind="stable").astype(np.int64),
+            escape_steps=max(1, round(4.0 * fish.turn_time_constant / setup.dt)),  # 4 tau_w
+            profile=braking_profile(fish.speed_time_constant, fish.turn_time_constant),
+        )
+        self.reset(setup)
+
+    def reset(self, setup: Setup) -> None:
+        n = setup.n_fish
+        self.memory = GuardMemory(*(np.zeros(n, dtype=np.int64) for _ in range(5)))
+        self.work = GuardWork(
+            plans=np.zeros((n, BRAKING_SAMPLES + 2, 2)),
+            travel=np.zeros((n, BRAKING_SAMPLES + 2)),
+            left=np.zeros(n),
+            planned=np.zeros(n, dtype=bool),
+        )
+        self.replaced = 0
+
+    def __call__(self, step: Step) -> None:
+        self.replaced += guard(
+            step.now,
+            step.commands,
+            self.setup.world,
+            self.setup.model,
+            self.rules,
+            self.memory,
+            self.work,
+            step.sweep,
+        )

@@ -1,23 +1,23 @@
 """The leader's path as the school sees it: the plan's polyline by arc length.
 
 Before its start the path goes straight on along a direction ``back`` (where the followers line
-up behind the leader), and after its end it stays at the end. The compiled functions below read
-the path from its arrays (``points``, ``arc``, ``back``) so that the simulation's step kernels
-can call them; :class:`Trail` bundles the arrays with a few Python conveniences.
+up behind the leader), and after its end it stays at the end. :class:`Trail` is the bundle of
+the path's arrays that the compiled functions below, and the simulation's step kernels, take
+whole; it has a few Python conveniences besides.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
 import scipy.spatial
 from numpy.typing import NDArray
 
-from .planning import Plan
+from ..planning import Plan
 
 __all__ = ["Trail", "followers_trail", "trail_frame", "trail_point", "trail_project"]
 
@@ -26,11 +26,10 @@ IntArray = NDArray[np.int64]
 
 
 @numba.njit(cache=True)
-def trail_point(
-    points: FloatArray, arc: FloatArray, back: FloatArray, s: float
-) -> tuple[float, float]:  # pragma: no cover - compiled
+def trail_point(trail: Trail, s: float) -> tuple[float, float]:  # pragma: no cover - compiled
     """The point at arc length ``s`` (straight on along ``back`` before the start, clamped at
     the end)."""
+    points, arc, back = trail.points, trail.arc, trail.back
     n = points.shape[0]
     if s <= 0.0 or n == 1:
         before = min(s, 0.0)
@@ -47,22 +46,21 @@ def trail_point(
 
 
 @numba.njit(cache=True)
-def trail_frame(
-    points: FloatArray, arc: FloatArray, back: FloatArray, delta: float, s: float
-) -> tuple[float, float, float]:  # pragma: no cover - compiled
+def trail_frame(trail: Trail, s: float) -> tuple[float, float, float]:  # pragma: no cover
     """The point at arc length ``s`` and the path's heading there, from the chord between
     ``s - delta`` and ``s + delta`` (a path's corners are turned smoothly over 2 delta)."""
-    x, y = trail_point(points, arc, back, s)
-    ax, ay = trail_point(points, arc, back, s + delta)
-    bx, by = trail_point(points, arc, back, s - delta)
+    x, y = trail_point(trail, s)
+    ax, ay = trail_point(trail, s + trail.delta)
+    bx, by = trail_point(trail, s - trail.delta)
     return x, y, math.atan2(ay - by, ax - bx)
 
 
 @numba.njit(cache=True)
 def trail_project(
-    points: FloatArray, arc: FloatArray, x: float, y: float, near: float, window: float
+    trail: Trail, x: float, y: float, near: float, window: float
 ) -> float:  # pragma: no cover - compiled
     """Arc length of the point of the path nearest to (x, y) within [near, near + window]."""
+    points, arc = trail.points, trail.arc
     n = points.shape[0]
     if n < 2:
         return near
@@ -81,8 +79,7 @@ def trail_project(
     return found
 
 
-@dataclass(frozen=True)
-class Trail:
+class Trail(NamedTuple):
     """The plan's polyline with arc length, extended behind its start along ``back``.
 
     Attributes
@@ -91,24 +88,26 @@ class Trail:
         The plan's waypoints.
     arc : (P,)
         Arc length at each waypoint.
-    visit_index : (V,)
-        Row of ``points`` of each point of the order after the start, and ``visit_arc`` its arc
-        length.
     back : (2,)
         Unit vector: before the start the path goes straight on this way.
     delta : float
         Half the chord :func:`trail_frame` takes headings from.
+    visit_index : (V,)
+        Row of ``points`` of each point of the order after the start, and ``visit_arc`` its arc
+        length.
     """
 
     points: FloatArray
     arc: FloatArray
-    visit_index: IntArray
-    visit_arc: FloatArray
     back: FloatArray
     delta: float
+    visit_index: IntArray
+    visit_arc: FloatArray
 
     @classmethod
     def from_plan(cls, plan: Plan, back: FloatArray | None = None) -> Trail:
+        """The trail of ``plan``'s waypoints, going on along ``back`` before the start (by
+        default straight back from the first segment)."""
         points = np.ascontiguousarray(plan.waypoints, dtype=float).reshape(-1, 2)
         arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
         visits = np.asarray(plan.visits[1:], dtype=np.int64)
@@ -118,7 +117,7 @@ class Trail:
                 d = points[1] - points[0]
                 back = -d / max(float(np.hypot(*d)), 1e-12)
         delta = 0.25 * max(float(arc[-1]), 1e-9) / len(points)
-        return cls(points, arc, visits, arc[visits], np.asarray(back, dtype=float), delta)
+        return cls(points, arc, np.asarray(back, dtype=float), delta, visits, arc[visits])
 
     @property
     def length(self) -> float:
@@ -133,10 +132,10 @@ class Trail:
         return math.atan2(-self.back[1], -self.back[0])
 
     def point(self, s: float) -> FloatArray:
-        return np.array(trail_point(self.points, self.arc, self.back, s))
+        return np.array(trail_point(self, s))
 
     def heading(self, s: float) -> float:
-        return trail_frame(self.points, self.arc, self.back, self.delta, s)[2]
+        return trail_frame(self, s)[2]
 
 
 def followers_trail(
@@ -165,7 +164,7 @@ def followers_trail(
     step = width / 4.0
     arcs = np.arange(0.0, trail.length + step, step)
     arcs[-1] = min(arcs[-1], trail.length)
-    samples = np.array([trail_point(trail.points, trail.arc, trail.back, s) for s in arcs])
+    samples = np.array([trail_point(trail, s) for s in arcs])
     pairs = scipy.spatial.cKDTree(samples).query_pairs(width, output_type="ndarray")
     if len(pairs):
         gap = arcs[pairs[:, 1]] - arcs[pairs[:, 0]]

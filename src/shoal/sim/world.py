@@ -9,23 +9,25 @@ the distance to the nearest circle, polygon edge or wall, negative (or -1e-12) i
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import TYPE_CHECKING, NamedTuple
 
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from .geometry import Circle, Obstacle
+from ..geometry import Circle, Obstacle
 
-__all__ = ["ObstacleArrays", "gap_gradient", "obstacle_gaps", "point_gap"]
+if TYPE_CHECKING:
+    from ..scenario import Scenario
+
+__all__ = ["ObstacleArrays", "gap_gradient", "obstacle_distances", "obstacle_gaps", "point_gap"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 
-@dataclass(frozen=True)
-class ObstacleArrays:
-    """A world's obstacles and walls, flattened.
+class ObstacleArrays(NamedTuple):
+    """A world's obstacles and walls, flattened: the bundle every compiled kernel takes whole.
 
     Attributes
     ----------
@@ -52,6 +54,7 @@ class ObstacleArrays:
 
     @classmethod
     def build(cls, bounds: tuple[float, ...], obstacles: tuple[Obstacle, ...]) -> ObstacleArrays:
+        """The arrays of ``obstacles`` inside the walls ``bounds`` (xmin, ymin, xmax, ymax)."""
         circles: list[tuple[float, float, float]] = []
         circle_index: list[int] = []
         edges: list[FloatArray] = []
@@ -85,7 +88,7 @@ class ObstacleArrays:
         points = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
         gaps = np.empty(len(points))
         which = np.empty(len(points), dtype=np.int64)
-        obstacle_gaps(points, self.circles, self.edges, self.edge_owner, self.bounds, gaps, which)
+        obstacle_gaps(points, self, gaps, which)
         return gaps, which
 
     def describe(self, which: int) -> str:
@@ -99,19 +102,13 @@ class ObstacleArrays:
 
 
 @numba.njit(cache=True)
-def point_gap(
-    x: float,
-    y: float,
-    circles: FloatArray,
-    edges: FloatArray,
-    edge_owner: IntArray,
-    bounds: FloatArray,
-) -> tuple[float, int]:  # pragma: no cover - compiled
-    """Exact distance from (x, y) to the nearest obstacle or wall, and which it is.
+def point_gap(x: float, y: float, world: ObstacleArrays) -> tuple[float, int]:  # pragma: no cover
+    """Exact distance from (x, y) to the nearest obstacle or wall of ``world``, and which it is.
 
     Negative inside a circle or outside the walls; -1e-12 inside a polygon (even-odd rule over
     its edges). The second value is -1 for a wall, c for circle c, C + e for polygon edge e.
     """
+    circles, edges, edge_owner, bounds = world.circles, world.edges, world.edge_owner, world.bounds
     best = min(x - bounds[0], bounds[2] - x, y - bounds[1], bounds[3] - y)
     nearest = -1
     n_circles = circles.shape[0]
@@ -146,34 +143,26 @@ def point_gap(
 
 @numba.njit(cache=True)
 def gap_gradient(
-    x: float,
-    y: float,
-    here: float,
-    step: float,
-    circles: FloatArray,
-    edges: FloatArray,
-    edge_owner: IntArray,
-    bounds: FloatArray,
+    x: float, y: float, here: float, step: float, world: ObstacleArrays
 ) -> tuple[float, float]:  # pragma: no cover - compiled
     """Forward differences over ``step`` of the distance field at (x, y), whose value there is
     ``here``: the way out of the nearest obstacle's or wall's reach (not normalised)."""
-    gap_x = point_gap(x + step, y, circles, edges, edge_owner, bounds)[0]
-    gap_y = point_gap(x, y + step, circles, edges, edge_owner, bounds)[0]
+    gap_x = point_gap(x + step, y, world)[0]
+    gap_y = point_gap(x, y + step, world)[0]
     return gap_x - here, gap_y - here
 
 
 @numba.njit(cache=True)
 def obstacle_gaps(
-    points: FloatArray,
-    circles: FloatArray,
-    edges: FloatArray,
-    edge_owner: IntArray,
-    bounds: FloatArray,
-    gaps: FloatArray,
-    which: IntArray,
+    points: FloatArray, world: ObstacleArrays, gaps: FloatArray, which: IntArray
 ) -> None:  # pragma: no cover - compiled
     """:func:`point_gap` of every row of ``points``, into ``gaps`` and ``which``."""
     for i in range(points.shape[0]):
-        gaps[i], which[i] = point_gap(
-            points[i, 0], points[i, 1], circles, edges, edge_owner, bounds
-        )
+        gaps[i], which[i] = point_gap(points[i, 0], points[i, 1], world)
+
+
+def obstacle_distances(scenario: Scenario, points: FloatArray) -> FloatArray:
+    """Exact distance from each point to the nearest obstacle or wall of ``scenario``
+    (negative inside a circle, about zero inside a polygon)."""
+    world = ObstacleArrays.build(scenario.world.bounds, scenario.world.obstacles)
+    return world.gaps(points)[0]

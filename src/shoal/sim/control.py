@@ -1,0 +1,106 @@
+"""The followers' commands: the formation controller's, then any the user gives for the step."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..controllers import CONTROLLERS, Controller, Observation
+from ..errors import ScenarioError
+from .state import Setup, Step
+
+__all__ = ["ControllerStage", "GivenCommands", "check_commands"]
+
+
+class ControllerStage:
+    """Stage: every follower's command from the formation controller (rows 1..m), which sees
+    its slot as :class:`~shoal.controllers.Observation`; the controller's ``memory`` is kept
+    here from step to step, so that the controller itself stays a pure function."""
+
+    name = "controller"
+
+    def __init__(self, setup: Setup, controller: Controller | None = None) -> None:
+        scenario = setup.scenario
+        self.setup = setup
+        self.controller: Controller = controller or CONTROLLERS[scenario.controller.kind](
+            scenario.controller, setup.fish, scenario.world.metres_per_unit
+        )
+        self.reset(setup)
+
+    def reset(self, setup: Setup) -> None:
+        self.memory = self.controller.initial_memory(setup.formation.followers)
+
+    def __call__(self, step: Step) -> None:
+        if not self.setup.formation.followers:
+            return
+        slots, commands = step.slots, step.commands
+        observation = Observation(
+            pose=step.now.pose[1:],
+            reference_pose=slots.reference,
+            reference_speed=slots.reference_speed,
+            reference_turn_rate=slots.reference_turn,
+            desired_distance=slots.desired_distance,
+            desired_bearing=slots.desired_bearing,
+            desired_heading=slots.slot_heading,
+        )
+        command, self.memory = self.controller(observation, self.memory, self.setup.dt)
+        commands.v[1:], commands.w[1:] = command.speed, command.turn_rate
+        commands.requested_v[1:], commands.requested_w[1:] = command.speed, command.turn_rate
+        chosen = command.speed_gear is not None and command.direction_gear is not None
+        if command.speed_gear is not None and command.direction_gear is not None:
+            commands.speed_gear[1:] = command.speed_gear
+            commands.direction_gear[1:] = command.direction_gear
+        commands.gears_chosen[1:] = chosen
+
+
+def check_commands(given: object, n_fish: int, gear_drive: bool) -> dict[int, tuple[float, float]]:
+    """``given`` as {fish: (a, b)}, checked: fish 0..n-1; gears 0..15 and -7..7 for a
+    gear-driven fish, finite (v, w) otherwise. Raises :class:`~shoal.errors.ScenarioError`
+    naming the fish and the value."""
+    if not isinstance(given, dict):
+        raise ScenarioError(f"commands: expected a dict fish -> (a, b), got {type(given).__name__}")
+    checked: dict[int, tuple[float, float]] = {}
+    for fish, pair in given.items():
+        if (
+            isinstance(fish, bool)
+            or not isinstance(fish, int | np.integer)
+            or not (0 <= fish < n_fish)
+        ):
+            raise ScenarioError(f"commands: fish {fish!r} is not one of 0..{n_fish - 1}")
+        try:
+            a, b = (float(x) for x in pair)
+        except (TypeError, ValueError):
+            raise ScenarioError(f"commands[{fish}]: expected two numbers, got {pair!r}") from None
+        if not (np.isfinite(a) and np.isfinite(b)):
+            raise ScenarioError(f"commands[{fish}]: {pair!r} is not finite")
+        if gear_drive and not (a == int(a) and b == int(b) and 0 <= a <= 15 and -7 <= b <= 7):
+            raise ScenarioError(
+                f"commands[{fish}]: a gear-driven fish takes (speed gear 0..15, direction gear"
+                f" -7..7), got {pair!r}"
+            )
+        checked[int(fish)] = (a, b)
+    return checked
+
+
+class GivenCommands:
+    """Stage: the commands given for this step through :meth:`~shoal.sim.Simulation.step`
+    replace the leader's or the controller's for those fish (the safety stages still apply):
+    gears for a gear-driven fish, (v, w) for a continuously driven one."""
+
+    name = "given"
+
+    def __init__(self, setup: Setup) -> None:
+        self.setup = setup
+
+    def __call__(self, step: Step) -> None:
+        if not step.given:
+            return
+        model, commands = self.setup.model, step.commands
+        for fish, (a, b) in step.given.items():
+            if model.gear_drive:  # the gears as given; (v, w) theirs
+                commands.speed_gear[fish], commands.direction_gear[fish] = int(a), int(b)
+                v, w = model.speed_table[int(a)], model.turn_table[int(b) + 7]
+            else:  # (v, w) as given; the gears rounded from them later
+                v, w = a, b
+            commands.gears_chosen[fish] = model.gear_drive
+            commands.v[fish] = commands.requested_v[fish] = v
+            commands.w[fish] = commands.requested_w[fish] = w

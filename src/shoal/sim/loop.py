@@ -1,0 +1,313 @@
+"""The simulation loop: a run that can be stepped, and :func:`simulate` built on it.
+
+A step is an ordered list of stages (:class:`~shoal.sim.state.Stage`), each reading and writing
+the :class:`~shoal.sim.state.Step` in place:
+
+1. ``contacts``: exact collision checks where the school is now (fish are discs; touching an
+   obstacle, a wall or another fish is a collision, each new contact counted once);
+2. ``leader``: the leader's command by pure pursuit along the plan (targets in order); once
+   every target is reached the run ends;
+3. ``slots``: each follower's slot from its virtual leader on the leader's trail, squeezed
+   towards single file where the water is narrow;
+4. ``controller``: the formation controller's commands for all followers at once;
+5. ``given``: commands given for this step through :meth:`Simulation.step`;
+6. ``reactive`` (with ``[simulation] safety``): the reactive layer turns and slows fish about
+   to come too close to anything;
+7. ``gears``: commands to gears and back, saturated;
+8. ``guard`` (with ``safety``): any command after which a fish could not brake to a stop clear
+   of everything is replaced;
+9. ``fish``: the fish model's step.
+
+The status is ``completed`` (the leader is back at the end of the plan), ``timeout`` or
+``collision`` (the run goes on after a collision, so that all of it can be seen).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from ..controllers import Controller
+from ..errors import ShoalError
+from ..planning import Plan
+from ..scenario import Scenario
+from .avoid import ReactiveStage
+from .bundles import Commands, FloatArray, SweepIndex
+from .contacts import ContactStage
+from .control import ControllerStage, GivenCommands, check_commands
+from .guard import GuardStage
+from .leader import LeaderStage
+from .motion import GearStage, MotionStage
+from .slots import SlotOutput, SlotStage
+from .state import (
+    Record,
+    Setup,
+    SimulationResult,
+    SimulationState,
+    Stage,
+    Step,
+    empty_commands,
+)
+from .trail import Trail
+
+__all__ = ["Simulation", "simulate"]
+
+
+def _start_poses(trail: Trail, points: FloatArray) -> FloatArray:
+    """The leader at the start heading along the path; the followers at ``points``, each
+    heading for the start."""
+    heading = trail.start_heading
+    poses = np.zeros((len(points) + 1, 3))
+    poses[0] = (trail.points[0, 0], trail.points[0, 1], heading)
+    poses[1:, :2] = points
+    to_start = trail.points[0] - points
+    poses[1:, 2] = np.where(
+        np.hypot(*to_start.T) > 1e-9, np.arctan2(to_start[:, 1], to_start[:, 0]), heading
+    )
+    return poses
+
+
+class Simulation:
+    """A run of the school swimming ``plan`` that can be stepped.
+
+    ::
+
+        sim = shoal.Simulation(scenario, plan)
+        state = sim.step()                  # one step of dt, every stage
+        state = sim.step({1: (15, -7)})     # follower 1 told full speed, hard left
+        result = sim.run()                  # on to the end
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Fish, formation, controller and simulation settings.
+    plan : Plan
+        The leader's path.
+    controller : Controller, optional
+        A formation controller to use instead of the scenario's ``[controller]`` (your own,
+        built on the :class:`~shoal.controllers.Controller` protocol).
+
+    Attributes
+    ----------
+    setup : Setup
+        What the run reads and never changes.
+    stages : list of Stage
+        The step, in order (see the module); :meth:`add_stage` puts a new one in.
+    """
+
+    def __init__(self, scenario: Scenario, plan: Plan, controller: Controller | None = None):
+        self.setup = setup = Setup.build(scenario, plan)
+        self._contacts = ContactStage(setup)
+        self._leader = LeaderStage(setup)
+        self._slots = SlotStage(setup)
+        self._guard = GuardStage(setup)
+        safety: list[Stage] = [ReactiveStage(setup)] if setup.safety else []
+        self.stages: list[Stage] = [
+            self._contacts,
+            self._leader,
+            self._slots,
+            ControllerStage(setup, controller),
+            GivenCommands(setup),
+            *safety,
+            GearStage(setup),
+            *([self._guard] if setup.safety else []),
+            MotionStage(setup),
+        ]
+        self.reset()
+
+    def add_stage(self, stage: Stage, after: str = "fish") -> None:
+        """Put ``stage`` in the step right after the stage named ``after``."""
+        names = [s.name for s in self.stages]
+        if after not in names:
+            raise ShoalError(f"add_stage: no stage {after!r}; the stages are {names}")
+        self.stages.insert(names.index(after) + 1, stage)
+
+    def reset(self, poses: FloatArray | None = None) -> SimulationState:
+        """Start again: the leader at the start heading along the path and the followers at
+        their parking places (their first slots where those are clear), or at ``poses``
+        ((n, 3): x, y, heading); every fish at rest."""
+        setup = self.setup
+        n = setup.n_fish
+        self._record = Record.allocate(setup.n_steps, n, setup.dt)
+        if poses is None:
+            start = _start_poses(setup.trail, self._slots.parking_places)
+        else:
+            start = np.array(poses, dtype=float)
+            if start.shape != (n, 3) or not np.all(np.isfinite(start)):
+                raise ShoalError(
+                    f"reset: poses must be {n} finite rows (x, y, heading), got shape {start.shape}"
+                )
+        self._record.poses[0] = start
+        for stage in self.stages:
+            reset = getattr(stage, "reset", None)
+            if reset is not None:
+                reset(setup)
+        m = setup.formation.followers
+        self._sweep = SweepIndex(np.arange(n), np.zeros(1, dtype=np.int64))
+        self._commands = empty_commands(n)
+        self._slot_work = (np.zeros((m, 2)), np.zeros(m), np.zeros(m), np.zeros(m))
+        self._k = 0
+        self._last = 0
+        self._status = "running"
+        return self.state
+
+    @property
+    def done(self) -> bool:
+        """Whether the run has ended (completed or timed out)."""
+        return self._status != "running"
+
+    def step(self, commands: dict[int, tuple[float, float]] | None = None) -> SimulationState:
+        """Advance one step of ``dt`` through every stage, and return the state after it.
+
+        ``commands`` (optional) tells some fish what to do this step instead of their
+        controller (or, for fish 0, the leader's pursuit): {fish: (speed gear, direction gear)}
+        for a gear-driven fish, {fish: (v, w)} for a continuously driven one; the safety stages
+        still apply (switch them off with ``[simulation] safety = false``).
+        """
+        if self.done:
+            raise ShoalError(f"step: the run has ended ({self.status}); reset() starts again")
+        given = None
+        if commands:
+            given = check_commands(commands, self.setup.n_fish, self.setup.model.gear_drive)
+        self._advance(given)
+        return self.state
+
+    def _frame(self, k: int, given: dict[int, tuple[float, float]] | None) -> Step:
+        record, work = self._record, self._commands
+        slot, slot_heading, reference_speed, reference_turn = self._slot_work
+        return Step(
+            setup=self.setup,
+            index=k,
+            time=float(record.times[k]),
+            now=record.school(k),
+            next=record.school(k + 1),
+            commands=Commands(
+                work.v,
+                work.w,
+                record.speed_gears[k + 1],
+                record.direction_gears[k + 1],
+                work.requested_v,
+                work.requested_w,
+                work.gears_chosen,
+                work.held,
+            ),
+            slots=SlotOutput(
+                slot,
+                slot_heading,
+                record.reference_poses[k],
+                reference_speed,
+                reference_turn,
+                record.desired_distance[k],
+                record.desired_bearing[k],
+            ),
+            sweep=self._sweep,
+            leader_progress=self._leader.progress,
+            given=given,
+        )
+
+    def _advance(self, given: dict[int, tuple[float, float]] | None = None) -> None:
+        k = self._k
+        step = self._frame(k, given)
+        for stage in self.stages:
+            stage(step)
+            if step.ended is not None:
+                break
+        self._last = k
+        if step.ended is not None:
+            self._status = step.ended
+            record = self._record
+            if k and self.setup.formation.followers:  # the last record keeps the slots before
+                record.reference_poses[k] = record.reference_poses[k - 1]
+                record.desired_distance[k] = record.desired_distance[k - 1]
+                record.desired_bearing[k] = record.desired_bearing[k - 1]
+            return
+        self._k = k + 1
+        if self._k == self.setup.n_steps:
+            self._status = "timeout"
+
+    @property
+    def status(self) -> str:
+        """``"running"``, ``"completed"``, ``"timeout"``, or ``"collision"`` for a run that
+        has ended with contacts."""
+        if self._status != "running" and self._contacts.collisions:
+            return "collision"
+        return self._status
+
+    @property
+    def state(self) -> SimulationState:
+        """The run now, read-only (see :class:`~shoal.sim.state.SimulationState`)."""
+        return SimulationState.read(
+            self.setup,
+            self._record,
+            self._k,
+            self._slot_work[0],
+            self.status,
+            self._leader.next_target,
+            len(self._contacts.collisions),
+        )
+
+    def run(self, progress: Callable[[float], None] | None = None) -> SimulationResult:
+        """Step until the run ends, and return it whole. ``progress`` is called now and then
+        with the fraction done (by the leader's progress along the path)."""
+        length = max(self.setup.trail.length, 1e-12)
+        reported = -1.0
+        while not self.done:
+            self._advance()
+            if progress is not None and self._leader.progress / length - reported >= 0.01:
+                reported = self._leader.progress / length
+                progress(reported)
+        if progress is not None:
+            progress(1.0)
+        return self.result()
+
+    def result(self) -> SimulationResult:
+        """The run so far as a :class:`~shoal.sim.state.SimulationResult`."""
+        end = self._last + 1
+        record = self._record
+        return SimulationResult(
+            times=record.times[:end].copy(),
+            poses=record.poses[:end].copy(),
+            speeds=record.speeds[:end].copy(),
+            turn_rates=record.turn_rates[:end].copy(),
+            speed_gears=record.speed_gears[:end].copy(),
+            direction_gears=record.direction_gears[:end].copy(),
+            reference_poses=record.reference_poses[:end].copy(),
+            desired_distance=record.desired_distance[:end].copy(),
+            desired_bearing=record.desired_bearing[:end].copy(),
+            status=self.status,
+            collisions=list(self._contacts.collisions),
+            target_times=self._leader.target_times.copy(),
+            formation=self.setup.formation,
+            fish=self.setup.fish,
+            guarded=self._guard.replaced,
+        )
+
+
+def simulate(
+    scenario: Scenario,
+    plan: Plan,
+    progress: Callable[[float], None] | None = None,
+    initial_poses: FloatArray | None = None,
+    controller: Controller | None = None,
+) -> SimulationResult:
+    """Simulate the school swimming ``plan`` to the end (see :class:`Simulation`).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Fish, formation, controller and simulation settings.
+    plan : Plan
+        The leader's path.
+    progress : callable, optional
+        Called now and then with the fraction of the run done (by the leader's progress).
+    initial_poses : (n, 3) array, optional
+        Where the fish start (x, y, heading); by default the leader at the start heading along
+        the path and the followers in their slots.
+    controller : Controller, optional
+        A formation controller to use instead of the scenario's ``[controller]``.
+    """
+    simulation = Simulation(scenario, plan, controller)
+    if initial_poses is not None:
+        simulation.reset(initial_poses)
+    return simulation.run(progress)

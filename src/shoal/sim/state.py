@@ -1,0 +1,360 @@
+"""What a run is made of: its setup, the step the stages work on, and what a user reads.
+
+* :class:`Setup`: everything a run reads and never changes, built once from the scenario and
+  the plan (the world, the fish model, the leader's trail, the school's ranks, the steps);
+* :class:`Record`: the whole run, preallocated, one row per step;
+* :class:`Step`: the step being taken, as the stages see it: the school now and next (views of
+  the record), the commands being refined, this step's slots;
+* :class:`SimulationState`: a read-only look at a run between steps;
+* :class:`SimulationResult`: a whole run.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from ..controllers import relative_state
+from ..fish import FishParams, wrap_angle
+from ..formation import Formation
+from ..planning import Plan
+from ..scenario import Scenario
+from .bundles import Commands, FishModel, FloatArray, IntArray, School, SweepIndex
+from .bundles import fish_model as build_fish_model
+from .slots import SlotOutput, line_up
+from .trail import Trail
+from .world import ObstacleArrays
+
+__all__ = [
+    "CommandMap",
+    "Record",
+    "Setup",
+    "SimulationResult",
+    "SimulationState",
+    "Stage",
+    "Step",
+    "empty_commands",
+]
+
+#: A command given to some fish for one step: fish index -> (speed gear, direction gear) for a
+#: gear-driven fish, (v, w) for a continuously driven one.
+CommandMap = Mapping[int, tuple[float, float]]
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """A whole run, recorded at every step.
+
+    Attributes
+    ----------
+    times : (T,)
+    poses : (T, n, 3)
+        x, y, heading of every fish (0 = the leader).
+    speeds, turn_rates : (T, n)
+        Actual forward speed and yaw rate.
+    speed_gears, direction_gears : (T, n) int
+        The gears each fish was driven with (for a continuously driven fish: the nearest).
+    reference_poses : (T, m, 3)
+        The virtual leader each follower kept its slot from, at each step.
+    desired_distance, desired_bearing : (T, m)
+        The slot (l_d, psi_d) each follower was asked to hold from it (after the safety layer).
+    status : {"completed", "timeout", "collision"}
+    collisions : list of (time, fish, what)
+        Every new contact: ``what`` is ``"obstacle k"``, ``"wall"`` or ``"fish j"``.
+    target_times : (n_targets,)
+        When the leader passed each point of the plan's order after the start (NaN if never).
+    formation : Formation
+    fish : FishParams
+    guarded : int
+        How many commands the guard replaced (:mod:`shoal.sim.guard`), over all fish and steps.
+    """
+
+    times: FloatArray
+    poses: FloatArray
+    speeds: FloatArray
+    turn_rates: FloatArray
+    speed_gears: IntArray
+    direction_gears: IntArray
+    reference_poses: FloatArray
+    desired_distance: FloatArray
+    desired_bearing: FloatArray
+    status: str
+    collisions: list[tuple[float, int, str]]
+    target_times: FloatArray
+    formation: Formation
+    fish: FishParams
+    guarded: int = 0
+
+
+@dataclass(frozen=True)
+class Setup:
+    """Everything a run reads and never changes.
+
+    Attributes
+    ----------
+    scenario, plan :
+        What is simulated.
+    world : ObstacleArrays
+    fish : FishParams
+    model : FishModel
+        The fish and the step as compiled code reads them.
+    formation : Formation
+    trail : Trail
+        The leader's path, going on behind the start the way the school lines up.
+    keep : float
+        The least distance a fish keeps from obstacles and walls: radius + safety margin.
+    rank : (n,) int
+        Each fish's priority (0 the leader, followers by their place in single file).
+    n_steps : int
+        The most steps of the run (``max_time / dt``, rounded up, plus one).
+    """
+
+    scenario: Scenario
+    plan: Plan
+    world: ObstacleArrays
+    fish: FishParams
+    model: FishModel
+    formation: Formation
+    trail: Trail
+    keep: float
+    rank: IntArray
+    n_steps: int
+
+    @classmethod
+    def build(cls, scenario: Scenario, plan: Plan) -> Setup:
+        """The setup of ``scenario`` swimming ``plan``."""
+        settings = scenario.simulation
+        fish = scenario.fish_params
+        formation = scenario.school
+        world = ObstacleArrays.build(scenario.world.bounds, scenario.world.obstacles)
+        keep = fish.radius + scenario.safety_margin
+        trail = Trail.from_plan(plan)
+        if formation.followers:
+            trail = Trail.from_plan(plan, line_up(trail, formation, fish, world, keep))
+        cruise = fish.speed_gears[settings.leader_gear]
+        max_time = settings.max_time or 3.0 * trail.length / cruise + 60.0
+        single_file = np.asarray(formation.trail_distances(), dtype=float)
+        rank = np.concatenate([[0], 1 + np.argsort(np.argsort(single_file, kind="stable"))])
+        return cls(
+            scenario=scenario,
+            plan=plan,
+            world=world,
+            fish=fish,
+            model=build_fish_model(fish, settings.dt),
+            formation=formation,
+            trail=trail,
+            keep=keep,
+            rank=rank.astype(np.int64),
+            n_steps=math.ceil(max_time / settings.dt) + 1,
+        )
+
+    @property
+    def n_fish(self) -> int:
+        return self.formation.followers + 1
+
+    @property
+    def dt(self) -> float:
+        return float(self.model.dt)
+
+    @property
+    def safety(self) -> bool:
+        return self.scenario.simulation.safety
+
+
+@dataclass(frozen=True)
+class Record:
+    """The whole run, preallocated: the state of every step and one more row for the step after
+    the last (``times`` .. ``direction_gears``, (T + 1, ...)), and what each follower was asked
+    at each step (``reference_poses`` .. ``desired_bearing``, (T, m, ...))."""
+
+    times: FloatArray
+    poses: FloatArray
+    speeds: FloatArray
+    turn_rates: FloatArray
+    speed_gears: IntArray
+    direction_gears: IntArray
+    reference_poses: FloatArray
+    desired_distance: FloatArray
+    desired_bearing: FloatArray
+
+    @classmethod
+    def allocate(cls, n_steps: int, n_fish: int, dt: float) -> Record:
+        m = n_fish - 1
+        return cls(
+            times=np.arange(n_steps + 1, dtype=float) * dt,
+            poses=np.zeros((n_steps + 1, n_fish, 3)),
+            speeds=np.zeros((n_steps + 1, n_fish)),
+            turn_rates=np.zeros((n_steps + 1, n_fish)),
+            speed_gears=np.zeros((n_steps + 1, n_fish), dtype=np.int64),
+            direction_gears=np.zeros((n_steps + 1, n_fish), dtype=np.int64),
+            reference_poses=np.zeros((n_steps, m, 3)),
+            desired_distance=np.zeros((n_steps, m)),
+            desired_bearing=np.zeros((n_steps, m)),
+        )
+
+    def school(self, k: int) -> School:
+        """Views of the school's state at step ``k``."""
+        return School(self.poses[k], self.speeds[k], self.turn_rates[k])
+
+
+@dataclass
+class Step:
+    """The step being taken, from ``now`` (step ``index``, time ``time``) to ``next``: what the
+    stages read and write, in order.
+
+    Attributes
+    ----------
+    setup : Setup
+    index : int
+    time : float
+    now, next : School
+        Views of the record at this step and the next; the fish model writes ``next``.
+    commands : Commands
+        What each fish is told, refined stage by stage.
+    slots : SlotOutput
+        This step's slots (views of the record where it keeps them).
+    sweep : SweepIndex
+        The fish sorted for pair tests (brought up to date by the contact checks).
+    leader_progress : float
+        The leader's progress along its path (arc length), set by the leader's stage.
+    given : mapping of fish -> (a, b), or None
+        Commands given for this step through :meth:`~shoal.sim.Simulation.step`.
+    ended : str or None
+        Set by a stage that ends the run (the leader is back: ``"completed"``); the stages
+        after it are not called.
+    """
+
+    setup: Setup
+    index: int
+    time: float
+    now: School
+    next: School
+    commands: Commands
+    slots: SlotOutput
+    sweep: SweepIndex
+    leader_progress: float = 0.0
+    given: CommandMap | None = None
+    ended: str | None = None
+
+
+def empty_commands(n: int) -> Commands:
+    """Work arrays for the commands of ``n`` fish."""
+    return Commands(
+        v=np.zeros(n),
+        w=np.zeros(n),
+        speed_gear=np.zeros(n, dtype=np.int64),
+        direction_gear=np.zeros(n, dtype=np.int64),
+        requested_v=np.zeros(n),
+        requested_w=np.zeros(n),
+        gears_chosen=np.zeros(n, dtype=bool),
+        held=np.zeros(n, dtype=bool),
+    )
+
+
+def _frozen(array: np.ndarray) -> np.ndarray:
+    view = array.view()
+    view.flags.writeable = False
+    return view
+
+
+@dataclass(frozen=True)
+class SimulationState:
+    """A read-only look at a run between steps (arrays are views that cannot be written).
+
+    Attributes
+    ----------
+    step : int
+        How many steps have been taken.
+    time : float
+        s.
+    status : {"running", "completed", "timeout", "collision"}
+        ``"collision"`` only once the run has ended with contacts.
+    poses : (n, 3)
+        x, y, heading (rad) of every fish, 0 the leader.
+    speeds, turn_rates : (n,)
+    speed_gears, direction_gears : (n,) int
+        The gears of the step just taken (zeros before the first).
+    slots : (m, 2)
+        Where each follower's slot was, the step just taken.
+    slot_errors : (m,)
+        Distance from each follower's centre to its slot (world units).
+    distance_errors, bearing_errors : (m,)
+        l - l_d and psi - psi_d (rad, wrapped) from each follower's reference (Desai's l, psi).
+    targets_reached : int
+        How many points of the plan's order after the start the leader has passed.
+    collisions : int
+        New contacts so far.
+    """
+
+    step: int
+    time: float
+    status: str
+    poses: FloatArray
+    speeds: FloatArray
+    turn_rates: FloatArray
+    speed_gears: IntArray
+    direction_gears: IntArray
+    slots: FloatArray
+    slot_errors: FloatArray
+    distance_errors: FloatArray
+    bearing_errors: FloatArray
+    targets_reached: int
+    collisions: int
+
+    @classmethod
+    def read(
+        cls,
+        setup: Setup,
+        record: Record,
+        k: int,
+        slots: FloatArray,
+        status: str,
+        targets_reached: int,
+        collisions: int,
+    ) -> SimulationState:
+        """The state after ``k`` steps of ``record``; ``slots`` those of the step before."""
+        pose = record.poses[k]
+        m = setup.formation.followers
+        row = max(k - 1, 0)
+        if m and k:
+            reference = record.reference_poses[row]
+            distance, bearing, _ = relative_state(pose[1:], reference, setup.fish.control_offset)
+            distance_error = distance - record.desired_distance[row]
+            bearing_error = wrap_angle(bearing - record.desired_bearing[row])
+            slot_error = np.hypot(*(pose[1:, :2] - slots).T)
+        else:
+            distance_error = bearing_error = slot_error = np.zeros(m)
+        return cls(
+            step=k,
+            time=float(record.times[k]),
+            status=status,
+            poses=_frozen(pose),
+            speeds=_frozen(record.speeds[k]),
+            turn_rates=_frozen(record.turn_rates[k]),
+            speed_gears=_frozen(record.speed_gears[k]),
+            direction_gears=_frozen(record.direction_gears[k]),
+            slots=_frozen(slots.copy()),
+            slot_errors=_frozen(np.asarray(slot_error, dtype=float)),
+            distance_errors=_frozen(np.asarray(distance_error, dtype=float)),
+            bearing_errors=_frozen(np.asarray(bearing_error, dtype=float)),
+            targets_reached=targets_reached,
+            collisions=collisions,
+        )
+
+
+class Stage(Protocol):
+    """One stage of a step: it reads and writes the :class:`Step`, in place.
+
+    A stage may also have ``reset(setup)``, called when the run starts again, to forget what it
+    kept from step to step. A new effect (a current that drifts the fish, sensor noise, another
+    safety layer) is a new stage put in the step's list
+    (:meth:`~shoal.sim.Simulation.add_stage`), not an edit of the loop.
+    """
+
+    name: str
+
+    def __call__(self, step: Step) -> None: ...
