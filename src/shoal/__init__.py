@@ -4,6 +4,9 @@ The front door::
 
     import shoal
     scenario = shoal.load_scenario("examples/paper_2013.toml")
+    tour = shoal.plan(scenario)
+    result = shoal.simulate(scenario, tour)        # or step it: shoal.Simulation(scenario, tour)
+    metrics = shoal.evaluate(result, scenario)
 
 References
 ----------
@@ -16,22 +19,32 @@ from __future__ import annotations
 
 from .errors import InfeasibleMissionError, ScenarioError, ShoalError
 from .geometry import Circle, Polygon
+from .metrics import Metrics, evaluate
 from .planning import Plan, plan
 from .scenario import Scenario, load_scenario, scenario_from_dict, scenario_to_dict
+from .sim import Simulation, SimulationResult, SimulationState, Stage, Step, simulate
 
 __version__ = "0.1.0"
 
 __all__ = [
     "Circle",
     "InfeasibleMissionError",
+    "Metrics",
     "Plan",
     "Polygon",
     "Scenario",
     "ScenarioError",
     "ShoalError",
+    "Simulation",
+    "SimulationResult",
+    "SimulationState",
+    "Stage",
+    "Step",
     "__version__",
+    "evaluate",
     "load_scenario",
     "plan",
     "scenario_from_dict",
     "scenario_to_dict",
+    "simulate",
 ]

@@ -262,8 +262,10 @@ class Simulation:
         return self.result()
 
     def result(self) -> SimulationResult:
-        """The run so far as a :class:`~shoal.sim.state.SimulationResult`."""
-        end = self._last + 1
+        """The run so far as a :class:`~shoal.sim.state.SimulationResult`: up to the state now
+        while it runs; once ended, up to the leader's arrival, or (timeout) the last step's
+        start."""
+        end = self._last + 1 if self.done else self._k + 1
         record = self._record
         return SimulationResult(
             times=record.times[:end].copy(),

@@ -1,0 +1,207 @@
+"""The steppable engine (shoal.sim): stepping is running, commands are obeyed, stages plug in."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+
+import numpy as np
+import pytest
+
+import shoal
+from conftest import EXAMPLES, REPO
+from shoal.fish import pku_fish, step
+from shoal.scenario import FishSettings, FormationSettings, Mission, Scenario, World
+
+RECORD = (
+    "times",
+    "poses",
+    "speeds",
+    "turn_rates",
+    "speed_gears",
+    "direction_gears",
+    "reference_poses",
+    "desired_distance",
+    "desired_bearing",
+    "target_times",
+)
+
+
+def _assert_same_run(a: shoal.SimulationResult, b: shoal.SimulationResult) -> None:
+    for name in RECORD:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert (a.status, a.collisions, a.guarded) == (b.status, b.collisions, b.guarded)
+
+
+def _paper(kind: str, followers: int = 2, shape: str = "wedge") -> tuple[Scenario, shoal.Plan]:
+    scenario = shoal.load_scenario(EXAMPLES / "paper_2013.toml")
+    scenario = dataclasses.replace(
+        scenario,
+        formation=dataclasses.replace(scenario.formation, shape=shape, followers=followers),
+        controller=dataclasses.replace(scenario.controller, kind=kind),
+    )
+    return scenario, shoal.plan(scenario)
+
+
+@pytest.mark.parametrize("kind", ["fuzzy", "l-psi"])
+def test_stepping_to_the_end_is_running_and_reset_runs_it_again(kind):
+    scenario, tour = _paper(kind)
+    whole = shoal.simulate(scenario, tour)
+    simulation = shoal.Simulation(scenario, tour)
+    steps = 0
+    while not simulation.done:
+        state = simulation.step()
+        steps += 1
+        assert state.step == steps or simulation.done
+    assert simulation.status == whole.status == "completed"
+    _assert_same_run(simulation.result(), whole)
+    # the same object, reset, runs the same run again
+    simulation.reset()
+    assert simulation.state.step == 0 and simulation.state.status == "running"
+    _assert_same_run(simulation.run(), whole)
+
+
+def test_state_is_read_only_and_says_where_the_school_is():
+    scenario, tour = _paper("l-psi")
+    simulation = shoal.Simulation(scenario, tour)
+    for _ in range(50):
+        state = simulation.step()
+    record = simulation.result()  # the run so far, up to and with this state
+    np.testing.assert_array_equal(record.poses[-1], state.poses)
+    assert len(record.times) == 51
+    assert state.time == pytest.approx(50 * scenario.simulation.dt)
+    with pytest.raises(ValueError):
+        state.poses[0, 0] = 1.0
+    # the slot error is the distance from each follower's centre to its slot
+    assert state.slot_errors.shape == (2,)
+    np.testing.assert_allclose(
+        state.slot_errors, np.hypot(*(state.poses[1:, :2] - state.slots).T), rtol=0, atol=0
+    )
+    assert np.all(np.abs(state.bearing_errors) <= np.pi)
+
+
+def _lone_fish(safety: bool, drive: str = "gears") -> tuple[Scenario, shoal.Plan]:
+    scenario = Scenario(
+        world=World(bounds=(-50.0, -50.0, 50.0, 50.0)),
+        mission=Mission(start=(0.0, 0.0), targets=((30.0, 0.0),)),
+        formation=FormationSettings(followers=1),
+        fish=FishSettings(drive=drive),  # type: ignore[arg-type]
+    )
+    scenario = dataclasses.replace(
+        scenario, simulation=dataclasses.replace(scenario.simulation, safety=safety)
+    )
+    return scenario, shoal.plan(scenario)
+
+
+@pytest.mark.parametrize("drive", ["gears", "continuous"])
+def test_given_commands_are_obeyed_exactly(drive):
+    """With the safety stages off, a fish told (gears) or (v, w) moves exactly as the fish
+    model says for that command (the closed-form lag and unicycle step of shoal.fish.step)."""
+    scenario, tour = _lone_fish(safety=False, drive=drive)
+    fish = scenario.fish_params
+    simulation = shoal.Simulation(scenario, tour)
+    given = (15, -7) if drive == "gears" else (0.2, 0.3)
+    v, w = (fish.speed_gears[15], fish.turn_gears[0]) if drive == "gears" else given
+    before = simulation.state
+    for _ in range(30):
+        after = simulation.step({1: given})
+        expected_pose, expected_speed, expected_turn = step(
+            np.array(before.poses[1:2]),
+            np.array(before.speeds[1:2]),
+            np.array(before.turn_rates[1:2]),
+            np.array([v]),
+            np.array([w]),
+            fish,
+            scenario.simulation.dt,
+        )
+        np.testing.assert_array_equal(after.poses[1:2], expected_pose)
+        np.testing.assert_array_equal(after.speeds[1:2], expected_speed)
+        np.testing.assert_array_equal(after.turn_rates[1:2], expected_turn)
+        before = after
+    if drive == "gears":
+        assert (after.speed_gears[1], after.direction_gears[1]) == given
+    assert after.speeds[1] > 0.5 * v  # it did swim: the lag has mostly caught up
+
+
+def test_a_safe_given_command_passes_the_safety_stages_unchanged():
+    scenario, tour = _lone_fish(safety=True)
+    simulation = shoal.Simulation(scenario, tour)
+    state = simulation.step({0: (8, 0)})  # the leader, slowly straight on, open water ahead
+    assert (state.speed_gears[0], state.direction_gears[0]) == (8, 0)
+
+
+@pytest.mark.parametrize(
+    "commands, message",
+    [
+        ({5: (1, 0)}, "fish 5 is not one of 0..1"),
+        ({1: (16, 0)}, "commands[1]: a gear-driven fish takes"),
+        ({1: (1.5, 0)}, "commands[1]: a gear-driven fish takes"),
+        ({1: (float("nan"), 0)}, "is not finite"),
+        ({1: "fast"}, "expected two numbers"),
+        ([1, 2], "expected a dict"),
+    ],
+)
+def test_bad_commands_are_one_line_errors_that_change_nothing(commands, message):
+    scenario, tour = _lone_fish(safety=True)
+    simulation = shoal.Simulation(scenario, tour)
+    with pytest.raises(shoal.ScenarioError, match=re.escape(message)) as error:
+        simulation.step(commands)
+    assert "\n" not in str(error.value)
+    assert simulation.state.step == 0  # nothing was stepped
+
+
+class _Drift:
+    """A test stage: a current of ``u`` per second along x carries every fish after it swims."""
+
+    name = "drift"
+
+    def __init__(self, u: float) -> None:
+        self.u, self.calls = u, 0
+
+    def __call__(self, step: shoal.Step) -> None:
+        self.calls += 1
+        step.next.pose[:, 0] += self.u * step.setup.dt
+
+
+def test_a_custom_stage_is_called_every_step_and_acts_on_the_school():
+    scenario, tour = _lone_fish(safety=False)
+    simulation = shoal.Simulation(scenario, tour)
+    drift = _Drift(0.05)
+    simulation.add_stage(drift, after="fish")
+    start = simulation.state.poses.copy()
+    for k in range(1, 41):  # both fish told to stay (gears 0): only the current moves them
+        state = simulation.step({0: (0, 0), 1: (0, 0)})
+        assert drift.calls == k
+        np.testing.assert_allclose(state.poses[:, 0], start[:, 0] + 0.05 * 0.1 * k, atol=1e-12)
+        np.testing.assert_array_equal(state.poses[:, 1:], start[:, 1:])
+    # and through a whole run: once per step that moved the school
+    simulation.reset()
+    drift.calls = 0
+    result = simulation.run()
+    assert drift.calls == len(result.times) - 1
+    with pytest.raises(shoal.ShoalError, match="no stage 'current'"):
+        simulation.add_stage(_Drift(0.1), after="current")
+
+
+def test_stepping_an_ended_run_is_an_error():
+    scenario, tour = _lone_fish(safety=True)
+    simulation = shoal.Simulation(scenario, tour)
+    simulation.run()
+    with pytest.raises(shoal.ShoalError, match="the run has ended"):
+        simulation.step()
+
+
+def test_readme_python_api_example_runs():
+    readme = (REPO / "README.md").read_text()
+    section = readme.split("## Python API", 1)[1]
+    code = section.split("```python", 1)[1].split("```", 1)[0]
+    namespace: dict[str, object] = {}
+    exec(compile(code, "README.md", "exec"), namespace)
+    metrics = namespace["metrics"]
+    assert isinstance(metrics, shoal.Metrics) and metrics.status == "completed"
+
+
+def test_fish_model_is_the_preset_for_this_test_module():
+    # the lone-fish tests above rely on the default PKU fish: top gear 0.3 m/s, full rudder
+    fish = pku_fish(1.0)
+    assert fish.speed_gears[15] == pytest.approx(0.3) and fish.turn_gears[0] == pytest.approx(0.75)
