@@ -27,6 +27,7 @@ from pathlib import Path
 import shoal
 from shoal.metrics import evaluate
 from shoal.sim import SimulationResult, simulate
+from shoal.sim.state import RECORD_FIELDS
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -107,18 +108,7 @@ def main() -> None:
 def _digest(result: SimulationResult) -> str:
     """A SHA-256 of everything a run recorded."""
     record = hashlib.sha256()
-    for name in (
-        "times",
-        "poses",
-        "speeds",
-        "turn_rates",
-        "speed_gears",
-        "direction_gears",
-        "reference_poses",
-        "desired_distance",
-        "desired_bearing",
-        "target_times",
-    ):
+    for name in RECORD_FIELDS:
         record.update(getattr(result, name).tobytes())
     record.update(repr((result.status, result.collisions, result.guarded)).encode())
     return record.hexdigest()

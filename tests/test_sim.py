@@ -12,23 +12,11 @@ import shoal
 from conftest import EXAMPLES, REPO
 from shoal.fish import pku_fish, step
 from shoal.scenario import FishSettings, FormationSettings, Mission, Scenario, World
-
-RECORD = (
-    "times",
-    "poses",
-    "speeds",
-    "turn_rates",
-    "speed_gears",
-    "direction_gears",
-    "reference_poses",
-    "desired_distance",
-    "desired_bearing",
-    "target_times",
-)
+from shoal.sim.state import RECORD_FIELDS
 
 
 def _assert_same_run(a: shoal.SimulationResult, b: shoal.SimulationResult) -> None:
-    for name in RECORD:
+    for name in RECORD_FIELDS:
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
     assert (a.status, a.collisions, a.guarded) == (b.status, b.collisions, b.guarded)
 

@@ -30,6 +30,7 @@ from .trail import Trail
 from .world import ObstacleArrays
 
 __all__ = [
+    "RECORD_FIELDS",
     "CommandMap",
     "Record",
     "Setup",
@@ -43,6 +44,21 @@ __all__ = [
 #: A command given to some fish for one step: fish index -> (speed gear, direction gear) for a
 #: gear-driven fish, (v, w) for a continuously driven one.
 CommandMap = Mapping[int, tuple[float, float]]
+
+
+#: The fields of :class:`SimulationResult` that record the run, step by step, in order.
+RECORD_FIELDS = (
+    "times",
+    "poses",
+    "speeds",
+    "turn_rates",
+    "speed_gears",
+    "direction_gears",
+    "reference_poses",
+    "desired_distance",
+    "desired_bearing",
+    "target_times",
+)
 
 
 @dataclass(frozen=True)
