@@ -12,6 +12,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from . import __version__
+from .compiling import notify_compiling
 from .errors import ShoalError
 from .io import write_json
 from .metrics import Metrics
@@ -250,6 +251,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     args = build_parser().parse_args(argv)
+    notify_compiling()
     handler: Callable[[argparse.Namespace], int] = args.handler
     try:
         return handler(args)

@@ -4,6 +4,8 @@ figure, and none of them shows it or chooses a backend."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -20,6 +22,7 @@ if TYPE_CHECKING:
     from .sim import SimulationResult
 
 __all__ = [
+    "Animation",
     "animate",
     "plot_errors",
     "plot_gears",
@@ -216,9 +219,23 @@ def plot_gears(
     return figure
 
 
-def animate(scenario: Scenario, plan: Plan, result: SimulationResult, frames: int = 80) -> Any:
-    """An animation of the school swimming the mission (a matplotlib ``FuncAnimation``)."""
-    from matplotlib.animation import FuncAnimation
+@dataclass(frozen=True)
+class Animation:
+    """A run drawn frame by frame: ``figure`` holds what does not move, ``draw(frame)`` moves
+    the fish, trails and clock to frame ``frame`` (0..``frames`` - 1) and returns the artists it
+    moved. :func:`shoal.results.save_animation` writes it as a GIF; in a notebook,
+    ``matplotlib.animation.FuncAnimation(a.figure, a.draw, frames=a.frames)`` plays it."""
+
+    figure: Figure
+    axes: Axes
+    frames: int
+    draw: Callable[[int], list[Any]]
+
+
+def animate(
+    scenario: Scenario, plan: Plan, result: SimulationResult, frames: int = 80
+) -> Animation:
+    """An animation of the school swimming the mission, ``frames`` frames evenly spaced in time."""
     from matplotlib.patches import Circle as CirclePatch
 
     figure, ax = _axes(None, (7.0, 4.4))
@@ -226,12 +243,19 @@ def animate(scenario: Scenario, plan: Plan, result: SimulationResult, frames: in
     ax.plot(*plan.waypoints.T, linestyle="--", color="black", linewidth=0.8, zorder=3)
     n = result.poses.shape[1]
     colours = ["#1f77b4"] + ["#ff7f0e"] * (n - 1)
-    bodies = [CirclePatch((0, 0), result.fish.radius, color=c, zorder=9) for c in colours]
+    bodies = [
+        CirclePatch((0, 0), result.fish.radius, color=c, zorder=9, animated=True) for c in colours
+    ]
     for body in bodies:
         ax.add_patch(body)
-    heads = [ax.plot([], [], color="black", linewidth=1.2, zorder=10)[0] for _ in range(n)]
-    trails = [ax.plot([], [], color=c, linewidth=1.0, alpha=0.6, zorder=4)[0] for c in colours]
-    clock = ax.text(0.01, 0.97, "", transform=ax.transAxes, va="top", fontsize=9)
+    heads = [
+        ax.plot([], [], color="black", linewidth=1.2, zorder=10, animated=True)[0] for _ in range(n)
+    ]
+    trails = [
+        ax.plot([], [], color=c, linewidth=1.0, alpha=0.6, zorder=4, animated=True)[0]
+        for c in colours
+    ]
+    clock = ax.text(0.01, 0.97, "", transform=ax.transAxes, va="top", fontsize=9, animated=True)
     steps = np.linspace(0, len(result.times) - 1, max(2, frames)).astype(int)
     length = result.fish.length
 
@@ -245,7 +269,10 @@ def animate(scenario: Scenario, plan: Plan, result: SimulationResult, frames: in
             )
             trails[i].set_data(*result.poses[: k + 1, i, :2].T)
         clock.set_text(f"t = {result.times[k]:.0f} s")
-        return [*bodies, *heads, *trails, clock]
+        return [*trails, *bodies, *heads, clock]
 
     ax.set_title(f"{scenario.name}: {n} fish in {scenario.formation.shape} formation")
-    return FuncAnimation(figure, draw, frames=len(steps), interval=60, blit=False)
+    # lay the figure out once: the frames only move artists inside the axes
+    figure.draw_without_rendering()
+    figure.set_layout_engine("none")
+    return Animation(figure=figure, axes=ax, frames=len(steps), draw=draw)

@@ -12,6 +12,7 @@ import numpy as np
 from .io import atomic_path, write_json
 from .metrics import Metrics, formation_errors
 from .planning import Plan
+from .plotting import Animation
 from .scenario import Scenario
 from .sim import SimulationResult
 
@@ -90,14 +91,42 @@ def save_figure(figure: Any, path: Path, dpi: int = 130) -> None:
     plt.close(figure)
 
 
-def save_animation(animation: Any, path: Path, fps: int = 10) -> None:
-    """Save a matplotlib animation as a GIF atomically (Pillow writer)."""
-    import matplotlib.pyplot as plt
-    from matplotlib.animation import PillowWriter
+def save_animation(animation: Animation, path: Path, fps: int = 10, dpi: int = 72) -> None:
+    """Write an :class:`~shoal.plotting.Animation` as a looping GIF, atomically.
 
+    The still part of the figure is rendered once; each frame restores it and draws only the
+    artists that move (blitting), then Pillow writes the frames with one shared palette."""
+    import matplotlib.pyplot as plt
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image
+
+    figure, ax = animation.figure, animation.axes
+    figure.set_dpi(dpi)
+    canvas: Any = FigureCanvasAgg(figure)  # whatever the backend: frames are rendered by Agg
+    canvas.draw()
+    still = canvas.copy_from_bbox(figure.bbox)
+    frames = []
+    for frame in range(animation.frames):
+        canvas.restore_region(still)
+        for artist in animation.draw(frame):
+            ax.draw_artist(artist)
+        frames.append(
+            Image.fromarray(np.array(canvas.buffer_rgba()))
+        )  # a copy: the canvas is reused
+    palette = frames[-1].convert("RGB").quantize(colors=255)
+    pictures = [
+        f.convert("RGB").quantize(palette=palette, dither=Image.Dither.NONE) for f in frames
+    ]
     with atomic_path(path) as temporary:
-        animation.save(temporary, writer=PillowWriter(fps=fps), dpi=72)
-    plt.close(animation._fig)
+        pictures[0].save(
+            temporary,
+            format="GIF",
+            save_all=True,
+            append_images=pictures[1:],
+            duration=round(1000 / fps),
+            loop=0,
+        )
+    plt.close(figure)
 
 
 def write_run(

@@ -12,6 +12,7 @@ import numba
 import numpy as np
 
 from ..fish import wrap
+from .arrays import copy_into
 from .bundles import FishModel, FloatArray, IntArray, School, SweepIndex
 from .state import Setup, Step
 from .world import ObstacleArrays, gap_gradient, point_gap
@@ -189,7 +190,7 @@ def avoid(
     planned = np.minimum(np.maximum(speed, v), fish.max_speed)
     give_way(pose, cos, sin, speed, planned, lanes, sweep, first_v, first_w)
     if np.array_equal(first_v, v):  # nobody slowed: the second pass would do the same
-        w[:] = first_w
+        copy_into(w, first_w)
         return
     planned = np.minimum(np.maximum(speed, first_v), fish.max_speed)
     give_way(pose, cos, sin, speed, planned, lanes, sweep, v, w)

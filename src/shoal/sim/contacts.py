@@ -10,6 +10,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from .arrays import spread
 from .bundles import ContactMemory, FloatArray, IntArray, SweepIndex
 from .state import Setup, Step
 from .world import ObstacleArrays, point_gap
@@ -25,7 +26,7 @@ def sweep_order(pose: FloatArray, order: IntArray, axis: IntArray) -> None:  # p
     the axis changes only once the other spread is 1.5 times wider. Insertion sort: between
     steps the order hardly changes, so this costs about n comparisons.
     """
-    spread_x, spread_y = np.ptp(pose[:, 0]), np.ptp(pose[:, 1])
+    spread_x, spread_y = spread(pose[:, 0]), spread(pose[:, 1])
     if axis[0] == 0 and spread_y > 1.5 * spread_x:
         axis[0] = 1
     elif axis[0] == 1 and spread_x > 1.5 * spread_y:

@@ -51,6 +51,7 @@ import numba
 import numpy as np
 
 from ..fish import wrap
+from .arrays import copy_into, copy_rows_into
 from .bundles import (
     Commands,
     FishModel,
@@ -488,8 +489,8 @@ def guard(
                 plan_v1[i], plan_turn[i], plan_distance[i] = c_v1, c_turn, c_distance
                 best_sampled = sampled
                 if sampled:
-                    plans[i] = candidate
-                    travel[i] = candidate_travel
+                    copy_rows_into(plans[i], candidate)
+                    copy_into(travel[i], candidate_travel)
                     left[i] = left_here
                 best_v, best_w, best_speed_gear, best_direction_gear = (
                     cv,

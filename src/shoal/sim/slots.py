@@ -18,6 +18,7 @@ import shapely
 
 from ..fish import FishParams, wrap
 from ..formation import Formation
+from .arrays import interpolate
 from .bundles import FloatArray, IntArray
 from .trail import Trail, followers_trail, trail_frame, trail_point
 from .world import ObstacleArrays, point_gap
@@ -201,7 +202,7 @@ def formation_step(
     leader's progress ``leader_arc`` maps to theirs through the breakpoints ``leader_breaks``
     -> ``follower_breaks``. A rigid frame first turns towards the trail's heading there, by at
     most ``layout.frame_turn``: no faster than the outermost follower can swing round."""
-    followers_arc = np.interp(leader_arc, leader_breaks, follower_breaks)
+    followers_arc = interpolate(leader_arc, leader_breaks, follower_breaks)
     leader_speed = min(max((followers_arc - memory.progress[0]) / layout.dt, 0.0), layout.max_speed)
     memory.progress[0] = followers_arc
     frame = memory.frame

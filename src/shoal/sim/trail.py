@@ -18,6 +18,7 @@ import scipy.spatial
 from numpy.typing import NDArray
 
 from ..planning import Plan
+from .arrays import search_left, search_right
 
 __all__ = ["Trail", "followers_trail", "trail_frame", "trail_point", "trail_project"]
 
@@ -36,7 +37,7 @@ def trail_point(trail: Trail, s: float) -> tuple[float, float]:  # pragma: no co
         return points[0, 0] - before * back[0], points[0, 1] - before * back[1]
     if s >= arc[n - 1]:
         return points[n - 1, 0], points[n - 1, 1]
-    k = min(int(np.searchsorted(arc, s, side="right")) - 1, n - 2)
+    k = min(search_right(arc, s) - 1, n - 2)
     length = arc[k + 1] - arc[k]
     t = (s - arc[k]) / length if length > 0 else 0.0
     return (
@@ -64,8 +65,8 @@ def trail_project(
     n = points.shape[0]
     if n < 2:
         return near
-    lo = max(0, int(np.searchsorted(arc, near, side="right")) - 1)
-    hi = min(n - 1, int(np.searchsorted(arc, near + window)) + 1)
+    lo = max(0, search_right(arc, near) - 1)
+    hi = min(n - 1, search_left(arc, near + window) + 1)
     best = np.inf
     found = near
     for k in range(lo, hi):

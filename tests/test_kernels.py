@@ -1,0 +1,100 @@
+"""The compiled array helpers against numpy (bit for bit), and the compile notice."""
+
+from __future__ import annotations
+
+import io
+
+import numba
+import numpy as np
+import pytest
+
+from shoal.compiling import _CompileNotice, notify_compiling
+from shoal.sim.arrays import (
+    copy_into,
+    copy_rows_into,
+    interpolate,
+    search_left,
+    search_right,
+    spread,
+)
+
+
+def _breakpoints(rng: np.random.Generator) -> np.ndarray:
+    """Sorted breakpoints with repeats, as a trail's arc lengths can have."""
+    values = np.sort(np.round(rng.uniform(0.0, 10.0, rng.integers(1, 12)), 1))
+    return np.repeat(values, rng.integers(1, 3, values.size))
+
+
+def test_searches_match_numpy() -> None:
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        arc = _breakpoints(rng)
+        for x in [*rng.uniform(-1.0, 11.0, 5), *arc[:3], -np.inf, np.inf]:
+            assert search_left(arc, x) == np.searchsorted(arc, x, side="left")
+            assert search_right(arc, x) == np.searchsorted(arc, x, side="right")
+
+
+def test_interpolate_matches_numpy_bit_for_bit() -> None:
+    rng = np.random.default_rng(2)
+    for _ in range(300):
+        xp = _breakpoints(rng)
+        fp = rng.normal(size=xp.size)
+        for x in [*rng.uniform(-1.0, 11.0, 6), *xp, np.nan]:
+            expected = np.interp(x, xp, fp)
+            got = interpolate(x, xp, fp)
+            assert (np.isnan(expected) and np.isnan(got)) or got == expected, (x, xp, fp)
+
+
+def test_spread_and_copies() -> None:
+    rng = np.random.default_rng(3)
+    values = rng.normal(size=(17, 3))
+    assert spread(values[:, 1]) == np.ptp(values[:, 1])
+    target = np.zeros(3)
+    copy_into(target, values[4])
+    assert np.array_equal(target, values[4])
+    rows = np.zeros((17, 3))
+    copy_rows_into(rows, values)
+    assert np.array_equal(rows, values)
+
+
+def test_compile_notice_says_it_once_and_only_for_shoal() -> None:
+    stream = io.StringIO()
+    notice = _CompileNotice(stream)
+    from numba.core import event
+
+    def foreign(x: float) -> float:
+        return x + 1.0
+
+    def first(x: float) -> float:
+        return x + 2.0
+
+    def second(x: float) -> float:
+        return x + 3.0
+
+    first.__module__ = second.__module__ = "shoal.probe"
+    event.register("numba:compile", notice)
+    try:
+        assert numba.njit(foreign)(1.0) == 2.0
+        assert stream.getvalue() == ""  # not shoal's
+        assert numba.njit(first)(1.0) == 3.0
+        assert numba.njit(second)(1.0) == 4.0
+    finally:
+        event.unregister("numba:compile", notice)
+    assert stream.getvalue().count("compiling kernels") == 1
+
+
+def test_notify_compiling_installs_once() -> None:
+    from shoal import compiling
+
+    before = list(compiling._installed)
+    notify_compiling(io.StringIO())
+    notify_compiling(io.StringIO())
+    assert len(compiling._installed) == max(1, len(before))
+
+
+@pytest.mark.parametrize("n", [1, 2, 5])
+def test_interpolate_few_breakpoints(n: int) -> None:
+    xp = np.linspace(0.0, 1.0, n)
+    fp = np.arange(n, dtype=float) ** 2
+    for x in (-0.5, 0.0, 0.3, 1.0, 1.5):
+        assert interpolate(x, xp, fp) == np.interp(x, xp, fp)
