@@ -27,6 +27,7 @@ from shoal.scenario import (
     Scenario,
     SimulationSettings,
     World,
+    fish_model,
 )
 from shoal.sim import simulate
 
@@ -184,7 +185,7 @@ def test_controllers_bring_a_perturbed_follower_back_into_its_slot(kind, defuzz,
 def test_literal_reading_of_the_paper_signs_falls_apart():
     scenario = _open_water("fuzzy")
     controller = dataclasses.replace(
-        create_fuzzy_controller(scenario.controller, scenario.fish_params, 1.0), reading="literal"
+        create_fuzzy_controller(scenario.controller, fish_model(scenario), 1.0), reading="literal"
     )
     tour = plan_from_waypoints(scenario, PATHS["straight"])
     initial = np.array([[-20.0, 0.0, 0.0], [-21.1, 0.4, 0.5]])

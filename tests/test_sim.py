@@ -11,7 +11,7 @@ import pytest
 import shoal
 from conftest import EXAMPLES, REPO
 from shoal.fish import pku_fish, step
-from shoal.scenario import FishSettings, FormationSettings, Mission, Scenario, World
+from shoal.scenario import FishSettings, FormationSettings, Mission, Scenario, World, fish_model
 from shoal.sim.state import RECORD_FIELDS
 
 
@@ -86,7 +86,7 @@ def test_given_commands_are_obeyed_exactly(drive):
     """With the safety stages off, a fish told (gears) or (v, w) moves exactly as the fish
     model says for that command (the closed-form lag and unicycle step of shoal.fish.step)."""
     scenario, tour = _lone_fish(safety=False, drive=drive)
-    fish = scenario.fish_params
+    fish = fish_model(scenario)
     simulation = shoal.Simulation(scenario, tour)
     given = (15, -7) if drive == "gears" else (0.2, 0.3)
     v, w = (fish.speed_gears[15], fish.turn_gears[0]) if drive == "gears" else given

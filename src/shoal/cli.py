@@ -17,7 +17,7 @@ from .errors import ShoalError
 from .io import write_json
 from .metrics import Metrics
 from .planning import Plan, plan
-from .scenario import Scenario, load_scenario
+from .scenario import Scenario, leader_clearance, load_scenario
 
 __all__ = ["main"]
 
@@ -43,7 +43,7 @@ def describe_scenario(scenario: Scenario) -> str:
         f"{unit} world from ({xmin:g}, {ymin:g}) to ({xmax:g}, {ymax:g}) with {obstacles}; "
         f"start ({sx:g}, {sy:g}) and {_plural(len(mission.targets), 'target')}, {tour}; "
         f"planner: {planner.legs} legs, {planner.order} order, clearance "
-        f"{scenario.path_clearance:g} {unit}; {scenario.formation.followers + 1} fish in "
+        f"{leader_clearance(scenario):g} {unit}; {scenario.formation.followers + 1} fish in "
         f"{scenario.formation.shape} formation, {scenario.controller.kind} controller; "
         f"seed {scenario.seed}."
     )
@@ -74,7 +74,7 @@ def describe_plan(scenario: Scenario, tour: Plan) -> str:
         )
     lines.append(
         f"min clearance: {tour.min_clearance:.4g} {unit} (kept at least "
-        f"{scenario.path_clearance:g})"
+        f"{leader_clearance(scenario):g})"
     )
     lines.append(f"time: {sum(tour.seconds.values()):.3f} s")
     return "\n".join(lines)

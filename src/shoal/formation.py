@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from .errors import ScenarioError
 
 if TYPE_CHECKING:  # the scenario module builds formations while it validates a file
-    from .scenario import FormationSettings
+    from .config import FormationSettings
 
 __all__ = ["Formation", "build_formation", "check_formation"]
 

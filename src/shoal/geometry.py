@@ -21,6 +21,8 @@ from shapely.geometry import Point
 from shapely.geometry import Polygon as ShapelyPolygon
 from shapely.geometry.base import BaseGeometry
 
+from .config import Circle, Obstacle, Polygon
+
 __all__ = [
     "Circle",
     "FreeSpace",
@@ -31,25 +33,6 @@ __all__ = [
     "path_clearance",
 ]
 
-Point2 = tuple[float, float]
-
-
-@dataclass(frozen=True)
-class Circle:
-    """A round obstacle: ``center`` (x, y) and ``radius`` in world units."""
-
-    center: Point2
-    radius: float
-
-
-@dataclass(frozen=True)
-class Polygon:
-    """A polygonal obstacle: a simple polygon given by its vertices (x, y), in either order."""
-
-    vertices: tuple[Point2, ...]
-
-
-Obstacle = Circle | Polygon
 Bounds = tuple[float, float, float, float]
 
 # A tiny extra margin on every inflation, so that floating-point rounding in the planner's

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .controllers import relative_state
+from .fish import wrap_angle
 from .scenario import Scenario
 from .sim import SimulationResult, obstacle_distances
 
@@ -73,7 +74,7 @@ def formation_errors(result: SimulationResult) -> tuple[FloatArray, FloatArray]:
     distance, bearing, _ = relative_state(poses, references, result.fish.control_offset)
     e_distance = distance.reshape(steps, m) - result.desired_distance
     e_bearing = bearing.reshape(steps, m) - result.desired_bearing
-    return e_distance, np.pi - np.mod(np.pi - e_bearing, 2 * np.pi)
+    return e_distance, wrap_angle(e_bearing)
 
 
 def _settling(

@@ -27,7 +27,7 @@ import math
 import os
 import tomllib
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field, fields, is_dataclass, replace
+from dataclasses import fields, is_dataclass, replace
 from pathlib import Path
 from typing import Any, Literal, NoReturn, cast, get_args
 
@@ -36,10 +36,37 @@ import shapely
 from shapely.geometry import Polygon as ShapelyPolygon
 from shapely.validation import explain_validity
 
+from .config import (
+    METRES_PER_UNIT,
+    Circle,
+    ColonySettings,
+    ControllerKind,
+    ControllerSettings,
+    DefuzzificationName,
+    FishDrive,
+    FishSettings,
+    FormationSettings,
+    FormationShape,
+    GridRule,
+    GridSettings,
+    LegMethod,
+    LengthUnit,
+    LocalSearch,
+    Mission,
+    Obstacle,
+    OrderMethod,
+    PlannerSettings,
+    Point2,
+    Polygon,
+    Scenario,
+    SimulationSettings,
+    Slot,
+    World,
+)
 from .errors import ScenarioError
 from .fish import FishParams, pku_fish
 from .formation import Formation, build_formation, check_formation
-from .geometry import Circle, Obstacle, Polygon, inflate_obstacle
+from .geometry import inflate_obstacle
 
 __all__ = [
     "ColonySettings",
@@ -53,315 +80,38 @@ __all__ = [
     "SimulationSettings",
     "Slot",
     "World",
+    "fish_model",
+    "fish_params",
+    "leader_clearance",
     "load_scenario",
+    "safety_margin",
     "scenario_from_dict",
     "scenario_to_dict",
+    "school_formation",
 ]
 
-Point2 = tuple[float, float]
-LengthUnit = Literal["m", "dm", "cm"]
-LegMethod = Literal["visibility", "grid-aco", "grid-astar"]
-OrderMethod = Literal["mmas", "acs", "ant-system", "exact", "nearest"]
-LocalSearch = Literal["2-opt", "none"]
-GridRule = Literal["bounded", "paper"]
-FishDrive = Literal["gears", "continuous"]
-FormationShape = Literal["column", "line", "wedge", "diamond", "custom"]
-ControllerKind = Literal["fuzzy", "l-psi"]
-DefuzzificationName = Literal["mom", "centroid", "bisector", "som", "lom"]
 
-#: Metres per unit of length, for each unit a scenario may use.
-METRES_PER_UNIT: dict[str, float] = {"m": 1.0, "dm": 0.1, "cm": 0.01}
+def safety_margin(scenario: Scenario) -> float:
+    """Distance beyond the fish radius that paths and slots keep from obstacles: the file's
+    ``simulation.safety_margin``, by default half the fish's radius."""
+    margin = scenario.simulation.safety_margin
+    return 0.5 * fish_model(scenario).radius if margin is None else margin
 
 
-@dataclass(frozen=True)
-class World:
-    """The water: walls at ``bounds`` = (xmin, ymin, xmax, ymax), and obstacles inside.
-
-    All lengths of a scenario are in ``unit``.
-    """
-
-    bounds: tuple[float, float, float, float]
-    unit: LengthUnit = "m"
-    obstacles: tuple[Obstacle, ...] = ()
-
-    @property
-    def metres_per_unit(self) -> float:
-        """How many metres one unit of length of this world is."""
-        return METRES_PER_UNIT[self.unit]
+def fish_model(scenario: Scenario) -> FishParams:
+    """The scenario's fish in world units: the preset with the file's ``[fish]`` values over it."""
+    return fish_params(scenario.fish, scenario.world.metres_per_unit)
 
 
-@dataclass(frozen=True)
-class Mission:
-    """Where the school starts and which targets it must visit, in any order."""
-
-    start: Point2
-    targets: tuple[Point2, ...]
-    return_to_start: bool = True
-
-    @property
-    def points(self) -> tuple[Point2, ...]:
-        """The mission points: 0 is the start, 1..n the targets in file order."""
-        return (self.start, *self.targets)
+def school_formation(scenario: Scenario) -> Formation:
+    """The followers' slots, in world units and radians."""
+    return build_formation(scenario.formation, fish_model(scenario).length)
 
 
-@dataclass(frozen=True)
-class ColonySettings:
-    """The ant colony that orders the targets (``[planner.colony]``).
-
-    Attributes
-    ----------
-    ants : int or None
-        Colony size m; ``None`` (the default) is three ants per mission point, as the paper
-        recommends.
-    iterations : int
-        NC_max, the number of colony iterations (paper: 50).
-    pheromone_weight : float
-        alpha, the exponent of the pheromone in the transition rule (paper eq. 1: 2).
-    heuristic_weight : float
-        beta, the exponent of the visibility 1/d_ij (paper eq. 1: 2).
-    evaporation_rate : float
-        rho in (0, 1], the share of pheromone that evaporates each iteration (paper eq. 2: 0.5).
-    deposit : float
-        Q, the pheromone an ant lays is Q / L_k (paper eq. 2: 0.5).
-    local_search : {"2-opt", "none"}
-        Improvement applied to every ant's tour before the pheromone update.
-    """
-
-    ants: int | None = None
-    iterations: int = 50
-    pheromone_weight: float = 2.0
-    heuristic_weight: float = 2.0
-    evaporation_rate: float = 0.5
-    deposit: float = 0.5
-    local_search: LocalSearch = "2-opt"
-
-
-@dataclass(frozen=True)
-class GridSettings:
-    """The grid ant colony of paper 3.1 that finds each leg (``[planner.grid]``).
-
-    Attributes
-    ----------
-    resolution : float or None
-        Spacing of the grid nodes in world units; ``None`` (the default) is 1/100 of the longer
-        side of the world.
-    ants, iterations, pheromone_weight, heuristic_weight, evaporation_rate, deposit
-        m, NC_max, alpha, beta, rho and Q of the leg colony (defaults: the paper's 12, 50, 2,
-        2, 0.5, 0.5).
-    rule : {"bounded", "paper"}
-        ``"paper"`` is the plain rule of eq. 1-2; ``"bounded"`` (default) adds MAX-MIN pheromone
-        bounds, deposits by the best walks only, and shortcuts each walk on the grid.
-    """
-
-    resolution: float | None = None
-    ants: int = 12
-    iterations: int = 50
-    pheromone_weight: float = 2.0
-    heuristic_weight: float = 2.0
-    evaporation_rate: float = 0.5
-    deposit: float = 0.5
-    rule: GridRule = "bounded"
-
-
-@dataclass(frozen=True)
-class PlannerSettings:
-    """How the leader's path is planned (``[planner]``).
-
-    Attributes
-    ----------
-    clearance : float
-        Least distance the path keeps from every obstacle and wall, in world units (default 0).
-    legs : {"visibility", "grid-aco", "grid-astar"}
-        How each leg between two mission points is found (default ``"visibility"``, exact).
-    order : {"mmas", "acs", "ant-system", "exact", "nearest"}
-        How the targets are ordered (default ``"mmas"`` with 2-opt).
-    circle_segments : int
-        Chords per full turn used to approximate circles and rounded corners from outside.
-    colony : ColonySettings
-    grid : GridSettings
-    """
-
-    clearance: float = 0.0
-    legs: LegMethod = "visibility"
-    order: OrderMethod = "mmas"
-    circle_segments: int = 32
-    colony: ColonySettings = field(default_factory=ColonySettings)
-    grid: GridSettings = field(default_factory=GridSettings)
-
-
-@dataclass(frozen=True)
-class FishSettings:
-    """The robotic fish (``[fish]``); every length in world units, unset keys from the preset.
-
-    Attributes
-    ----------
-    preset : {"pku"}
-        A PKU-class fish (:func:`shoal.fish.pku_fish`): 0.4 m long, top speed 0.3 m/s, yaw rate
-        0.75 rad/s at full rudder, lags 1.5 s and 0.5 s, collision radius 0.1 m, controlled
-        point 0.1 m ahead; converted to the world's unit.
-    length, radius, max_speed, control_offset : float, optional
-        Body length, collision disc radius, speed of gear 15, Desai's offset d.
-    max_turn_rate : float, optional
-        Yaw rate at direction gear +-7, rad/s.
-    speed_time_constant, turn_time_constant : float, optional
-        First-order lags of speed and yaw rate, s.
-    speed_gears : list of 16 floats, optional
-        Speed of each speed gear 0..15 (gear 0 = 0); default linear up to ``max_speed``.
-    turn_gears : list of 15 floats, optional
-        Yaw rate of each direction gear -7..7 (negative gears turn left, i.e. positive rate);
-        default linear up to ``max_turn_rate``.
-    drive : {"gears", "continuous"}
-        ``"gears"`` (default) quantises every command to the gears, as on the real fish.
-    """
-
-    preset: Literal["pku"] = "pku"
-    length: float | None = None
-    radius: float | None = None
-    max_speed: float | None = None
-    max_turn_rate: float | None = None
-    speed_time_constant: float | None = None
-    turn_time_constant: float | None = None
-    control_offset: float | None = None
-    speed_gears: tuple[float, ...] | None = None
-    turn_gears: tuple[float, ...] | None = None
-    drive: FishDrive = "gears"
-
-
-@dataclass(frozen=True)
-class Slot:
-    """A follower's place: ``distance`` l_d and ``bearing`` psi_d (degrees; 180 = straight
-    behind, positive counter-clockwise, i.e. to the reference's left) from fish ``reference``
-    (0 = the leader, k = follower k)."""
-
-    reference: int
-    distance: float
-    bearing: float
-
-
-@dataclass(frozen=True)
-class FormationSettings:
-    """The school's formation (``[formation]``).
-
-    Attributes
-    ----------
-    shape : {"column", "line", "wedge", "diamond", "custom"}
-        ``column`` (the paper's): each follower behind the one before; ``line``: abreast of the
-        leader, alternating right and left; ``wedge``: a V behind the leader; ``diamond``: a
-        diamond lattice behind the leader; ``custom``: the ``slots`` given.
-    followers : int
-        Number of followers (the school is followers + 1 fish); default 1. Ignored for custom.
-    spacing : float, optional
-        l_d between neighbours, in world units; default 1.5 body lengths.
-    angle : float
-        Half-angle of the wedge, degrees from straight behind (default 35).
-    slots : list of {reference, distance, bearing}
-        The followers' slots for ``custom``.
-    """
-
-    shape: FormationShape = "column"
-    followers: int = 1
-    spacing: float | None = None
-    angle: float = 35.0
-    slots: tuple[Slot, ...] = ()
-
-
-@dataclass(frozen=True)
-class ControllerSettings:
-    """How followers keep their slots (``[controller]``).
-
-    Attributes
-    ----------
-    kind : {"fuzzy", "l-psi"}
-        The paper's two Mamdani controllers (default), or Desai's separation-bearing law.
-    distance_gain, bearing_gain : float
-        a1 and a2 of the l-psi law (1/s), default 0.5 and 0.5.
-    defuzzification : {"mom", "centroid", "bisector", "som", "lom"}
-        Of the fuzzy controller; the paper's maximum membership is ``"mom"`` (default).
-    resolution : int
-        Samples of the fuzzy output universes (default 101, as MATLAB evaluates).
-    """
-
-    kind: ControllerKind = "fuzzy"
-    distance_gain: float = 0.5
-    bearing_gain: float = 0.5
-    defuzzification: DefuzzificationName = "mom"
-    resolution: int = 101
-
-
-@dataclass(frozen=True)
-class SimulationSettings:
-    """The simulation (``[simulation]``).
-
-    Attributes
-    ----------
-    dt : float
-        Fixed time step, s (default 0.1).
-    max_time : float, optional
-        Give up (status ``timeout``) after this many seconds; default three times the time the
-        leader needs for the plan at its cruise gear, plus a minute.
-    leader_gear : int
-        The leader's cruise speed gear (default 8, the fuzzy speed controller's middle set).
-    lookahead : float, optional
-        The leader's pure-pursuit look-ahead distance; default one body length.
-    target_radius : float, optional
-        The leader counts a target as visited within this distance; default half a body length.
-    safety_margin : float, optional
-        Extra distance on top of the fish radius that the path keeps from obstacles and walls,
-        and that the followers' slots keep when the safety layer squeezes them; default half
-        the fish radius.
-    safety : bool
-        The safety layer (default true): followers' slots that fall too close to obstacles or
-        walls are squeezed towards the leader's trail, a reactive layer turns and slows fish
-        about to come too close to anything, and the guard (:mod:`shoal.sim.guard`) sends no
-        command after which a fish could not brake to a stop clear of everything. Off, every
-        fish swims exactly as its controller says, and may collide.
-    """
-
-    dt: float = 0.1
-    max_time: float | None = None
-    leader_gear: int = 8
-    lookahead: float | None = None
-    target_radius: float | None = None
-    safety_margin: float | None = None
-    safety: bool = True
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """A whole mission as read from a scenario file."""
-
-    world: World
-    mission: Mission
-    planner: PlannerSettings = field(default_factory=PlannerSettings)
-    fish: FishSettings = field(default_factory=FishSettings)
-    formation: FormationSettings = field(default_factory=FormationSettings)
-    controller: ControllerSettings = field(default_factory=ControllerSettings)
-    simulation: SimulationSettings = field(default_factory=SimulationSettings)
-    name: str = ""
-    seed: int = 0
-    source: str = field(default="<dict>", compare=False)
-
-    @property
-    def fish_params(self) -> FishParams:
-        """The fish model in world units: the preset with the file's values over it."""
-        return fish_params(self.fish, self.world.metres_per_unit)
-
-    @property
-    def safety_margin(self) -> float:
-        """Distance beyond the fish radius that paths and slots keep from obstacles."""
-        margin = self.simulation.safety_margin
-        return 0.5 * self.fish_params.radius if margin is None else margin
-
-    @property
-    def school(self) -> Formation:
-        """The followers' slots, in world units and radians."""
-        return build_formation(self.formation, self.fish_params.length)
-
-    @property
-    def path_clearance(self) -> float:
-        """The clearance the leader's path keeps: the planner's, but at least the fish's radius
-        plus the safety margin, so that a fish on the path touches nothing."""
-        return max(self.planner.clearance, self.fish_params.radius + self.safety_margin)
+def leader_clearance(scenario: Scenario) -> float:
+    """The clearance the leader's path keeps: the planner's, but at least the fish's radius
+    plus the safety margin, so that a fish on the path touches nothing."""
+    return max(scenario.planner.clearance, fish_model(scenario).radius + safety_margin(scenario))
 
 
 def fish_params(settings: FishSettings, metres_per_unit: float) -> FishParams:
@@ -793,7 +543,7 @@ def _read_simulation(table: _Table) -> SimulationSettings:
 def _check_points(scenario: Scenario, table: _Table) -> None:
     """Every mission point must lie in the water, clear of the walls and inflated obstacles."""
     world, mission = scenario.world, scenario.mission
-    clearance = scenario.path_clearance
+    clearance = leader_clearance(scenario)
     xmin, ymin, xmax, ymax = world.bounds
     inflated = [
         inflate_obstacle(o, clearance, scenario.planner.circle_segments) for o in world.obstacles
@@ -804,8 +554,8 @@ def _check_points(scenario: Scenario, table: _Table) -> None:
     why = ""
     if clearance > scenario.planner.clearance:
         why = (
-            f" (the fish radius {scenario.fish_params.radius:g} plus the safety margin "
-            f"{scenario.safety_margin:g})"
+            f" (the fish radius {fish_model(scenario).radius:g} plus the safety margin "
+            f"{safety_margin(scenario):g})"
         )
     for key, label, (x, y) in labelled:
         here = f"{label} ({x:g}, {y:g})"
@@ -865,7 +615,9 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
     )
     root.finish()
     _check_points(scenario, root)
-    check_formation(scenario.school, scenario.fish_params.radius, scenario.safety_margin, source)
+    check_formation(
+        school_formation(scenario), fish_model(scenario).radius, safety_margin(scenario), source
+    )
     return scenario
 
 

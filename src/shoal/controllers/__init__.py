@@ -19,8 +19,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from ..fish import FishParams
-from ..scenario import ControllerSettings
+from ..config import ControllerSettings
+from ..fish import FishParams, wrap_angle
 
 __all__ = ["CONTROLLERS", "Command", "Controller", "Observation", "relative_state"]
 
@@ -88,20 +88,20 @@ def relative_state(
     px = pose[:, 0] + offset * np.cos(heading) - reference_pose[:, 0]
     py = pose[:, 1] + offset * np.sin(heading) - reference_pose[:, 1]
     distance = np.hypot(px, py)
-    bearing = _wrap(np.arctan2(py, px) - reference_pose[:, 2])
-    gamma = _wrap(reference_pose[:, 2] + bearing - heading)
+    bearing = wrap_angle(np.arctan2(py, px) - reference_pose[:, 2])
+    gamma = wrap_angle(reference_pose[:, 2] + bearing - heading)
     return distance, bearing, gamma
-
-
-def _wrap(angle: FloatArray) -> FloatArray:
-    return np.asarray(np.pi - np.mod(np.pi - angle, 2.0 * np.pi))
 
 
 def _registry() -> dict[str, Callable[[ControllerSettings, FishParams, float], Controller]]:
     from .fuzzy import create_fuzzy_controller
     from .lpsi import create_lpsi_controller
 
-    return {"l-psi": create_lpsi_controller, "fuzzy": create_fuzzy_controller}
+    # the l-psi law works in world units; the fuzzy sets are in cm, hence the unit
+    return {
+        "l-psi": lambda settings, fish, _metres_per_unit: create_lpsi_controller(settings, fish),
+        "fuzzy": create_fuzzy_controller,
+    }
 
 
 #: The controllers by name; each builds a :class:`Controller` for one fish type.

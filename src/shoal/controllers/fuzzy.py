@@ -47,9 +47,9 @@ from typing import Literal
 
 import numpy as np
 
-from ..fish import FishParams
+from ..config import ControllerSettings
+from ..fish import FishParams, wrap_angle
 from ..fuzzy import FuzzyVariable, MamdaniSystem, MembershipFunction, Rule
-from ..scenario import ControllerSettings
 from . import Command, FloatArray, Observation, relative_state
 
 __all__ = [
@@ -179,7 +179,7 @@ class FuzzyFormationController:
                 observation.pose, observation.reference_pose, offset
             )
             e_distance = observation.desired_distance - distance
-            e_bearing = np.pi - np.mod(np.pi - (observation.desired_bearing - bearing), 2 * np.pi)
+            e_bearing = wrap_angle(observation.desired_bearing - bearing)
         else:
             reference = observation.reference_pose
             slot_angle = reference[:, 2] + observation.desired_bearing
@@ -204,7 +204,7 @@ class FuzzyFormationController:
             aim_x = ex + lead * np.cos(heading)
             aim_y = ey + lead * np.sin(heading)
             to_aim = np.arctan2(aim_y, aim_x) - pose[:, 2]
-            e_bearing = -(np.pi - np.mod(np.pi - to_aim, 2 * np.pi))
+            e_bearing = -wrap_angle(to_aim)
         return np.stack([e_distance * self.centimetres_per_unit, np.degrees(e_bearing)], axis=1)
 
     def __call__(

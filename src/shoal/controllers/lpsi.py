@@ -31,8 +31,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from ..config import ControllerSettings
 from ..fish import FishParams, wrap
-from ..scenario import ControllerSettings
 from . import Command, FloatArray, Observation
 
 __all__ = ["LPsiController", "create_lpsi_controller", "lpsi_law"]
@@ -119,8 +119,6 @@ class LPsiController:
         return Command(speed=speed, turn_rate=turn_rate), memory
 
 
-def create_lpsi_controller(
-    settings: ControllerSettings, fish: FishParams, metres_per_unit: float
-) -> LPsiController:
+def create_lpsi_controller(settings: ControllerSettings, fish: FishParams) -> LPsiController:
     """Build the l-psi controller of ``settings`` for ``fish``."""
     return LPsiController(settings.distance_gain, settings.bearing_gain, fish)

@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from ..errors import InfeasibleMissionError
 from ..geometry import FreeSpace, build_free_space, path_clearance
-from ..scenario import Scenario
+from ..scenario import Scenario, leader_clearance
 from .grid import GridWalk, build_grid, grid_aco_legs, grid_astar_legs
 from .legs import Legs, visibility_legs
 from .order import EXACT_MAX_POINTS, ORDER_METHODS, TourOrder, exact_order, order_tour
@@ -184,7 +184,7 @@ def _check_reachable(scenario: Scenario, lengths: FloatArray) -> None:
         raise InfeasibleMissionError(
             f"{scenario.source}: mission.targets[{j - 1}]: target {j - 1} ({x:g}, {y:g}) cannot "
             f"be reached from the start: no collision-free path keeps the clearance "
-            f"{scenario.path_clearance:g}"
+            f"{leader_clearance(scenario):g}"
         )
 
 
@@ -197,7 +197,7 @@ def find_legs(
     free = build_free_space(
         scenario.world.bounds,
         scenario.world.obstacles,
-        scenario.path_clearance,
+        leader_clearance(scenario),
         planner.circle_segments,
     )
     points = np.asarray(scenario.mission.points, dtype=float)

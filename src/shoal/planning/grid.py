@@ -18,8 +18,8 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from ..config import GridSettings
 from ..geometry import FreeSpace
-from ..scenario import GridSettings
 from .legs import Legs, graph_legs
 
 __all__ = ["Grid", "GridWalk", "build_grid", "grid_aco_legs", "grid_astar_legs", "smooth_path"]

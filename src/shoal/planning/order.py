@@ -31,8 +31,8 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from ..config import ColonySettings
 from ..errors import ScenarioError
-from ..scenario import ColonySettings
 
 __all__ = [
     "ORDER_METHODS",

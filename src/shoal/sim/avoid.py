@@ -196,6 +196,31 @@ def avoid(
     give_way(pose, cos, sin, speed, planned, lanes, sweep, v, w)
 
 
+@numba.njit(cache=True, inline="always")
+def _turn_apart(
+    i: int,
+    j: int,
+    pose: FloatArray,
+    cos: FloatArray,
+    sin: FloatArray,
+    speed: FloatArray,
+    rules: GiveWayRules,
+    v: FloatArray,
+    w: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """Fish ``i`` and ``j`` meeting or crossing (see :func:`give_way`): the lesser crawls and
+    turns hard away from the other, which bears away and eases its speed."""
+    rank, max_turn = rules.rank, rules.max_turn
+    low, high = (i, j) if rank[i] > rank[j] else (j, i)
+    dx, dy = pose[high, 0] - pose[low, 0], pose[high, 1] - pose[low, 1]
+    v[low] = min(v[low], max(0.25 * speed[high] + 0.25 * speed[low], rules.creep))
+    high_on_left = cos[low] * dy - sin[low] * dx > 0  # of the lesser fish
+    low_on_left = cos[high] * dy - sin[high] * dx < 0  # of the other
+    w[low] = -max_turn if high_on_left else max_turn
+    w[high] = -0.5 * max_turn if low_on_left else 0.5 * max_turn
+    v[high] = min(v[high], 0.5 * speed[high] + 0.5 * v[high])
+
+
 @numba.njit(cache=True)
 def give_way(
     pose: FloatArray,
@@ -226,7 +251,7 @@ def give_way(
     """
     n = pose.shape[0]
     order, horizon, rank, separation = sweep.order, rules.horizon, rules.rank, rules.separation
-    brake_time, max_turn, creep = rules.brake_time, rules.max_turn, rules.creep
+    brake_time = rules.brake_time
     fastest = planned.max()
     key = pose[order, sweep.axis[0]]  # contiguous, in sweep order
     window = separation + fastest * horizon + planned[order] * horizon
@@ -272,15 +297,7 @@ def give_way(
                 else:
                     v[j] = min(v[j], 0.5 * speed[i])
                 continue
-            # meeting or crossing: the lesser fish crawls, and both turn away from each other
-            low, high = (i, j) if rank[i] > rank[j] else (j, i)
-            dx, dy = pose[high, 0] - pose[low, 0], pose[high, 1] - pose[low, 1]
-            v[low] = min(v[low], max(0.25 * speed[high] + 0.25 * speed[low], creep))
-            high_on_left = cos[low] * dy - sin[low] * dx > 0  # of the lesser fish
-            low_on_left = cos[high] * dy - sin[high] * dx < 0  # of the other
-            w[low] = -max_turn if high_on_left else max_turn
-            w[high] = -0.5 * max_turn if low_on_left else 0.5 * max_turn
-            v[high] = min(v[high], 0.5 * speed[high] + 0.5 * v[high])
+            _turn_apart(i, j, pose, cos, sin, speed, rules, v, w)  # meeting or crossing
 
 
 class ReactiveStage:

@@ -24,6 +24,7 @@ __all__ = [
     "GuardRules",
     "GuardWork",
     "School",
+    "SlotOutput",
     "SweepIndex",
     "fish_model",
 ]
@@ -175,3 +176,17 @@ class GuardWork(NamedTuple):
     travel: FloatArray
     left: FloatArray
     planned: BoolArray
+
+
+class SlotOutput(NamedTuple):
+    """This step's slots, (m,) per follower unless said: ``slot`` (m, 2) and the way it moves
+    ``slot_heading``; the virtual ``reference`` (m, 3) it is kept from, with that leader's speed
+    and turn rate; the slot as (l_d, psi_d) from it."""
+
+    slot: FloatArray
+    slot_heading: FloatArray
+    reference: FloatArray
+    reference_speed: FloatArray
+    reference_turn: FloatArray
+    desired_distance: FloatArray
+    desired_bearing: FloatArray

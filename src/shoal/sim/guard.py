@@ -46,6 +46,7 @@ a pair further apart than that plus the contact distance is clear.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -257,6 +258,391 @@ def _way_out(
     return _turn_towards(away_x, away_y, pose[i, 2])
 
 
+class GuardPass(NamedTuple):
+    """One step of the guard: what it works out per fish, (n,) unless said.
+
+    ``place``: where each fish is in the sweep order; ``priority``: its place in the order of
+    priority; ``reach``: how far it may go under any plan; ``plan_v1``, ``plan_turn``,
+    ``plan_distance``: its plan in brief (:func:`_summary`), braking from now until it is
+    decided; ``plan_v``, ``plan_w``: its command (both gears 0 until decided); ``close``: the
+    fish a candidate is compared with sample by sample; ``candidate`` (K + 2, 2),
+    ``candidate_travel``, ``gaps``, ``swum`` (K + 2): one candidate plan's samples and the
+    margins' work space. ``limits`` (4,): ``clear_of`` (what a fish keeps from obstacles and
+    walls, from its centre), ``contact`` (from another fish), the farthest reach of any fish,
+    and the braking distance per unit of speed."""
+
+    place: IntArray
+    priority: IntArray
+    reach: FloatArray
+    plan_v1: FloatArray
+    plan_turn: FloatArray
+    plan_distance: FloatArray
+    plan_v: FloatArray
+    plan_w: FloatArray
+    close: IntArray
+    candidate: FloatArray
+    candidate_travel: FloatArray
+    gaps: FloatArray
+    swum: FloatArray
+    limits: FloatArray
+
+
+_CLEAR_OF, _CONTACT, _FARTHEST, _BRAKING = range(4)
+
+
+@numba.njit(cache=True)
+def _begin(
+    school: School,
+    commands: Commands,
+    fish: FishModel,
+    rules: GuardRules,
+    work: GuardWork,
+    sweep: SweepIndex,
+) -> GuardPass:  # pragma: no cover - compiled
+    """A step's :class:`GuardPass`: every fish braking from now, nothing sampled yet."""
+    speed, v, speed_table = school.speed, commands.v, fish.speed_table
+    n, samples = school.pose.shape[0], work.plans.shape[1]
+    place = np.empty(n, np.int64)
+    for a in range(n):
+        place[sweep.order[a]] = a
+    # how far any fish may go under any plan: one step at the largest of its speed, its
+    # command and creeping, then its braking
+    reach = np.empty(n)
+    for i in range(n):
+        reach[i] = max(speed[i], v[i], speed_table[1]) * (fish.dt + fish.speed_time_constant)
+    work.planned[:] = False
+    plan_v1, plan_turn, plan_distance = np.empty(n), np.empty(n), np.empty(n)
+    for i in range(n):
+        plan_v1[i], plan_turn[i], plan_distance[i] = _summary(
+            speed[i], school.turn_rate[i], 0.0, 0.0, fish
+        )
+    priority = np.empty(n, np.int64)
+    for q in range(n):
+        priority[rules.by_rank[q]] = q
+    clear_of = fish.radius + max(rules.buffer, _LEAST_BUFFER * fish.radius)
+    limits = np.array((clear_of, 2.0 * clear_of, reach.max(), _braking(fish.dt, fish.speed_decay)))
+    return GuardPass(
+        place,
+        priority,
+        reach,
+        plan_v1,
+        plan_turn,
+        plan_distance,
+        np.zeros(n),
+        np.zeros(n),
+        np.empty(n, np.int64),
+        np.empty((samples, 2)),
+        np.empty(samples),
+        np.empty(samples),
+        np.empty(samples),
+        limits,
+    )
+
+
+@numba.njit(cache=True, inline="always")
+def _mode(
+    i: int,
+    school: School,
+    commands: Commands,
+    world: ObstacleArrays,
+    fish: FishModel,
+    rules: GuardRules,
+    memory: GuardMemory,
+    sweep: SweepIndex,
+    step: GuardPass,
+) -> tuple[bool, bool, bool, int]:  # pragma: no cover - compiled
+    """How fish ``i`` is to be guarded this step: (it wants to stop, it is held (only creeping
+    or turning in place will do), it is making way, the direction gear of its way out). Counts
+    its memory's counters down."""
+    wants_to_stop = commands.v[i] <= 0.0 and not commands.held[i]
+    held = commands.held[i]
+    turn_away = 7  # the direction gear that turns towards the way out (set by option 0)
+    if memory.way_out[i] > 0:
+        memory.way_out[i] -= 1
+    making_way = memory.making_way[i] > 0
+    if making_way:  # a fish of higher priority is stuck against it: move off
+        memory.making_way[i] -= 1
+        wants_to_stop, held = False, True
+        turn_away = memory.escape_turn[i]
+    elif memory.turning_free[i] > 0 and not wants_to_stop:  # still turning free: keep at it
+        memory.turning_free[i] -= 1
+        held = True
+        turn_away = memory.escape_turn[i]
+    elif held:
+        limits = step.limits
+        memory.turning_free[i] = rules.escape_steps
+        window = 2.0 * limits[_FARTHEST] + limits[_CONTACT]
+        memory.escape_turn[i] = turn_away = _way_out(
+            i,
+            school.pose,
+            sweep.order,
+            step.place,
+            sweep.axis[0],
+            window,
+            limits[_CONTACT],
+            limits[_CLEAR_OF],
+            world,
+            fish.radius,
+        )
+    return wants_to_stop, held, making_way, turn_away
+
+
+@numba.njit(cache=True, inline="always")
+def _option(
+    option: int, i: int, commands: Commands, fish: FishModel, turn_away: int, wants_to_stop: bool
+) -> tuple[bool, int, int, float, float]:  # pragma: no cover - compiled
+    """Option ``option`` for fish ``i`` (see the module): (whether it is one, speed gear,
+    direction gear, v, w). ``_STOP_TURNING`` for a fish that wants to stop is a plain stop."""
+    gear_v, gear_p, v, w = commands.speed_gear, commands.direction_gear, commands.v, commands.w
+    speed_gear, direction_gear, cv, cw = gear_v[i], gear_p[i], v[i], w[i]
+    if option == _HALF_SPEED:
+        speed_gear = gear_v[i] // 2
+        if fish.gear_drive and speed_gear == 0:
+            return False, 0, 0, 0.0, 0.0  # that is a stop: the creep and the stops try it
+        cv = fish.speed_table[speed_gear] if fish.gear_drive else 0.5 * v[i]
+    elif option == _CREEP:  # turning towards the way out
+        speed_gear, cv = 1, fish.speed_table[1]
+        direction_gear, cw = turn_away, fish.turn_table[turn_away + 7]
+    elif option == _STOP_TURNING and not wants_to_stop:
+        speed_gear, cv = 0, 0.0
+        direction_gear, cw = turn_away, fish.turn_table[turn_away + 7]
+    elif option == _STOP or option == _STOP_TURNING:
+        speed_gear, direction_gear, cv, cw = 0, 0, 0.0, 0.0  # gear 0 is 0 (validated)
+    return True, speed_gear, direction_gear, cv, cw
+
+
+@numba.njit(cache=True, inline="always")
+def _bound_neighbours(
+    i: int,
+    c_v1: float,
+    c_turn: float,
+    c_distance: float,
+    school: School,
+    fish: FishModel,
+    sweep: SweepIndex,
+    step: GuardPass,
+) -> tuple[float, int, int]:  # pragma: no cover - compiled
+    """The fish near enough to fish ``i``'s candidate (v1 ``c_v1``, turn ``c_turn``, distance
+    ``c_distance``) to matter: (the least margin of those the cheap bound clears, the fish it
+    belongs to (-1: none), how many are too close to tell, listed in ``step.close``)."""
+    pose, speed, reach = school.pose, school.speed, step.reach
+    order, axis = sweep.order, sweep.axis[0]
+    contact, braking = step.limits[_CONTACT], step.limits[_BRAKING]
+    x, y = pose[i, 0], pose[i, 1]
+    n = pose.shape[0]
+    margin = np.inf
+    threat = -1
+    n_close = 0
+    window = reach[i] + step.limits[_FARTHEST] + contact
+    for direction in (-1, 1):
+        a = step.place[i] + direction
+        while 0 <= a < n:
+            j = order[a]
+            if abs(pose[j, axis] - pose[i, axis]) > window:
+                break
+            a += direction
+            apart = math.hypot(pose[j, 0] - x, pose[j, 1] - y)
+            if apart - reach[i] - reach[j] > contact:
+                continue
+            # the plans can part no more than their speeds and headings allow:
+            # D(t) >= apart - what one can move relative to the other
+            spread = min(2.0, abs(wrap(pose[i, 2] - pose[j, 2])) + c_turn + step.plan_turn[j])
+            unlike = abs(c_v1 - step.plan_v1[j])
+            relative = (
+                fish.dt * max(abs(speed[i] - speed[j]), unlike)
+                + unlike * braking
+                + min(c_distance, step.plan_distance[j]) * spread
+            )
+            pair = apart - relative - contact
+            if pair <= 0.0:  # too close to tell: compare the samples
+                step.close[n_close] = j
+                n_close += 1
+            elif pair < margin:
+                margin, threat = pair, j
+    return margin, threat, n_close
+
+
+@numba.njit(cache=True, inline="always")
+def _sampled_margins(
+    i: int,
+    margin: float,
+    threat: int,
+    n_close: int,
+    best_margin: float,
+    left_here: float,
+    school: School,
+    fish: FishModel,
+    rules: GuardRules,
+    work: GuardWork,
+    step: GuardPass,
+) -> tuple[float, int]:  # pragma: no cover - compiled
+    """``margin`` and ``threat`` lowered by the sampled candidate (``step.candidate``, with
+    ``left_here`` swum after its last sample) against the plans of the close fish, sampling
+    theirs when first needed; stops once no better than ``best_margin``."""
+    pose, speed, turn_rate = school.pose, school.speed, school.turn_rate
+    plans, travel, left, planned = work.plans, work.travel, work.left, work.planned
+    for q in range(n_close):
+        if margin <= best_margin:  # no better than an option already tried
+            break
+        j = step.close[q]
+        if not planned[j]:  # not sampled yet: its plan's samples
+            left[j] = _plan(
+                pose[j, 0],
+                pose[j, 1],
+                pose[j, 2],
+                speed[j],
+                turn_rate[j],
+                step.plan_v[j],
+                step.plan_w[j],
+                fish,
+                rules.profile,
+                plans[j],
+                travel[j],
+            )
+            planned[j] = True
+        pair = _pair_margin(
+            step.candidate,
+            step.candidate_travel,
+            left_here,
+            plans[j],
+            travel[j],
+            left[j],
+            step.limits[_CONTACT],
+            2.0 * fish.radius,
+            step.gaps,
+            step.swum,
+        )
+        if pair < margin:
+            margin, threat = pair, j
+    return margin, threat
+
+
+@numba.njit(cache=True, inline="always")
+def _evaluate(
+    i: int,
+    v: float,
+    w: float,
+    near_obstacle: bool,
+    best_margin: float,
+    school: School,
+    world: ObstacleArrays,
+    fish: FishModel,
+    rules: GuardRules,
+    work: GuardWork,
+    sweep: SweepIndex,
+    step: GuardPass,
+) -> tuple[float, int, bool, float, tuple[float, float, float]]:  # pragma: no cover - compiled
+    """The margin of fish ``i``'s braking plan for the command (v, w): (the margin, the fish it
+    is least from (-1: an obstacle or wall), whether the plan was sampled (into
+    ``step.candidate``), what it swims after its last sample, its summary (:func:`_summary`)).
+    Sampled only where an obstacle is near or the cheap bound cannot clear a fish; against the
+    fish, no further than needed to show it is no better than ``best_margin``."""
+    pose, speed, turn_rate = school.pose, school.speed, school.turn_rate
+    summary = _summary(speed[i], turn_rate[i], v, w, fish)
+    c_v1, c_turn, c_distance = summary
+    margin, threat, n_close = _bound_neighbours(
+        i, c_v1, c_turn, c_distance, school, fish, sweep, step
+    )
+    sampled, left_here = near_obstacle or n_close > 0, 0.0
+    if sampled:  # the candidate's samples, only when something needs them
+        left_here = _plan(
+            pose[i, 0],
+            pose[i, 1],
+            pose[i, 2],
+            speed[i],
+            turn_rate[i],
+            v,
+            w,
+            fish,
+            rules.profile,
+            step.candidate,
+            step.candidate_travel,
+        )
+    if near_obstacle:
+        gap = _obstacle_margin(
+            step.candidate,
+            step.candidate_travel,
+            left_here,
+            step.limits[_CLEAR_OF],
+            fish.radius,
+            world,
+            step.gaps,
+        )
+        if gap < margin:
+            margin, threat = gap, -1
+    margin, threat = _sampled_margins(
+        i, margin, threat, n_close, best_margin, left_here, school, fish, rules, work, step
+    )
+    return margin, threat, sampled, left_here, summary
+
+
+@numba.njit(cache=True, inline="always")
+def _way_out_from(
+    i: int, threat: int, school: School, world: ObstacleArrays, fish: FishModel
+) -> int:  # pragma: no cover - compiled
+    """The direction gear that turns fish ``i`` away from fish ``threat``, or up the distance
+    field of the obstacles and walls (``threat`` -1)."""
+    pose = school.pose
+    x, y = pose[i, 0], pose[i, 1]
+    if threat >= 0:
+        away_x, away_y = x - pose[threat, 0], y - pose[threat, 1]
+    else:
+        here = point_gap(x, y, world)[0]
+        away_x, away_y = gap_gradient(x, y, here, 0.5 * fish.radius, world)
+    return _turn_towards(away_x, away_y, pose[i, 2])
+
+
+@numba.njit(cache=True, inline="always")
+def _make_way(
+    i: int,
+    best: int,
+    threat: int,
+    making_way: bool,
+    turn_away: int,
+    school: School,
+    rules: GuardRules,
+    memory: GuardMemory,
+    step: GuardPass,
+) -> None:  # pragma: no cover - compiled
+    """After fish ``i`` took option ``best``: remember its way out; if it was left creeping or
+    stopped by ``threat``, a fish of lower priority (or, while making way itself and blocked for
+    a while, any follower), that fish makes way, turning away from it (at once if it is still
+    to come this step, else from the next)."""
+    pose, priority = school.pose, step.priority
+    if best >= _CREEP:  # remember the way out it takes, for a while
+        memory.escape_turn[i], memory.way_out[i] = turn_away, rules.escape_steps
+        memory.blocked[i] += 1
+    else:
+        memory.blocked[i] = 0
+    stuck = memory.blocked[i] >= rules.escape_steps  # making way, and blocked, for a while
+    pushes = threat >= 0 and (
+        priority[threat] > priority[i] or (making_way and stuck and priority[threat] > 0)
+    )
+    if best >= _CREEP and pushes and memory.making_way[threat] == 0:
+        memory.escape_turn[threat] = _turn_towards(
+            pose[threat, 0] - pose[i, 0], pose[threat, 1] - pose[i, 1], pose[threat, 2]
+        )
+        memory.making_way[threat] = 1  # renewed each step while it is in the way
+
+
+@numba.njit(cache=True, inline="always")
+def _keep(
+    i: int,
+    sampled: bool,
+    left_here: float,
+    summary: tuple[float, float, float],
+    work: GuardWork,
+    step: GuardPass,
+) -> None:  # pragma: no cover - compiled
+    """Fish ``i``'s best option so far: its plan in brief (``summary``), and its samples if
+    ``sampled``."""
+    step.plan_v1[i], step.plan_turn[i], step.plan_distance[i] = summary
+    if sampled:
+        copy_rows_into(work.plans[i], step.candidate)
+        copy_into(work.travel[i], step.candidate_travel)
+        work.left[i] = left_here
+
+
 @numba.njit(cache=True)
 def guard(
     school: School,
@@ -284,246 +670,53 @@ def guard(
     the plans' samples (computed only for pairs that the cheap bound cannot clear). Returns
     how many commands were replaced.
     """
-    # one loop over the fish in order of priority, on local names: helpers per fish that took
-    # the bundles would pay numba's reference counting on every array of them at each call
-    pose, speed, turn_rate = school.pose, school.speed, school.turn_rate
-    v, w, gear_v, gear_p = commands.v, commands.w, commands.speed_gear, commands.direction_gear
-    held = commands.held
-    radius, dt, speed_time_constant = fish.radius, fish.dt, fish.speed_time_constant
-    speed_table, turn_table, gear_drive = fish.speed_table, fish.turn_table, fish.gear_drive
-    buffer, by_rank, escape_steps, profile = (
-        rules.buffer,
-        rules.by_rank,
-        rules.escape_steps,
-        rules.profile,
-    )
-    escape_turn, turning_free, way_out = memory.escape_turn, memory.turning_free, memory.way_out
-    making_way_left, blocked = memory.making_way, memory.blocked
-    plans, travel, left, planned = work.plans, work.travel, work.left, work.planned
-    order, axis = sweep.order, sweep.axis[0]
-    n = pose.shape[0]
-    clear_of = radius + max(buffer, _LEAST_BUFFER * radius)
-    contact = 2.0 * clear_of
-    place = np.empty(n, np.int64)  # where each fish is in ``order``
-    for a in range(n):
-        place[order[a]] = a
-    # how far any fish may go under any plan: one step at the largest of its speed, its
-    # command and creeping, then its braking
-    reach = np.empty(n)
-    for i in range(n):
-        reach[i] = max(speed[i], v[i], speed_table[1]) * (dt + speed_time_constant)
-    farthest = reach.max()
-    planned[:] = False
-    # each fish's plan in brief (see _summary): braking from now, until it is decided
-    plan_v1, plan_turn, plan_distance = np.empty(n), np.empty(n), np.empty(n)
-    plan_v, plan_w = np.zeros(n), np.zeros(n)  # its command: both gears 0 until decided
-    for i in range(n):
-        plan_v1[i], plan_turn[i], plan_distance[i] = _summary(
-            speed[i], turn_rate[i], 0.0, 0.0, fish
-        )
-    braking = _braking(dt, fish.speed_decay)
-    close = np.empty(n, np.int64)  # the fish whose plans a candidate is compared with
-    candidate = np.empty((plans.shape[1], 2))
-    candidate_travel = np.empty(plans.shape[1])
-    gaps, swum = np.empty(plans.shape[1]), np.empty(plans.shape[1])  # for the margins
+    pose, speed = school.pose, school.speed
+    step = _begin(school, commands, fish, rules, work, sweep)
+    clear_of = step.limits[_CLEAR_OF]
     replaced = 0
-    priority = np.empty(n, np.int64)  # each fish's place in ``by_rank``
-    for q in range(n):
-        priority[by_rank[q]] = q
-    for i in by_rank:
-        x, y = pose[i, 0], pose[i, 1]
-        near_obstacle = point_gap(x, y, world)[0] - reach[i] <= clear_of
-        best_margin = -np.inf
-        best = _COMMAND
-        first_threat = -2  # the fish that kept it from its first choice (-1: none)
-        wants_to_stop = v[i] <= 0.0 and not held[i]
-        held_here = held[i]
-        turn_away = 7  # the direction gear that turns towards the way out (set by option 0)
-        if way_out[i] > 0:
-            way_out[i] -= 1
-        making_way = making_way_left[i] > 0
-        if making_way:  # a fish of higher priority is stuck against it: move off
-            making_way_left[i] -= 1
-            wants_to_stop, held_here = False, True
-            turn_away = escape_turn[i]
-        elif turning_free[i] > 0 and not wants_to_stop:  # still turning free: keep at it
-            turning_free[i] -= 1
-            held_here = True
-            turn_away = escape_turn[i]
-        elif held_here:
-            turning_free[i] = escape_steps
-            escape_turn[i] = turn_away = _way_out(
-                i,
-                pose,
-                order,
-                place,
-                axis,
-                2.0 * farthest + contact,
-                contact,
-                clear_of,
-                world,
-                radius,
-            )
+    for i in rules.by_rank:
+        near_obstacle = point_gap(pose[i, 0], pose[i, 1], world)[0] - step.reach[i] <= clear_of
+        best_margin, best, first_threat = -np.inf, _COMMAND, -2  # -2: no option tried yet
+        wants_to_stop, held, making_way, turn_away = _mode(
+            i, school, commands, world, fish, rules, memory, sweep, step
+        )
         for option in range(_OPTIONS):
-            if (wants_to_stop and _COMMAND < option < _STOP_TURNING) or (
-                held_here and option < _CREEP
-            ):
+            if (wants_to_stop and _COMMAND < option < _STOP_TURNING) or (held and option < _CREEP):
                 continue
-            speed_gear, direction_gear, cv, cw = gear_v[i], gear_p[i], v[i], w[i]
-            if option == _HALF_SPEED:
-                speed_gear = gear_v[i] // 2
-                if gear_drive and speed_gear == 0:
-                    continue  # that is a stop: the creep and the stops below try it
-                cv = speed_table[speed_gear] if gear_drive else 0.5 * v[i]
-            elif option == _CREEP:  # turning towards the way out
-                speed_gear, cv = 1, speed_table[1]
-                direction_gear, cw = turn_away, turn_table[turn_away + 7]
-            elif option == _STOP_TURNING and not wants_to_stop:
-                speed_gear, cv = 0, 0.0
-                direction_gear, cw = turn_away, turn_table[turn_away + 7]
-            elif option == _STOP or option == _STOP_TURNING:
-                speed_gear, direction_gear, cv, cw = 0, 0, 0.0, 0.0  # gear 0 is 0 (validated)
-            c_v1, c_turn, c_distance = _summary(speed[i], turn_rate[i], cv, cw, fish)
-            # the fish near enough to matter: cleared by the cheap bound, or to be sampled
-            margin = np.inf
-            threat = -1  # the fish it comes closest to trouble with, if any
-            n_close = 0
-            window = reach[i] + farthest + contact
-            for direction in (-1, 1):
-                a = place[i] + direction
-                while 0 <= a < n:
-                    j = order[a]
-                    if abs(pose[j, axis] - pose[i, axis]) > window:
-                        break
-                    a += direction
-                    apart = math.hypot(pose[j, 0] - x, pose[j, 1] - y)
-                    if apart - reach[i] - reach[j] > contact:
-                        continue
-                    # the plans can part no more than their speeds and headings allow:
-                    # D(t) >= apart - what one can move relative to the other
-                    spread = min(
-                        2.0,
-                        abs(wrap(pose[i, 2] - pose[j, 2])) + c_turn + plan_turn[j],
-                    )
-                    unlike = abs(c_v1 - plan_v1[j])
-                    relative = (
-                        dt * max(abs(speed[i] - speed[j]), unlike)
-                        + unlike * braking
-                        + min(c_distance, plan_distance[j]) * spread
-                    )
-                    pair = apart - relative - contact
-                    if pair <= 0.0:  # too close to tell: compare the samples below
-                        close[n_close] = j
-                        n_close += 1
-                    elif pair < margin:
-                        margin, threat = pair, j
-            sampled = near_obstacle or n_close > 0
-            left_here = 0.0
-            if sampled:  # the candidate's samples, only when something needs them
-                left_here = _plan(
-                    x,
-                    y,
-                    pose[i, 2],
-                    speed[i],
-                    turn_rate[i],
-                    cv,
-                    cw,
-                    fish,
-                    profile,
-                    candidate,
-                    candidate_travel,
-                )
-            if near_obstacle:
-                gap = _obstacle_margin(
-                    candidate, candidate_travel, left_here, clear_of, radius, world, gaps
-                )
-                if gap < margin:
-                    margin, threat = gap, -1
-            for q in range(n_close):
-                if margin <= best_margin:  # no better than an option already tried
-                    break
-                j = close[q]
-                if not planned[j]:  # not sampled yet: its plan's samples
-                    left[j] = _plan(
-                        pose[j, 0],
-                        pose[j, 1],
-                        pose[j, 2],
-                        speed[j],
-                        turn_rate[j],
-                        plan_v[j],
-                        plan_w[j],
-                        fish,
-                        profile,
-                        plans[j],
-                        travel[j],
-                    )
-                    planned[j] = True
-                pair = _pair_margin(
-                    candidate,
-                    candidate_travel,
-                    left_here,
-                    plans[j],
-                    travel[j],
-                    left[j],
-                    contact,
-                    2.0 * radius,
-                    gaps,
-                    swum,
-                )
-                if pair < margin:
-                    margin, threat = pair, j
+            valid, speed_gear, direction_gear, cv, cw = _option(
+                option, i, commands, fish, turn_away, wants_to_stop
+            )
+            if not valid:
+                continue
+            margin, threat, sampled, left_here, summary = _evaluate(
+                i, cv, cw, near_obstacle, best_margin, school, world, fish, rules, work, sweep, step
+            )
             if first_threat == -2:
                 first_threat = threat
-            if option == _COMMAND and margin <= 0.0 and not held_here and way_out[i] > 0:
-                turn_away = escape_turn[i]  # the way out it took lately: no turning back
-            elif option == _COMMAND and margin <= 0.0 and not held_here:
-                # the way out: away from that fish, or up the obstacle's distance field
-                if threat >= 0:
-                    away_x, away_y = x - pose[threat, 0], y - pose[threat, 1]
+            if option == _COMMAND and margin <= 0.0 and not held:
+                # the way out it took lately (no turning back), else away from that fish or up
+                # the obstacle's distance field
+                if memory.way_out[i] > 0:
+                    turn_away = memory.escape_turn[i]
                 else:
-                    here = point_gap(x, y, world)[0]
-                    away_x, away_y = gap_gradient(x, y, here, 0.5 * radius, world)
-                turn_away = _turn_towards(away_x, away_y, pose[i, 2])
+                    turn_away = _way_out_from(i, threat, school, world, fish)
             if margin > best_margin:
-                best_margin, best = margin, option
-                plan_v1[i], plan_turn[i], plan_distance[i] = c_v1, c_turn, c_distance
-                best_sampled = sampled
-                if sampled:
-                    copy_rows_into(plans[i], candidate)
-                    copy_into(travel[i], candidate_travel)
-                    left[i] = left_here
-                best_v, best_w, best_speed_gear, best_direction_gear = (
-                    cv,
-                    cw,
-                    speed_gear,
-                    direction_gear,
-                )
+                best_margin, best, best_sampled = margin, option, sampled
+                _keep(i, sampled, left_here, summary, work, step)
+                best_v, best_w, best_gears = cv, cw, (speed_gear, direction_gear)
             if best_margin > 0.0:
                 break
         # decided: later fish compare against this plan (its samples now, or when needed)
-        plan_v[i], plan_w[i] = best_v, best_w
-        planned[i] = best_sampled
-        # left creeping or stopped by a fish of lower priority (or, while making way itself,
-        # by any follower): that fish makes way, turning away from this one (at once if it is
-        # still to come this step, else from the next)
-        j = first_threat
-        if best >= _CREEP:  # remember the way out it takes, for a while
-            escape_turn[i], way_out[i] = turn_away, escape_steps
-            blocked[i] += 1
-        else:
-            blocked[i] = 0
-        stuck = blocked[i] >= escape_steps  # making way, and blocked, for a while
-        pushes = j >= 0 and (
-            priority[j] > priority[i] or (making_way and stuck and priority[j] > 0)
-        )
-        if best >= _CREEP and pushes and making_way_left[j] == 0:
-            escape_turn[j] = _turn_towards(pose[j, 0] - x, pose[j, 1] - y, pose[j, 2])
-            making_way_left[j] = 1  # renewed each step while it is in the way
+        step.plan_v[i], step.plan_w[i] = best_v, best_w
+        work.planned[i] = best_sampled
+        _make_way(i, best, first_threat, making_way, turn_away, school, rules, memory, step)
         if best != _COMMAND:
             replaced += 1
-            v[i], w[i] = best_v, best_w
-            gear_v[i], gear_p[i] = best_speed_gear, best_direction_gear
-            reach[i] = max(speed[i], best_v, speed_table[1]) * (dt + speed_time_constant)
+            commands.v[i], commands.w[i] = best_v, best_w
+            commands.speed_gear[i], commands.direction_gear[i] = best_gears
+            step.reach[i] = max(speed[i], best_v, fish.speed_table[1]) * (
+                fish.dt + fish.speed_time_constant
+            )
     return replaced
 
 

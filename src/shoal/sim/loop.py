@@ -33,13 +33,13 @@ from ..errors import ShoalError
 from ..planning import Plan
 from ..scenario import Scenario
 from .avoid import ReactiveStage
-from .bundles import Commands, FloatArray, SweepIndex
+from .bundles import Commands, FloatArray, SlotOutput, SweepIndex
 from .contacts import ContactStage
 from .control import ControllerStage, GivenCommands, check_commands
 from .guard import GuardStage
 from .leader import LeaderStage
 from .motion import GearStage, MotionStage
-from .slots import SlotOutput, SlotStage
+from .slots import SlotStage
 from .state import (
     Record,
     Setup,

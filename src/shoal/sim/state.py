@@ -22,10 +22,10 @@ from ..controllers import relative_state
 from ..fish import FishParams, wrap_angle
 from ..formation import Formation
 from ..planning import Plan
-from ..scenario import Scenario
-from .bundles import Commands, FishModel, FloatArray, IntArray, School, SweepIndex
+from ..scenario import Scenario, fish_model, safety_margin, school_formation
+from .bundles import Commands, FishModel, FloatArray, IntArray, School, SlotOutput, SweepIndex
 from .bundles import fish_model as build_fish_model
-from .slots import SlotOutput, line_up
+from .lineup import line_up
 from .trail import Trail
 from .world import ObstacleArrays
 
@@ -144,10 +144,10 @@ class Setup:
     def build(cls, scenario: Scenario, plan: Plan) -> Setup:
         """The setup of ``scenario`` swimming ``plan``."""
         settings = scenario.simulation
-        fish = scenario.fish_params
-        formation = scenario.school
+        fish = fish_model(scenario)
+        formation = school_formation(scenario)
         world = ObstacleArrays.build(scenario.world.bounds, scenario.world.obstacles)
-        keep = fish.radius + scenario.safety_margin
+        keep = fish.radius + safety_margin(scenario)
         trail = Trail.from_plan(plan)
         if formation.followers:
             trail = Trail.from_plan(plan, line_up(trail, formation, fish, world, keep))

@@ -1,0 +1,76 @@
+"""Where the school starts: the direction it lines up in behind the start, and where each
+follower waits until its slot is clear. Both are found once, before the first step."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import shapely
+
+from ..fish import FishParams
+from ..formation import Formation
+from .bundles import FloatArray, IntArray
+from .trail import Trail
+from .world import ObstacleArrays
+
+__all__ = ["line_up", "parking"]
+
+
+def line_up(
+    trail: Trail, formation: Formation, fish: FishParams, world: ObstacleArrays, keep: float
+) -> FloatArray:
+    """The direction in which the school lines up behind the start: straight back from the
+    path's first segment if that water is clear, else the nearest clear direction (turning
+    away from straight back in steps of 15 degrees), so that no follower starts on the path
+    ahead of the leader."""
+    reach = float(np.max(formation.trail_distances())) + fish.length
+    steps = np.linspace(0.0, reach, 32)[1:]
+    base = math.atan2(trail.back[1], trail.back[0])
+    for turn in np.radians([0, 15, -15, 30, -30, 45, -45, 60, -60, 75, -75, 90, -90]):
+        direction = np.array([math.cos(base + turn), math.sin(base + turn)])
+        line = trail.points[0] + steps[:, None] * direction
+        if np.min(world.gaps(line)[0]) >= keep:
+            return direction
+    return trail.back
+
+
+def parking(
+    trail: Trail,
+    slots: FloatArray,
+    rank: IntArray,
+    fish: FishParams,
+    world: ObstacleArrays,
+    keep: float,
+    spacing: float,
+) -> FloatArray:
+    """Where each follower waits at the start: its first slot if that water is clear, else the
+    nearest clear point of a lattice around the start that keeps off the path and off the
+    fish already placed (followers placed in their order in the school)."""
+    separation = max(2 * fish.radius + 2 * (keep - fish.radius), spacing)
+    reach = separation * (4 + 2 * math.sqrt(len(slots)))
+    enough = separation * (1.0 - 1e-9)  # a slot exactly ``spacing`` from another is fine
+    ticks = np.arange(-reach, reach + 1e-9, separation)
+    gx, gy = np.meshgrid(ticks, ticks)
+    lattice = trail.points[0] + np.stack([gx.ravel(), gy.ravel()], axis=1)
+    line = (
+        shapely.LineString(trail.points)
+        if len(trail.points) > 1
+        else shapely.Point(trail.points[0])
+    )
+    off_path = shapely.distance(shapely.points(lattice), line) >= separation
+    candidates = lattice[off_path & (world.gaps(lattice)[0] >= keep)]
+    slot_clear = world.gaps(slots)[0] >= keep
+    # distance from each candidate, and from each slot, to the nearest fish placed so far
+    to_candidates = np.hypot(*(candidates - trail.points[0]).T)
+    to_slots = np.hypot(*(slots - trail.points[0]).T)
+    out = slots.copy()
+    for k in np.argsort(rank[1:], kind="stable"):
+        if not (slot_clear[k] and to_slots[k] >= enough):
+            free = to_candidates >= enough
+            if free.any():
+                pool = np.flatnonzero(free)
+                out[k] = candidates[pool[np.argmin(np.hypot(*(candidates[pool] - slots[k]).T))]]
+        to_candidates = np.minimum(to_candidates, np.hypot(*(candidates - out[k]).T))
+        to_slots = np.minimum(to_slots, np.hypot(*(slots - out[k]).T))
+    return out
