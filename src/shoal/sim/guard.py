@@ -228,18 +228,17 @@ def _pair_margin(
 def _way_out(
     i: int,
     pose: FloatArray,
-    order: IntArray,
-    place: IntArray,
-    axis: int,
-    window: float,
-    contact: float,
-    clear_of: float,
+    sweep: SweepIndex,
+    step: GuardPass,
     world: ObstacleArrays,
     radius: float,
 ) -> int:  # pragma: no cover - compiled
     """The direction gear (-7 left, 7 right) that turns fish ``i`` towards the way out from
-    whatever is nearest to it: the fish within ``window`` whose distance beyond ``contact`` is
-    least, or the obstacle or wall if its gap beyond ``clear_of`` is less."""
+    whatever is nearest to it: the fish within reach whose distance beyond the contact
+    distance is least, or the obstacle or wall if its gap beyond ``clear_of`` is less."""
+    order, axis, place = sweep.order, sweep.axis[0], step.ranks[_PLACE]
+    contact, clear_of = step.limits[_CONTACT], step.limits[_CLEAR_OF]
+    window = 2.0 * step.limits[_FARTHEST] + contact
     x, y = pose[i, 0], pose[i, 1]
     here = point_gap(x, y, world)[0]
     away_x, away_y = gap_gradient(x, y, here, 0.5 * radius, world)
@@ -259,34 +258,30 @@ def _way_out(
 
 
 class GuardPass(NamedTuple):
-    """One step of the guard: what it works out per fish, (n,) unless said.
+    """One step of the guard: what it works out per fish, in few arrays (each array a helper
+    takes costs numba a reference count at every call, so the hot helpers take few).
 
-    ``place``: where each fish is in the sweep order; ``priority``: its place in the order of
-    priority; ``reach``: how far it may go under any plan; ``plan_v1``, ``plan_turn``,
-    ``plan_distance``: its plan in brief (:func:`_summary`), braking from now until it is
-    decided; ``plan_v``, ``plan_w``: its command (both gears 0 until decided); ``close``: the
-    fish a candidate is compared with sample by sample; ``candidate`` (K + 2, 2),
-    ``candidate_travel``, ``gaps``, ``swum`` (K + 2): one candidate plan's samples and the
-    margins' work space. ``limits`` (4,): ``clear_of`` (what a fish keeps from obstacles and
-    walls, from its centre), ``contact`` (from another fish), the farthest reach of any fish,
-    and the braking distance per unit of speed."""
+    ``brief`` (6, n): per fish, how far it may go under any plan (``_REACH``), its plan in
+    brief (``_V1``, ``_TURN``, ``_DISTANCE``: see :func:`_summary`; braking from now until it
+    is decided) and its command (``_PLAN_V``, ``_PLAN_W``: both gears 0 until decided).
+    ``ranks`` (3, n): where each fish is in the sweep order (``_PLACE``), its place in the order
+    of priority (``_PRIORITY``), and the list of fish a candidate is compared with sample by
+    sample (``_CLOSE``). ``candidate`` (K + 2, 2): one candidate plan's samples; ``samples``
+    (3, K + 2): what it swims between them, and the margins' work space. ``limits`` (4,): what
+    a fish keeps from obstacles and walls from its centre (``_CLEAR_OF``), from another fish
+    (``_CONTACT``), the farthest reach of any fish (``_FARTHEST``) and the braking distance per
+    unit of speed (``_BRAKING``). ``work``: the plans' samples, kept from step to step."""
 
-    place: IntArray
-    priority: IntArray
-    reach: FloatArray
-    plan_v1: FloatArray
-    plan_turn: FloatArray
-    plan_distance: FloatArray
-    plan_v: FloatArray
-    plan_w: FloatArray
-    close: IntArray
+    brief: FloatArray
+    ranks: IntArray
     candidate: FloatArray
-    candidate_travel: FloatArray
-    gaps: FloatArray
-    swum: FloatArray
+    samples: FloatArray
     limits: FloatArray
+    work: GuardWork
 
 
+_REACH, _V1, _TURN, _DISTANCE, _PLAN_V, _PLAN_W = range(6)
+_PLACE, _PRIORITY, _CLOSE = range(3)
 _CLEAR_OF, _CONTACT, _FARTHEST, _BRAKING = range(4)
 
 
@@ -301,62 +296,37 @@ def _begin(
 ) -> GuardPass:  # pragma: no cover - compiled
     """A step's :class:`GuardPass`: every fish braking from now, nothing sampled yet."""
     speed, v, speed_table = school.speed, commands.v, fish.speed_table
-    n, samples = school.pose.shape[0], work.plans.shape[1]
-    place = np.empty(n, np.int64)
+    n, k = school.pose.shape[0], work.plans.shape[1]
+    brief = np.zeros((6, n))
+    ranks = np.empty((3, n), np.int64)
     for a in range(n):
-        place[sweep.order[a]] = a
+        ranks[_PLACE, sweep.order[a]] = a
+        ranks[_PRIORITY, rules.by_rank[a]] = a
     # how far any fish may go under any plan: one step at the largest of its speed, its
     # command and creeping, then its braking
-    reach = np.empty(n)
     for i in range(n):
-        reach[i] = max(speed[i], v[i], speed_table[1]) * (fish.dt + fish.speed_time_constant)
-    work.planned[:] = False
-    plan_v1, plan_turn, plan_distance = np.empty(n), np.empty(n), np.empty(n)
-    for i in range(n):
-        plan_v1[i], plan_turn[i], plan_distance[i] = _summary(
+        brief[_REACH, i] = max(speed[i], v[i], speed_table[1]) * (
+            fish.dt + fish.speed_time_constant
+        )
+        brief[_V1, i], brief[_TURN, i], brief[_DISTANCE, i] = _summary(
             speed[i], school.turn_rate[i], 0.0, 0.0, fish
         )
-    priority = np.empty(n, np.int64)
-    for q in range(n):
-        priority[rules.by_rank[q]] = q
+    work.planned[:] = False
     clear_of = fish.radius + max(rules.buffer, _LEAST_BUFFER * fish.radius)
-    limits = np.array((clear_of, 2.0 * clear_of, reach.max(), _braking(fish.dt, fish.speed_decay)))
-    return GuardPass(
-        place,
-        priority,
-        reach,
-        plan_v1,
-        plan_turn,
-        plan_distance,
-        np.zeros(n),
-        np.zeros(n),
-        np.empty(n, np.int64),
-        np.empty((samples, 2)),
-        np.empty(samples),
-        np.empty(samples),
-        np.empty(samples),
-        limits,
-    )
+    farthest = brief[_REACH].max()
+    limits = np.array((clear_of, 2.0 * clear_of, farthest, _braking(fish.dt, fish.speed_decay)))
+    return GuardPass(brief, ranks, np.empty((k, 2)), np.empty((3, k)), limits, work)
 
 
 @numba.njit(cache=True, inline="always")
 def _mode(
-    i: int,
-    school: School,
-    commands: Commands,
-    world: ObstacleArrays,
-    fish: FishModel,
-    rules: GuardRules,
-    memory: GuardMemory,
-    sweep: SweepIndex,
-    step: GuardPass,
-) -> tuple[bool, bool, bool, int]:  # pragma: no cover - compiled
+    i: int, wants_to_stop: bool, held: bool, memory: GuardMemory, escape_steps: int
+) -> tuple[bool, bool, bool, int, bool]:  # pragma: no cover - compiled
     """How fish ``i`` is to be guarded this step: (it wants to stop, it is held (only creeping
-    or turning in place will do), it is making way, the direction gear of its way out). Counts
-    its memory's counters down."""
-    wants_to_stop = commands.v[i] <= 0.0 and not commands.held[i]
-    held = commands.held[i]
+    or turning in place will do), it is making way, the direction gear of its way out, whether
+    that way out is still to be found (:func:`_way_out`)). Counts its memory down."""
     turn_away = 7  # the direction gear that turns towards the way out (set by option 0)
+    find_way_out = False
     if memory.way_out[i] > 0:
         memory.way_out[i] -= 1
     making_way = memory.making_way[i] > 0
@@ -369,131 +339,152 @@ def _mode(
         held = True
         turn_away = memory.escape_turn[i]
     elif held:
-        limits = step.limits
-        memory.turning_free[i] = rules.escape_steps
-        window = 2.0 * limits[_FARTHEST] + limits[_CONTACT]
-        memory.escape_turn[i] = turn_away = _way_out(
-            i,
-            school.pose,
-            sweep.order,
-            step.place,
-            sweep.axis[0],
-            window,
-            limits[_CONTACT],
-            limits[_CLEAR_OF],
-            world,
-            fish.radius,
-        )
-    return wants_to_stop, held, making_way, turn_away
+        memory.turning_free[i] = escape_steps
+        find_way_out = True
+    return wants_to_stop, held, making_way, turn_away, find_way_out
 
 
 @numba.njit(cache=True, inline="always")
 def _option(
-    option: int, i: int, commands: Commands, fish: FishModel, turn_away: int, wants_to_stop: bool
+    option: int,
+    gears: tuple[int, int],
+    v: float,
+    w: float,
+    fish: FishModel,
+    turn_away: int,
+    wants_to_stop: bool,
 ) -> tuple[bool, int, int, float, float]:  # pragma: no cover - compiled
-    """Option ``option`` for fish ``i`` (see the module): (whether it is one, speed gear,
-    direction gear, v, w). ``_STOP_TURNING`` for a fish that wants to stop is a plain stop."""
-    gear_v, gear_p, v, w = commands.speed_gear, commands.direction_gear, commands.v, commands.w
-    speed_gear, direction_gear, cv, cw = gear_v[i], gear_p[i], v[i], w[i]
+    """Option ``option`` for a fish whose command is ``gears`` = (speed gear, direction gear),
+    (v, w) (see the module): (whether it is one, speed gear, direction gear, v, w).
+    ``_STOP_TURNING`` for a fish that wants to stop is a plain stop."""
+    speed_gear, direction_gear = gears
     if option == _HALF_SPEED:
-        speed_gear = gear_v[i] // 2
+        speed_gear = gears[0] // 2
         if fish.gear_drive and speed_gear == 0:
             return False, 0, 0, 0.0, 0.0  # that is a stop: the creep and the stops try it
-        cv = fish.speed_table[speed_gear] if fish.gear_drive else 0.5 * v[i]
+        v = fish.speed_table[speed_gear] if fish.gear_drive else 0.5 * v
     elif option == _CREEP:  # turning towards the way out
-        speed_gear, cv = 1, fish.speed_table[1]
-        direction_gear, cw = turn_away, fish.turn_table[turn_away + 7]
+        speed_gear, v = 1, fish.speed_table[1]
+        direction_gear, w = turn_away, fish.turn_table[turn_away + 7]
     elif option == _STOP_TURNING and not wants_to_stop:
-        speed_gear, cv = 0, 0.0
-        direction_gear, cw = turn_away, fish.turn_table[turn_away + 7]
+        speed_gear, v = 0, 0.0
+        direction_gear, w = turn_away, fish.turn_table[turn_away + 7]
     elif option == _STOP or option == _STOP_TURNING:
-        speed_gear, direction_gear, cv, cw = 0, 0, 0.0, 0.0  # gear 0 is 0 (validated)
-    return True, speed_gear, direction_gear, cv, cw
+        speed_gear, direction_gear, v, w = 0, 0, 0.0, 0.0  # gear 0 is 0 (validated)
+    return True, speed_gear, direction_gear, v, w
 
 
 @numba.njit(cache=True, inline="always")
 def _bound_neighbours(
     i: int,
-    c_v1: float,
-    c_turn: float,
-    c_distance: float,
-    school: School,
-    fish: FishModel,
-    sweep: SweepIndex,
-    step: GuardPass,
+    summary: tuple[float, float, float],
+    pose: FloatArray,
+    speed: FloatArray,
+    order: IntArray,
+    axis: int,
+    dt: float,
+    brief: FloatArray,
+    ranks: IntArray,
+    limits: FloatArray,
 ) -> tuple[float, int, int]:  # pragma: no cover - compiled
-    """The fish near enough to fish ``i``'s candidate (v1 ``c_v1``, turn ``c_turn``, distance
-    ``c_distance``) to matter: (the least margin of those the cheap bound clears, the fish it
-    belongs to (-1: none), how many are too close to tell, listed in ``step.close``)."""
-    pose, speed, reach = school.pose, school.speed, step.reach
-    order, axis = sweep.order, sweep.axis[0]
-    contact, braking = step.limits[_CONTACT], step.limits[_BRAKING]
-    x, y = pose[i, 0], pose[i, 1]
+    """The fish near enough to fish ``i``'s candidate (its ``summary``: v1, turn, distance) to
+    matter, taken along the sweep ``order`` on ``axis``: (the least margin of those the cheap
+    bound clears, the fish it belongs to (-1: none), how many are too close to tell, listed in
+    ``ranks[_CLOSE]``; ``brief``, ``ranks``, ``limits``: see :class:`GuardPass`)."""
+    c_v1, c_turn, c_distance = summary
+    contact, braking = limits[_CONTACT], limits[_BRAKING]
+    x, y, reach = pose[i, 0], pose[i, 1], brief[_REACH, i]
     n = pose.shape[0]
-    margin = np.inf
-    threat = -1
-    n_close = 0
-    window = reach[i] + step.limits[_FARTHEST] + contact
+    margin, threat, n_close = np.inf, -1, 0
+    window = reach + limits[_FARTHEST] + contact
     for direction in (-1, 1):
-        a = step.place[i] + direction
+        a = ranks[_PLACE, i] + direction
         while 0 <= a < n:
             j = order[a]
             if abs(pose[j, axis] - pose[i, axis]) > window:
                 break
             a += direction
             apart = math.hypot(pose[j, 0] - x, pose[j, 1] - y)
-            if apart - reach[i] - reach[j] > contact:
+            if apart - reach - brief[_REACH, j] > contact:
                 continue
             # the plans can part no more than their speeds and headings allow:
             # D(t) >= apart - what one can move relative to the other
-            spread = min(2.0, abs(wrap(pose[i, 2] - pose[j, 2])) + c_turn + step.plan_turn[j])
-            unlike = abs(c_v1 - step.plan_v1[j])
+            spread = min(2.0, abs(wrap(pose[i, 2] - pose[j, 2])) + c_turn + brief[_TURN, j])
+            unlike = abs(c_v1 - brief[_V1, j])
             relative = (
-                fish.dt * max(abs(speed[i] - speed[j]), unlike)
+                dt * max(abs(speed[i] - speed[j]), unlike)
                 + unlike * braking
-                + min(c_distance, step.plan_distance[j]) * spread
+                + min(c_distance, brief[_DISTANCE, j]) * spread
             )
             pair = apart - relative - contact
             if pair <= 0.0:  # too close to tell: compare the samples
-                step.close[n_close] = j
+                ranks[_CLOSE, n_close] = j
                 n_close += 1
             elif pair < margin:
                 margin, threat = pair, j
     return margin, threat, n_close
 
 
-@numba.njit(cache=True, inline="always")
-def _sampled_margins(
+@numba.njit(cache=True)
+def _sampled_margin(
     i: int,
-    margin: float,
-    threat: int,
-    n_close: int,
+    v: float,
+    w: float,
+    near_obstacle: bool,
+    bound: tuple[float, int, int],
     best_margin: float,
-    left_here: float,
     school: School,
+    world: ObstacleArrays,
     fish: FishModel,
     rules: GuardRules,
-    work: GuardWork,
     step: GuardPass,
-) -> tuple[float, int]:  # pragma: no cover - compiled
-    """``margin`` and ``threat`` lowered by the sampled candidate (``step.candidate``, with
-    ``left_here`` swum after its last sample) against the plans of the close fish, sampling
-    theirs when first needed; stops once no better than ``best_margin``."""
+) -> tuple[float, int, float]:  # pragma: no cover - compiled
+    """Fish ``i``'s candidate (v, w) sampled into ``step.candidate``; the margin and threat of
+    ``bound`` (:func:`_bound_neighbours`) lowered by its samples against the obstacles (if
+    ``near_obstacle``) and the close fish's plans (sampled when first needed), until no better
+    than ``best_margin``. Returns (margin, threat, what it swims after its last sample)."""
     pose, speed, turn_rate = school.pose, school.speed, school.turn_rate
+    work = step.work
     plans, travel, left, planned = work.plans, work.travel, work.left, work.planned
+    candidate, swum_here, gaps, swum = (
+        step.candidate,
+        step.samples[0],
+        step.samples[1],
+        step.samples[2],
+    )
+    margin, threat, n_close = bound
+    left_here = _plan(
+        pose[i, 0],
+        pose[i, 1],
+        pose[i, 2],
+        speed[i],
+        turn_rate[i],
+        v,
+        w,
+        fish,
+        rules.profile,
+        candidate,
+        swum_here,
+    )
+    if near_obstacle:
+        clear_of = step.limits[_CLEAR_OF]
+        gap = _obstacle_margin(candidate, swum_here, left_here, clear_of, fish.radius, world, gaps)
+        if gap < margin:
+            margin, threat = gap, -1
     for q in range(n_close):
         if margin <= best_margin:  # no better than an option already tried
             break
-        j = step.close[q]
+        j = step.ranks[_CLOSE, q]
         if not planned[j]:  # not sampled yet: its plan's samples
+            brief = step.brief
             left[j] = _plan(
                 pose[j, 0],
                 pose[j, 1],
                 pose[j, 2],
                 speed[j],
                 turn_rate[j],
-                step.plan_v[j],
-                step.plan_w[j],
+                brief[_PLAN_V, j],
+                brief[_PLAN_W, j],
                 fish,
                 rules.profile,
                 plans[j],
@@ -501,146 +492,64 @@ def _sampled_margins(
             )
             planned[j] = True
         pair = _pair_margin(
-            step.candidate,
-            step.candidate_travel,
+            candidate,
+            swum_here,
             left_here,
             plans[j],
             travel[j],
             left[j],
             step.limits[_CONTACT],
             2.0 * fish.radius,
-            step.gaps,
-            step.swum,
+            gaps,
+            swum,
         )
         if pair < margin:
             margin, threat = pair, j
-    return margin, threat
+    return margin, threat, left_here
 
 
-@numba.njit(cache=True, inline="always")
-def _evaluate(
-    i: int,
-    v: float,
-    w: float,
-    near_obstacle: bool,
-    best_margin: float,
-    school: School,
-    world: ObstacleArrays,
-    fish: FishModel,
-    rules: GuardRules,
-    work: GuardWork,
-    sweep: SweepIndex,
-    step: GuardPass,
-) -> tuple[float, int, bool, float, tuple[float, float, float]]:  # pragma: no cover - compiled
-    """The margin of fish ``i``'s braking plan for the command (v, w): (the margin, the fish it
-    is least from (-1: an obstacle or wall), whether the plan was sampled (into
-    ``step.candidate``), what it swims after its last sample, its summary (:func:`_summary`)).
-    Sampled only where an obstacle is near or the cheap bound cannot clear a fish; against the
-    fish, no further than needed to show it is no better than ``best_margin``."""
-    pose, speed, turn_rate = school.pose, school.speed, school.turn_rate
-    summary = _summary(speed[i], turn_rate[i], v, w, fish)
-    c_v1, c_turn, c_distance = summary
-    margin, threat, n_close = _bound_neighbours(
-        i, c_v1, c_turn, c_distance, school, fish, sweep, step
-    )
-    sampled, left_here = near_obstacle or n_close > 0, 0.0
-    if sampled:  # the candidate's samples, only when something needs them
-        left_here = _plan(
-            pose[i, 0],
-            pose[i, 1],
-            pose[i, 2],
-            speed[i],
-            turn_rate[i],
-            v,
-            w,
-            fish,
-            rules.profile,
-            step.candidate,
-            step.candidate_travel,
-        )
-    if near_obstacle:
-        gap = _obstacle_margin(
-            step.candidate,
-            step.candidate_travel,
-            left_here,
-            step.limits[_CLEAR_OF],
-            fish.radius,
-            world,
-            step.gaps,
-        )
-        if gap < margin:
-            margin, threat = gap, -1
-    margin, threat = _sampled_margins(
-        i, margin, threat, n_close, best_margin, left_here, school, fish, rules, work, step
-    )
-    return margin, threat, sampled, left_here, summary
-
-
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _way_out_from(
-    i: int, threat: int, school: School, world: ObstacleArrays, fish: FishModel
+    i: int, threat: int, pose: FloatArray, world: ObstacleArrays, radius: float
 ) -> int:  # pragma: no cover - compiled
     """The direction gear that turns fish ``i`` away from fish ``threat``, or up the distance
     field of the obstacles and walls (``threat`` -1)."""
-    pose = school.pose
     x, y = pose[i, 0], pose[i, 1]
     if threat >= 0:
         away_x, away_y = x - pose[threat, 0], y - pose[threat, 1]
     else:
         here = point_gap(x, y, world)[0]
-        away_x, away_y = gap_gradient(x, y, here, 0.5 * fish.radius, world)
+        away_x, away_y = gap_gradient(x, y, here, 0.5 * radius, world)
     return _turn_towards(away_x, away_y, pose[i, 2])
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _make_way(
     i: int,
-    best: int,
     threat: int,
     making_way: bool,
     turn_away: int,
-    school: School,
-    rules: GuardRules,
+    pose: FloatArray,
+    escape_steps: int,
     memory: GuardMemory,
     step: GuardPass,
 ) -> None:  # pragma: no cover - compiled
-    """After fish ``i`` took option ``best``: remember its way out; if it was left creeping or
-    stopped by ``threat``, a fish of lower priority (or, while making way itself and blocked for
-    a while, any follower), that fish makes way, turning away from it (at once if it is still
-    to come this step, else from the next)."""
-    pose, priority = school.pose, step.priority
-    if best >= _CREEP:  # remember the way out it takes, for a while
-        memory.escape_turn[i], memory.way_out[i] = turn_away, rules.escape_steps
-        memory.blocked[i] += 1
-    else:
-        memory.blocked[i] = 0
-    stuck = memory.blocked[i] >= rules.escape_steps  # making way, and blocked, for a while
+    """Fish ``i`` was left creeping or stopped: remember its way out; if ``threat``, a fish of
+    lower priority (or, while fish ``i`` is making way itself and has been blocked for a while,
+    any follower), kept it from its command, that fish makes way, turning away from it (at
+    once if it is still to come this step, else from the next)."""
+    priority = step.ranks[_PRIORITY]
+    memory.escape_turn[i], memory.way_out[i] = turn_away, escape_steps
+    memory.blocked[i] += 1
+    stuck = memory.blocked[i] >= escape_steps  # making way, and blocked, for a while
     pushes = threat >= 0 and (
         priority[threat] > priority[i] or (making_way and stuck and priority[threat] > 0)
     )
-    if best >= _CREEP and pushes and memory.making_way[threat] == 0:
+    if pushes and memory.making_way[threat] == 0:
         memory.escape_turn[threat] = _turn_towards(
             pose[threat, 0] - pose[i, 0], pose[threat, 1] - pose[i, 1], pose[threat, 2]
         )
         memory.making_way[threat] = 1  # renewed each step while it is in the way
-
-
-@numba.njit(cache=True, inline="always")
-def _keep(
-    i: int,
-    sampled: bool,
-    left_here: float,
-    summary: tuple[float, float, float],
-    work: GuardWork,
-    step: GuardPass,
-) -> None:  # pragma: no cover - compiled
-    """Fish ``i``'s best option so far: its plan in brief (``summary``), and its samples if
-    ``sampled``."""
-    step.plan_v1[i], step.plan_turn[i], step.plan_distance[i] = summary
-    if sampled:
-        copy_rows_into(work.plans[i], step.candidate)
-        copy_into(work.travel[i], step.candidate_travel)
-        work.left[i] = left_here
 
 
 @numba.njit(cache=True)
@@ -654,43 +563,44 @@ def guard(
     work: GuardWork,
     sweep: SweepIndex,
 ) -> int:  # pragma: no cover - compiled
-    """Replace, in place, every command (``commands.v``, ``.w`` and, for a gear-driven fish, its
-    gears) whose braking plan is not clear (see the module). Commands are already saturated.
-
-    ``rules.buffer``: what each fish keeps beyond its radius (the simulation passes half the
-    safety margin; never less than 2% of the radius). ``commands.held``: the fish that the
-    reactive layer stopped although their own controllers asked them to go
-    (:func:`shoal.sim.avoid.avoid`); a held fish creeps or turns in place towards the way out
-    from whatever is nearest (fish, obstacle or wall), so that a fish pinned between a wall and
-    another fish turns free instead of waiting there. It keeps to that turn for
-    ``rules.escape_steps`` steps; ``memory`` (:class:`~shoal.sim.bundles.GuardMemory`) keeps,
-    from step to step, each fish's way out and its counters, so that the layers above do not
-    turn it back and forth. ``rules.by_rank``: the fish in order of priority; ``sweep``: the
-    fish sorted along an axis (:func:`shoal.sim.contacts.sweep_order`); ``work``: space for
-    the plans' samples (computed only for pairs that the cheap bound cannot clear). Returns
-    how many commands were replaced.
-    """
-    pose, speed = school.pose, school.speed
+    """Replace, in place, every saturated command (``commands.v``, ``.w`` and gears) whose
+    braking plan is not clear, the fish taken in the order ``rules.by_rank`` (see the module and
+    :class:`~shoal.sim.bundles.GuardRules`, :class:`~shoal.sim.bundles.GuardMemory`). Returns
+    how many commands were replaced."""
+    pose, speed, v, w = school.pose, school.speed, commands.v, commands.w
+    gear_v, gear_p, escape_steps = commands.speed_gear, commands.direction_gear, rules.escape_steps
+    order, axis, horizon = sweep.order, sweep.axis[0], fish.dt + fish.speed_time_constant
     step = _begin(school, commands, fish, rules, work, sweep)
-    clear_of = step.limits[_CLEAR_OF]
+    brief, ranks, limits = step.brief, step.ranks, step.limits
     replaced = 0
     for i in rules.by_rank:
-        near_obstacle = point_gap(pose[i, 0], pose[i, 1], world)[0] - step.reach[i] <= clear_of
+        gap = point_gap(pose[i, 0], pose[i, 1], world)[0]
+        near_obstacle = gap - brief[_REACH, i] <= limits[_CLEAR_OF]
         best_margin, best, first_threat = -np.inf, _COMMAND, -2  # -2: no option tried yet
-        wants_to_stop, held, making_way, turn_away = _mode(
-            i, school, commands, world, fish, rules, memory, sweep, step
+        wants_to_stop, held, making_way, turn_away, find_way_out = _mode(
+            i, v[i] <= 0.0 and not commands.held[i], commands.held[i], memory, escape_steps
         )
+        if find_way_out:
+            turn_away = _way_out(i, pose, sweep, step, world, fish.radius)
+            memory.escape_turn[i] = turn_away
         for option in range(_OPTIONS):
             if (wants_to_stop and _COMMAND < option < _STOP_TURNING) or (held and option < _CREEP):
                 continue
             valid, speed_gear, direction_gear, cv, cw = _option(
-                option, i, commands, fish, turn_away, wants_to_stop
+                option, (gear_v[i], gear_p[i]), v[i], w[i], fish, turn_away, wants_to_stop
             )
             if not valid:
                 continue
-            margin, threat, sampled, left_here, summary = _evaluate(
-                i, cv, cw, near_obstacle, best_margin, school, world, fish, rules, work, sweep, step
+            summary = _summary(speed[i], school.turn_rate[i], cv, cw, fish)
+            bound = _bound_neighbours(
+                i, summary, pose, speed, order, axis, fish.dt, brief, ranks, limits
             )
+            margin, threat, n_close = bound
+            sampled, left_here = near_obstacle or n_close > 0, 0.0
+            if sampled:  # the candidate's samples, only when something needs them
+                margin, threat, left_here = _sampled_margin(
+                    i, cv, cw, near_obstacle, bound, best_margin, school, world, fish, rules, step
+                )
             if first_threat == -2:
                 first_threat = threat
             if option == _COMMAND and margin <= 0.0 and not held:
@@ -699,24 +609,29 @@ def guard(
                 if memory.way_out[i] > 0:
                     turn_away = memory.escape_turn[i]
                 else:
-                    turn_away = _way_out_from(i, threat, school, world, fish)
+                    turn_away = _way_out_from(i, threat, pose, world, fish.radius)
             if margin > best_margin:
                 best_margin, best, best_sampled = margin, option, sampled
-                _keep(i, sampled, left_here, summary, work, step)
+                brief[_V1, i], brief[_TURN, i], brief[_DISTANCE, i] = summary
+                if sampled:
+                    copy_rows_into(work.plans[i], step.candidate)
+                    copy_into(work.travel[i], step.samples[0])
+                    work.left[i] = left_here
                 best_v, best_w, best_gears = cv, cw, (speed_gear, direction_gear)
             if best_margin > 0.0:
                 break
         # decided: later fish compare against this plan (its samples now, or when needed)
-        step.plan_v[i], step.plan_w[i] = best_v, best_w
+        brief[_PLAN_V, i], brief[_PLAN_W, i] = best_v, best_w
         work.planned[i] = best_sampled
-        _make_way(i, best, first_threat, making_way, turn_away, school, rules, memory, step)
+        if best >= _CREEP:
+            _make_way(i, first_threat, making_way, turn_away, pose, escape_steps, memory, step)
+        else:
+            memory.blocked[i] = 0
         if best != _COMMAND:
             replaced += 1
-            commands.v[i], commands.w[i] = best_v, best_w
-            commands.speed_gear[i], commands.direction_gear[i] = best_gears
-            step.reach[i] = max(speed[i], best_v, fish.speed_table[1]) * (
-                fish.dt + fish.speed_time_constant
-            )
+            v[i], w[i] = best_v, best_w
+            gear_v[i], gear_p[i] = best_gears
+            brief[_REACH, i] = max(speed[i], best_v, fish.speed_table[1]) * horizon
     return replaced
 
 
