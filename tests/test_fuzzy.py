@@ -184,3 +184,70 @@ def test_user_system_with_product_and_gaussians():
     assert system(-1.0, 0.3) == pytest.approx(0.0)
     # both x high: "big" fires at exp(0)^2 = 1 -> its maximum at 10
     assert system(1.0, 1.0) == pytest.approx(10.0)
+
+
+def _reference_inference(system, x):
+    """Mamdani inference written out in numpy over the whole sampled universe: the plain
+    definition the compiled shortcuts (rule groups, supports, the peak) must agree with."""
+    universe = system.universe
+    curves = np.stack([mf(universe) for mf in system.output.sets])
+    out = []
+    for row in np.atleast_2d(x):
+        degrees = [
+            np.array([float(mf(min(max(v, var.range[0]), var.range[1]))[0]) for mf in var.sets])
+            for v, var in zip(row, system.inputs, strict=True)
+        ]
+        strength = np.zeros(len(system.output.sets))
+        for rule in system.rules:
+            parts = [degrees[i][a] for i, a in enumerate(rule.antecedents) if a >= 0]
+            fire = float(np.prod(parts)) if system.and_method == "prod" else min(parts, default=1.0)
+            strength[rule.consequent] = max(strength[rule.consequent], fire * rule.weight)
+        curve = np.max(np.minimum(strength[:, None], curves), axis=0)
+        out.append(defuzzify(universe, curve, system.defuzzification))
+    return np.array(out)
+
+
+@pytest.mark.parametrize("method", ["mom", "som", "lom", "centroid", "bisector"])
+@pytest.mark.parametrize("and_method", ["min", "prod"])
+def test_compiled_inference_equals_the_definition(method, and_method):
+    """Gaussian, trapezoid and triangle sets, an 'any' antecedent, weights, a set too narrow to
+    be sampled, inputs outside the ranges: the batch kernel gives the definition's value."""
+    wide = FuzzyVariable(
+        "x",
+        (-1.0, 1.0),
+        (
+            MembershipFunction("a", "gaussmf", (0.3, -0.5)),
+            MembershipFunction("b", "gaussmf", (0.2, 0.4)),
+            MembershipFunction("c", "trapmf", (-1.0, -0.2, 0.1, 0.3)),
+        ),
+    )
+    output = FuzzyVariable(
+        "y",
+        (0.0, 10.0),
+        (
+            MembershipFunction("lo", "trimf", (0.0, 2.0, 5.0)),
+            MembershipFunction("mid", "gaussmf", (1.0, 5.0)),
+            MembershipFunction("hi", "trapmf", (6.0, 8.0, 10.0, 10.0)),
+            MembershipFunction("narrow", "trimf", (3.01, 3.02, 3.03)),
+        ),
+    )
+    rules = (
+        Rule((0, 1), 0),
+        Rule((1, -1), 1, 0.5),
+        Rule((2, 0), 2),
+        Rule((0, 2), 3),
+        Rule((-1, 2), 1, 0.7),
+    )
+    system = MamdaniSystem("test", (wide, wide), output, rules, and_method, method, 51)
+    x = np.random.default_rng(11).uniform(-1.3, 1.3, (400, 2))
+    np.testing.assert_allclose(system.evaluate(x), _reference_inference(system, x), atol=1e-12)
+
+
+@pytest.mark.parametrize("method", ["mom", "centroid"])
+def test_paper_systems_equal_the_definition(method):
+    for system in (paper_speed_system(method, 101), paper_direction_system(method, 101)):
+        low = np.array([v.range[0] for v in system.inputs])
+        high = np.array([v.range[1] for v in system.inputs])
+        x = low + (high - low) * np.random.default_rng(3).uniform(-0.1, 1.1, (300, 2))
+        x[:40] = np.round(x[:40])  # on the sets' corners
+        np.testing.assert_allclose(system.evaluate(x), _reference_inference(system, x), atol=1e-12)

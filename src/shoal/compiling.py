@@ -13,7 +13,7 @@ from typing import Any, TextIO
 
 from numba.core import event
 
-__all__ = ["notify_compiling"]
+__all__ = ["FastKernel", "notify_compiling"]
 
 
 class _CompileNotice(event.Listener):
@@ -49,3 +49,30 @@ def notify_compiling(stream: TextIO | None = None) -> None:
         notice = _CompileNotice(stream if stream is not None else sys.stderr)
         event.register("numba:compile", notice)  # type: ignore[no-untyped-call]
         _installed.append(notice)
+
+
+class FastKernel:
+    """A compiled kernel called through the machine code numba made for its first call's types.
+
+    At every call numba's dispatcher works out the type of every argument before it runs the
+    kernel: for a NamedTuple of arrays about 0.3 us per array, 10 us for the guard's eight
+    bundles, more than some kernels take to run. A stage calls its kernel with arguments of the
+    same types at every step (the arrays of one run, whose dtypes and layouts never change), so
+    after the first call, which compiles or loads the kernel through the dispatcher, this calls
+    the compiled entry point for those types directly. It does not check the types again: give
+    each caller whose argument types are fixed its own ``FastKernel``.
+    """
+
+    def __init__(self, kernel: Any) -> None:
+        self.kernel = kernel
+        self._entry: Any = None
+
+    def __call__(self, *args: Any) -> Any:
+        if self._entry is not None:
+            return self._entry(*args)
+        result = self.kernel(*args)
+        types = tuple(self.kernel.typeof_pyval(a) for a in args)
+        compiled = self.kernel.overloads.get(types)
+        if compiled is not None:  # else (a numba without this) keep to the dispatcher
+            self._entry = compiled.entry_point
+        return result

@@ -42,6 +42,7 @@ gear by two; centroid is offered beside it.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Literal
 
@@ -171,6 +172,16 @@ class FuzzyFormationController:
     def initial_memory(self, followers: int) -> FloatArray:
         return np.full((followers, 2), np.nan)
 
+    @functools.cached_property
+    def _speed_table(self) -> FloatArray:
+        """The speed of each speed gear, as an array."""
+        return np.asarray(self.fish.speed_gears, dtype=float)
+
+    @functools.cached_property
+    def _turn_table(self) -> FloatArray:
+        """The yaw rate of each direction gear -7..7, as an array."""
+        return np.asarray(self.fish.turn_gears, dtype=float)
+
     def errors(self, observation: Observation) -> FloatArray:
         """(e_L [cm], e_psi [deg]) of each follower under this controller's reading."""
         offset = self.fish.control_offset
@@ -218,8 +229,8 @@ class FuzzyFormationController:
         )
         speed_gear = np.clip(np.rint(speed_value).astype(np.int64), 1, 15)
         direction_gear = np.clip(np.rint(direction_value).astype(np.int64), -7, 7)
-        speeds = np.asarray(self.fish.speed_gears)[speed_gear]
-        turns = np.asarray(self.fish.turn_gears)[direction_gear + 7]
+        speeds = self._speed_table[speed_gear]
+        turns = self._turn_table[direction_gear + 7]
         return Command(speeds, turns, speed_gear, direction_gear), errors
 
 

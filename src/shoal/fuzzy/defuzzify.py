@@ -10,7 +10,13 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["DEFUZZIFICATION_METHODS", "Defuzzification", "defuzzify", "defuzzify_curve"]
+__all__ = [
+    "DEFUZZIFICATION_METHODS",
+    "Defuzzification",
+    "defuzzify",
+    "defuzzify_curve",
+    "defuzzify_range",
+]
 
 FloatArray = NDArray[np.float64]
 Defuzzification = Literal["centroid", "bisector", "mom", "som", "lom"]
@@ -78,6 +84,50 @@ def defuzzify_curve(
     if method == 3:
         return smallest
     return largest
+
+
+@numba.njit(cache=True)
+def defuzzify_range(
+    universe: FloatArray, curve: FloatArray, method: int, low: int, high: int
+) -> float:  # pragma: no cover - compiled
+    """:func:`defuzzify_curve` (but the bisector) of a curve that is zero outside the samples
+    ``low..high`` (none if ``high < low``), reading only those: the centroid's sums skip
+    intervals where the curve is zero at both ends, which add exactly zero; a maximum above
+    zero lies inside. The same result, bit for bit."""
+    k = universe.shape[0]
+    if high < low:
+        return float(0.5 * (universe[0] + universe[k - 1]))
+    if method == 0:
+        total = 0.0
+        moment = 0.0
+        for i in range(max(low - 1, 0), min(high, k - 2) + 1):
+            x1, x2 = universe[i], universe[i + 1]
+            y1, y2 = curve[i], curve[i + 1]
+            total += 0.5 * (x2 - x1) * (y1 + y2)
+            moment += (x2 - x1) * (y1 * (2.0 * x1 + x2) + y2 * (x1 + 2.0 * x2)) / 6.0
+        if total <= 0.0:
+            return float(0.5 * (universe[0] + universe[k - 1]))
+        return moment / total
+    peak = 0.0
+    for i in range(low, high + 1):
+        peak = max(peak, curve[i])
+    if peak <= 0.0:
+        return float(0.5 * (universe[0] + universe[k - 1]))
+    total = 0.0
+    count = 0
+    smallest = np.inf
+    largest = -np.inf
+    for i in range(low, high + 1):
+        if curve[i] == peak:
+            total += universe[i]
+            count += 1
+            smallest = min(smallest, universe[i])
+            largest = max(largest, universe[i])
+    if method == 2:
+        return total / count
+    if method == 3:
+        return float(smallest)
+    return float(largest)
 
 
 def defuzzify(universe: FloatArray, curve: FloatArray, method: Defuzzification) -> float:

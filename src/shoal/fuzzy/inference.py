@@ -1,6 +1,15 @@
 """Compiled Mamdani inference over a batch of inputs: fuzzify, fire the rules, aggregate the
 clipped output sets, defuzzify. The system's arrays come packed as one tuple (see
-:meth:`shoal.fuzzy.MamdaniSystem.tables`)."""
+:meth:`shoal.fuzzy.MamdaniSystem.tables`).
+
+The batch goes through in phases, each one loop over the rows with no call per row: the input
+sets' degrees, the rules' strengths (one per output set: rules with the same consequent clip
+the same curve), then aggregation and defuzzification. Only the output sets that fire are
+aggregated, each only over the samples where it is above zero (``support``); the rest of the
+aggregated curve is zero, which adds exactly nothing to a centroid's sums and cannot be
+a maximum, so the result is the same, bit for bit, as aggregating the whole universe. The
+bisector, which walks the whole curve, gets it whole.
+"""
 
 from __future__ import annotations
 
@@ -10,29 +19,175 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from .defuzzify import defuzzify_curve
+from .defuzzify import defuzzify_curve, defuzzify_range
 from .membership import membership
 
-__all__ = ["infer", "infer_parallel", "infer_row", "scalar_function"]
+__all__ = ["infer", "infer_parallel", "infer_range", "scalar_function"]
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+_BISECTOR, _MEAN_OF_MAXIMA, _SMALLEST_OF_MAXIMA = 1, 2, 3
 
 
 @numba.njit(cache=True)
-def infer_row(
-    values: FloatArray,
-    tables: tuple[Any, ...],
+def _degrees(
+    inputs: FloatArray,
+    low: FloatArray,
+    high: FloatArray,
+    kinds: IntArray,
+    params: FloatArray,
     degrees: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """``degrees[row, i, s]``: the degree of input ``i`` of each row in its set ``s``, the
+    input first clipped to its range [``low[i]``, ``high[i]``]."""
+    for row in range(inputs.shape[0]):
+        for i in range(inputs.shape[1]):
+            x = min(max(inputs[row, i], low[i]), high[i])
+            for s in range(kinds.shape[1]):
+                if kinds[i, s] >= 0:
+                    degrees[row, i, s] = membership(kinds[i, s], params[i, s], x)
+
+
+@numba.njit(cache=True)
+def _strengths(
+    degrees: FloatArray,
+    antecedents: IntArray,
+    consequents: IntArray,
+    weights: FloatArray,
+    product: bool,
+    group_start: IntArray,
+    group_order: IntArray,
     strength: FloatArray,
-    active: NDArray[np.int64],
-    curve: FloatArray,
-) -> float:  # pragma: no cover - compiled
-    """Mamdani inference for one set of input ``values``; the last four are scratch space.
+) -> None:  # pragma: no cover - compiled
+    """``strength[row, c]``: the strongest firing of the rules whose consequent is output set
+    ``c`` (AND by minimum, or by product; times the rule's weight).
+
+    Only the rules whose set of the first input has a degree above zero are fired, and those
+    that take any value of it, and each only until an antecedent of degree zero: such a rule
+    fires at zero, which changes no strength. The rules in ``group_order`` are grouped by
+    their set of the first input, group s from ``group_start[s]`` (the last group: any)."""
+    start, order = group_start, group_order
+    n_groups = start.shape[0] - 1
+    strength[:] = 0.0
+    for row in range(degrees.shape[0]):
+        for group in range(n_groups):
+            if group < n_groups - 1 and degrees[row, 0, group] <= 0.0:
+                continue
+            for q in range(start[group], start[group + 1]):
+                r = order[q]
+                fire = 1.0
+                for i in range(antecedents.shape[1]):
+                    a = antecedents[r, i]
+                    if a < 0:  # any
+                        continue
+                    degree = degrees[row, i, a]
+                    if degree <= 0.0:  # it fires at zero: no strength changes
+                        fire = 0.0
+                        break
+                    fire = fire * degree if product else min(fire, degree)
+                fire *= weights[r]
+                c = consequents[r]
+                if fire > strength[row, c]:
+                    strength[row, c] = fire
+
+
+@numba.njit(cache=True)
+def _aggregate_rows(
+    strength: FloatArray,
+    curves: FloatArray,
+    support: IntArray,
+    universe: FloatArray,
+    method: int,
+    out: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """``out[row]``: the output sets clipped at their strengths and aggregated by maximum,
+    each over the samples where it is above zero (``support[c]``: its first and last such
+    sample), then defuzzified by ``method`` (centroid or bisector)."""
+    n_out, k = curves.shape
+    curve = np.zeros(k)
+    for row in range(strength.shape[0]):
+        low, high = k, -1  # the samples where the aggregated curve may be above zero
+        for c in range(n_out):
+            level = strength[row, c]
+            if level > 0.0:
+                low, high = min(low, support[c, 0]), max(high, support[c, 1])
+                for j in range(support[c, 0], support[c, 1] + 1):
+                    clipped = min(level, curves[c, j])
+                    if clipped > curve[j]:
+                        curve[j] = clipped
+        if method == _BISECTOR:
+            out[row] = defuzzify_curve(universe, curve, method)
+        else:
+            out[row] = defuzzify_range(universe, curve, method, low, high)
+        for j in range(low, high + 1):  # zero again, for the next row
+            curve[j] = 0.0
+
+
+@numba.njit(cache=True)
+def _maxima_rows(
+    strength: FloatArray,
+    curves: FloatArray,
+    support: IntArray,
+    heights: FloatArray,
+    universe: FloatArray,
+    method: int,
+    out: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """``out[row]``: the mean (``method`` 2), smallest (3) or largest (4) of the maxima of the
+    aggregated output, without aggregating it all.
+
+    The aggregated curve's peak is the largest of min(strength_c, height_c) over the firing
+    sets (``heights``: each sampled set's highest value; maxima and minima commute); only the
+    sets that reach it can be at the peak, so only the samples between their supports are
+    compared with it, in order, and only through those sets: the same samples, in the same
+    order, as a scan of the whole aggregated curve."""
+    n_out, k = curves.shape
+    middle = 0.5 * (universe[0] + universe[k - 1])
+    peaking = np.empty(n_out, np.int64)  # the sets that reach the peak
+    for row in range(strength.shape[0]):
+        peak = 0.0
+        for c in range(n_out):
+            if strength[row, c] > 0.0:
+                peak = max(peak, min(strength[row, c], heights[c]))
+        if peak <= 0.0:
+            out[row] = middle
+            continue
+        low, high, n_peaking = k, -1, 0
+        for c in range(n_out):
+            if strength[row, c] > 0.0 and min(strength[row, c], heights[c]) == peak:
+                low, high = min(low, support[c, 0]), max(high, support[c, 1])
+                peaking[n_peaking] = c
+                n_peaking += 1
+        total, count, smallest, largest = 0.0, 0, np.inf, -np.inf
+        for j in range(low, high + 1):
+            # the aggregated curve is at the peak here if one of the sets reaching it is
+            at_peak = False
+            for q in range(n_peaking):
+                c = peaking[q]
+                at_peak = at_peak or min(strength[row, c], curves[c, j]) == peak
+            if at_peak:
+                total += universe[j]
+                count += 1
+                smallest, largest = min(smallest, universe[j]), max(largest, universe[j])
+        if method == _MEAN_OF_MAXIMA:
+            out[row] = total / count
+        else:
+            out[row] = smallest if method == _SMALLEST_OF_MAXIMA else largest
+
+
+@numba.njit(cache=True)
+def infer_range(
+    inputs: FloatArray, tables: tuple[Any, ...], out: FloatArray, start: int, stop: int
+) -> None:  # pragma: no cover - compiled
+    """Mamdani inference for rows ``start..stop`` of a batch, with their own work space.
 
     ``tables`` = (low, high, kinds, params, antecedents, consequents, weights, product,
-    universe, output_curves, method): the input ranges, the input sets as (n_inputs, max_sets)
-    kinds and (n_inputs, max_sets, 4) parameters, the rules, and the output sets sampled on
-    ``universe`` as (n_output_sets, K).
+    universe, output_curves, method, support): the input ranges, the input sets as
+    (n_inputs, max_sets) kinds and (n_inputs, max_sets, 4) parameters, the rules, the output
+    sets sampled on ``universe`` as (n_output_sets, K), the defuzzification method, each
+    output set's first and last sample above zero (n_output_sets, 2) and its highest sample,
+    and the rules grouped by their set of the first input (see :func:`_strengths`).
     """
     (
         low,
@@ -44,66 +199,29 @@ def infer_row(
         weights,
         product,
         universe,
-        output_curves,
+        curves,
         method,
+        support,
+        heights,
+        group_start,
+        group_order,
     ) = tables
-    n_inputs = values.shape[0]
-    n_out, k = output_curves.shape
-    for i in range(n_inputs):
-        x = min(max(values[i], low[i]), high[i])
-        for s in range(kinds.shape[1]):
-            if kinds[i, s] >= 0:
-                degrees[i, s] = membership(kinds[i, s], params[i, s], x)
-    strength[:] = 0.0
-    for r in range(antecedents.shape[0]):
-        fire = 1.0
-        for i in range(n_inputs):
-            a = antecedents[r, i]
-            if a < 0:
-                continue
-            if product:
-                fire *= degrees[i, a]
-            else:
-                fire = min(fire, degrees[i, a])
-        fire *= weights[r]
-        c = consequents[r]
-        if fire > strength[c]:
-            strength[c] = fire
-    # only the output sets that fire take part in the aggregation
-    n_active = 0
-    for c in range(n_out):
-        if strength[c] > 0.0:
-            active[n_active] = c
-            n_active += 1
-    for j in range(k):
-        value = 0.0
-        for a in range(n_active):
-            c = active[a]
-            clipped = min(strength[c], output_curves[c, j])
-            if clipped > value:
-                value = clipped
-        curve[j] = value
-    return float(defuzzify_curve(universe, curve, method))
-
-
-@numba.njit(cache=True)
-def infer_range(
-    inputs: FloatArray, tables: tuple[Any, ...], out: FloatArray, start: int, stop: int
-) -> None:  # pragma: no cover - compiled
-    """Rows ``start..stop`` of a batch, with their own scratch space."""
-    kinds, output_curves = tables[2], tables[9]
-    n_out, k = output_curves.shape
-    degrees = np.zeros((inputs.shape[1], kinds.shape[1]))
-    strength = np.zeros(n_out)
-    active = np.zeros(n_out, dtype=np.int64)
-    curve = np.zeros(k)
-    for row in range(start, stop):
-        out[row] = infer_row(inputs[row], tables, degrees, strength, active, curve)
+    rows = inputs[start:stop]
+    degrees = np.zeros((rows.shape[0], rows.shape[1], kinds.shape[1]))
+    strength = np.empty((rows.shape[0], curves.shape[0]))
+    _degrees(rows, low, high, kinds, params, degrees)
+    _strengths(
+        degrees, antecedents, consequents, weights, product, group_start, group_order, strength
+    )
+    if method >= _MEAN_OF_MAXIMA:
+        _maxima_rows(strength, curves, support, heights, universe, method, out[start:stop])
+    else:
+        _aggregate_rows(strength, curves, support, universe, method, out[start:stop])
 
 
 @numba.njit(cache=True)
 def infer(inputs: FloatArray, tables: tuple[Any, ...], out: FloatArray) -> None:
-    """Mamdani inference for a small batch on one thread: ``inputs`` (N, n) -> ``out`` (N,)."""
+    """Mamdani inference for a batch on one thread: ``inputs`` (N, n) -> ``out`` (N,)."""
     infer_range(inputs, tables, out, 0, inputs.shape[0])  # pragma: no cover - compiled
 
 
@@ -119,20 +237,13 @@ def infer_parallel(inputs: FloatArray, tables: tuple[Any, ...], out: FloatArray)
 def scalar_function(tables: tuple[Any, ...], n_inputs: int) -> object:
     """A compiled ``f(a, b)`` for a two-input system with its tables frozen in as constants:
     one call then costs little more than the inference itself."""
-    shape = (n_inputs, tables[2].shape[1])
-    n_out, k = tables[9].shape
 
     @numba.njit
     def evaluate(a: float, b: float) -> float:  # pragma: no cover - compiled
-        values = np.empty(2)
-        values[0], values[1] = a, b
-        return infer_row(
-            values,
-            tables,
-            np.empty(shape),
-            np.empty(n_out),
-            np.empty(n_out, dtype=np.int64),
-            np.empty(k),
-        )
+        values = np.empty((1, 2))
+        values[0, 0], values[0, 1] = a, b
+        out = np.empty(1)
+        infer_range(values, tables, out, 0, 1)
+        return float(out[0])
 
     return evaluate

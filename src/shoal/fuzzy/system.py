@@ -10,6 +10,7 @@ from typing import Literal, cast
 import numpy as np
 from numpy.typing import NDArray
 
+from ..compiling import FastKernel
 from ..errors import ScenarioError
 from .defuzzify import DEFUZZIFICATION_METHODS, Defuzzification
 from .inference import infer, infer_parallel, scalar_function
@@ -28,6 +29,27 @@ class Rule:
     antecedents: tuple[int, ...]
     consequent: int
     weight: float = 1.0
+
+
+def _supports(curves: FloatArray) -> NDArray[np.int64]:
+    """Each sampled curve's first and last sample above zero, (n, 2); (K, -1) if none."""
+    k = curves.shape[1]
+    support = np.tile(np.array([k, -1], dtype=np.int64), (len(curves), 1))
+    for c, curve in enumerate(curves):
+        above = np.flatnonzero(curve > 0.0)
+        if above.size:
+            support[c] = above[0], above[-1]
+    return support
+
+
+def _rule_groups(rules: Sequence[Rule], n_sets: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The rules grouped by their set of the first input (``n_sets`` of them; a last group
+    for the rules that take any value of it): (start (n_sets + 2,), order (n_rules,))."""
+    first = np.array([r.antecedents[0] if r.antecedents[0] >= 0 else n_sets for r in rules])
+    order = np.argsort(first, kind="stable").astype(np.int64)
+    counts = np.bincount(first, minlength=n_sets + 1) if len(rules) else np.zeros(n_sets + 1)
+    start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+    return start, order
 
 
 @dataclass(frozen=True)
@@ -84,7 +106,7 @@ class MamdaniSystem:
 
     def tables(self) -> tuple[object, ...]:
         """The system packed as the compiled kernels read it (see
-        :func:`~shoal.fuzzy.inference.infer_row`), built once."""
+        :func:`~shoal.fuzzy.inference.infer_range`), built once."""
         cached = self._compiled.get("arrays")
         if cached is None:
             n_inputs = len(self.inputs)
@@ -111,6 +133,9 @@ class MamdaniSystem:
                 universe,
                 np.ascontiguousarray(curves),
                 DEFUZZIFICATION_METHODS.index(self.defuzzification),
+                _supports(curves),
+                np.ascontiguousarray(curves.max(axis=1)),
+                *_rule_groups(self.rules, len(self.inputs[0].sets)),
             )
             self._compiled["arrays"] = cached
         return cast(tuple[object, ...], cached)
@@ -124,10 +149,17 @@ class MamdaniSystem:
         x = np.ascontiguousarray(np.atleast_2d(np.asarray(inputs, dtype=float)))
         if x.shape[1] != len(self.inputs):
             raise ValueError(f"{self.name}: expected {len(self.inputs)} inputs, got {x.shape[1]}")
+        if not x.flags.writeable:  # one type of argument for the bound kernel
+            x = x.copy()
         out = np.empty(len(x))
         # threads pay off only on large batches; a step of a simulation is a small one
-        kernel = infer_parallel if len(x) >= 4096 else infer
-        kernel(x, self.tables(), out)
+        if len(x) >= 4096:
+            infer_parallel(x, self.tables(), out)
+        else:
+            serial = self._compiled.get("serial")
+            if serial is None:
+                serial = self._compiled["serial"] = FastKernel(infer)
+            cast(FastKernel, serial)(x, self.tables(), out)
         return out
 
     def __call__(self, *values: float) -> float:

@@ -11,6 +11,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from ..compiling import FastKernel
 from ..fish import wrap
 from .arrays import copy_into
 from .bundles import FishModel, FloatArray, IntArray, School, SweepIndex
@@ -308,6 +309,7 @@ class ReactiveStage:
     def __init__(self, setup: Setup) -> None:
         fish = setup.fish
         self.setup = setup
+        self._avoid = FastKernel(avoid)
         self.rules = AvoidRules(
             keep=setup.keep,
             horizon=fish.speed_time_constant + fish.turn_time_constant,
@@ -317,7 +319,7 @@ class ReactiveStage:
 
     def __call__(self, step: Step) -> None:
         commands = step.commands
-        avoid(
+        self._avoid(
             step.now,
             commands.v,
             commands.w,

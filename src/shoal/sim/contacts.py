@@ -10,6 +10,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from ..compiling import FastKernel
 from .arrays import spread
 from .bundles import ContactMemory, FloatArray, IntArray, SweepIndex
 from .state import Setup, Step
@@ -139,6 +140,7 @@ class ContactStage:
 
     def __init__(self, setup: Setup) -> None:
         self.setup = setup
+        self._contacts = FastKernel(contacts)
         self.reset(setup)
 
     def reset(self, setup: Setup) -> None:
@@ -154,7 +156,7 @@ class ContactStage:
 
     def __call__(self, step: Step) -> None:
         setup = self.setup
-        n_hits, n_pairs = contacts(
+        n_hits, n_pairs = self._contacts(
             step.now.pose, setup.fish.radius, setup.world, self.memory, step.sweep
         )
         if n_hits or n_pairs:

@@ -51,6 +51,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from ..compiling import FastKernel
 from ..fish import wrap
 from .arrays import copy_into, copy_rows_into
 from .bundles import (
@@ -644,6 +645,7 @@ class GuardStage:
     def __init__(self, setup: Setup) -> None:
         fish = setup.fish
         self.setup = setup
+        self._guard = FastKernel(guard)
         self.rules = GuardRules(
             buffer=max(0.5 * (setup.keep - fish.radius), 0.0),
             by_rank=np.argsort(setup.rank, kind="stable").astype(np.int64),
@@ -664,7 +666,7 @@ class GuardStage:
         self.replaced = 0
 
     def __call__(self, step: Step) -> None:
-        self.replaced += guard(
+        self.replaced += self._guard(
             step.now,
             step.commands,
             self.setup.world,

@@ -8,6 +8,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from ..compiling import FastKernel
 from ..fish import wrap
 from .bundles import FloatArray
 from .state import Setup, Step
@@ -92,6 +93,7 @@ class LeaderStage:
     def __init__(self, setup: Setup) -> None:
         settings, fish, trail = setup.scenario.simulation, setup.fish, setup.trail
         self.setup = setup
+        self._lead = FastKernel(lead)
         self.pursuit = Pursuit(
             targets=trail.points[trail.visit_index],
             target_radius=settings.target_radius or 0.5 * fish.length,
@@ -107,7 +109,7 @@ class LeaderStage:
         self.target_times = np.full(len(setup.trail.visit_arc), np.nan)
 
     def __call__(self, step: Step) -> None:
-        reached, self.progress, v, w = lead(
+        reached, self.progress, v, w = self._lead(
             step.now.pose[0], self.setup.trail, self.pursuit, self.next_target, self.progress
         )
         self.target_times[self.next_target : reached] = step.time

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numba
 
+from ..compiling import FastKernel
 from ..fish import advance, nearest_gear
 from .bundles import Commands, FishModel
 from .state import Setup, Step
@@ -49,9 +50,10 @@ class GearStage:
 
     def __init__(self, setup: Setup) -> None:
         self.setup = setup
+        self._to_gears = FastKernel(to_gears)
 
     def __call__(self, step: Step) -> None:
-        to_gears(step.commands, self.setup.model, self.setup.safety)
+        self._to_gears(step.commands, self.setup.model, self.setup.safety)
 
 
 class MotionStage:
@@ -62,10 +64,11 @@ class MotionStage:
 
     def __init__(self, setup: Setup) -> None:
         self.setup = setup
+        self._advance = FastKernel(advance)
 
     def __call__(self, step: Step) -> None:
         model, now, next_ = self.setup.model, step.now, step.next
-        advance(
+        self._advance(
             now.pose,
             now.speed,
             now.turn_rate,

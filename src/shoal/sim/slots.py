@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numba
 import numpy as np
 
+from ..compiling import FastKernel
 from ..fish import wrap
 from .arrays import interpolate
 from .bundles import FloatArray, SlotOutput
@@ -254,6 +255,7 @@ class SlotStage:
 
     def __init__(self, setup: Setup) -> None:
         self.setup = setup
+        self._formation_step = FastKernel(formation_step)
         self.layout = _layout(setup)
         layout, world, trail = self.layout, setup.world, setup.trail
         separation = setup.fish.radius + setup.keep
@@ -288,7 +290,7 @@ class SlotStage:
     def __call__(self, step: Step) -> None:
         if not self.setup.formation.followers:
             return
-        formation_step(
+        self._formation_step(
             self.trail,
             self.leader_breaks,
             self.follower_breaks,
