@@ -2,7 +2,7 @@
 
 Run by hand::
 
-    python benchmarks/bench_simulation.py [--repeats 3]
+    python benchmarks/bench_simulation.py [--repeats 3] [--schools 2 10 100 1000]
 
 A diamond school swims a straight 200 m leg in open water (safety layer on, gear-driven fish),
 with the l-psi controller and with the fuzzy one; then the paper's two-fish mission as
@@ -43,11 +43,14 @@ def school(n_fish: int, kind: str) -> Scenario:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--schools", type=int, nargs="+", default=[2, 10, 100], help="school sizes, in fish"
+    )
     args = parser.parse_args()
     print("| school | controller | steps | median time | fish-steps per second |")
     print("|---|---|---|---|---|")
     for kind in ["l-psi", "fuzzy"]:
-        for n_fish in [2, 10, 100]:
+        for n_fish in args.schools:
             scenario = school(n_fish, kind)
             tour = plan_from_waypoints(scenario, np.array([[0.0, 0.0], [200.0, 0.0]]))
             simulate(scenario, tour)  # warm-up

@@ -98,3 +98,18 @@ def test_interpolate_few_breakpoints(n: int) -> None:
     fp = np.arange(n, dtype=float) ** 2
     for x in (-0.5, 0.0, 0.3, 1.0, 1.5):
         assert interpolate(x, xp, fp) == np.interp(x, xp, fp)
+
+
+def test_fast_kernel_gives_the_kernels_results_through_its_entry_point() -> None:
+    from shoal.compiling import FastKernel
+
+    @numba.njit
+    def scaled_sum(values: np.ndarray, factor: float) -> float:
+        return float(values.sum() * factor)
+
+    fast = FastKernel(scaled_sum)
+    values = np.arange(5.0)
+    assert fast(values, 2.0) == 20.0  # first call: through the dispatcher, then bound
+    assert fast._entry is not None
+    for factor in (0.5, 3.0, -1.0):  # later calls: the entry point, same types
+        assert fast(values, factor) == scaled_sum(values, factor)

@@ -405,6 +405,10 @@ def _bound_neighbours(
             if abs(pose[j, axis] - pose[i, axis]) > window:
                 break
             a += direction
+            # too far apart across the axis already: the distance, no shorter, would say so
+            across = abs(pose[j, 1 - axis] - pose[i, 1 - axis])
+            if across - reach - brief[_REACH, j] > contact:
+                continue
             apart = math.hypot(pose[j, 0] - x, pose[j, 1] - y)
             if apart - reach - brief[_REACH, j] > contact:
                 continue
