@@ -18,12 +18,13 @@ References
    controller", Int. J. Man-Machine Studies 7(1), 1975.
 .. [2] MathWorks, Fuzzy Logic Toolbox, "Fuzzy Inference Process" and the FIS file format.
 
-The package: :mod:`~shoal.fuzzy.membership` (sets and variables), :mod:`~shoal.fuzzy.defuzzify`,
-:mod:`~shoal.fuzzy.inference` (the compiled kernels), :mod:`~shoal.fuzzy.system` (rules,
-systems, query tables) and :mod:`~shoal.fuzzy.fis` (MATLAB files).
+The package: :mod:`~shoal.fuzzy.membership` (sets and variables),
+:mod:`~shoal.fuzzy.defuzzification`, :mod:`~shoal.fuzzy.inference` (the compiled kernels),
+:mod:`~shoal.fuzzy.system` (rules, systems, query tables) and :mod:`~shoal.fuzzy.fis` (MATLAB
+files).
 """
 
-from .defuzzify import DEFUZZIFICATION_METHODS, defuzzify
+from .defuzzification import DEFUZZIFICATION_METHODS, defuzzify
 from .fis import read_fis, write_fis
 from .membership import FuzzyVariable, MembershipFunction
 from .system import MamdaniSystem, QueryTable, Rule

@@ -9,7 +9,7 @@ from typing import cast
 
 from ..errors import ScenarioError
 from ..io import write_text
-from .defuzzify import Defuzzification
+from .defuzzification import Defuzzification
 from .membership import SHAPES, FuzzyVariable, MembershipFunction, ShapeName
 from .system import AndMethod, MamdaniSystem, Rule
 

@@ -19,7 +19,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from .defuzzify import defuzzify_curve, defuzzify_range
+from .defuzzification import defuzzify_curve, defuzzify_range
 from .membership import membership
 
 __all__ = ["infer", "infer_parallel", "infer_range", "scalar_function"]
@@ -30,7 +30,7 @@ IntArray = NDArray[np.int64]
 _BISECTOR, _MEAN_OF_MAXIMA, _SMALLEST_OF_MAXIMA = 1, 2, 3
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _degrees(
     inputs: FloatArray,
     low: FloatArray,
@@ -49,7 +49,7 @@ def _degrees(
                     degrees[row, i, s] = membership(kinds[i, s], params[i, s], x)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _strengths(
     degrees: FloatArray,
     antecedents: IntArray,
@@ -92,7 +92,7 @@ def _strengths(
                     strength[row, c] = fire
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _aggregate_rows(
     strength: FloatArray,
     curves: FloatArray,
@@ -107,7 +107,9 @@ def _aggregate_rows(
     n_out, k = curves.shape
     curve = np.zeros(k)
     for row in range(strength.shape[0]):
-        low, high = k, -1  # the samples where the aggregated curve may be above zero
+        # the samples where the aggregated curve may be above zero (int64 from the start: a
+        # literal -1 would have numba compile defuzzify_range twice)
+        low, high = k, np.int64(-1)
         for c in range(n_out):
             level = strength[row, c]
             if level > 0.0:
@@ -119,12 +121,12 @@ def _aggregate_rows(
         if method == _BISECTOR:
             out[row] = defuzzify_curve(universe, curve, method)
         else:
-            out[row] = defuzzify_range(universe, curve, method, low, high)
+            out[row] = defuzzify_range(universe, curve, method, low, high)  # type: ignore[arg-type]
         for j in range(low, high + 1):  # zero again, for the next row
             curve[j] = 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _maxima_rows(
     strength: FloatArray,
     curves: FloatArray,

@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from ..compiling import FastKernel
 from ..errors import ScenarioError
-from .defuzzify import DEFUZZIFICATION_METHODS, Defuzzification
+from .defuzzification import DEFUZZIFICATION_METHODS, Defuzzification
 from .inference import infer, infer_parallel, scalar_function
 from .membership import SHAPES, FuzzyVariable
 

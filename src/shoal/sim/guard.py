@@ -286,7 +286,7 @@ _PLACE, _PRIORITY, _CLOSE = range(3)
 _CLEAR_OF, _CONTACT, _FARTHEST, _BRAKING = range(4)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _begin(
     school: School,
     commands: Commands,
@@ -396,7 +396,9 @@ def _bound_neighbours(
     contact, braking = limits[_CONTACT], limits[_BRAKING]
     x, y, reach = pose[i, 0], pose[i, 1], brief[_REACH, i]
     n = pose.shape[0]
-    margin, threat, n_close = np.inf, -1, 0
+    # int64 from the start: a literal -1 or 0 here would have numba compile the callers' next
+    # kernel (_sampled_margin) a second time, for the literal types
+    margin, threat, n_close = np.inf, np.int64(-1), np.int64(0)
     window = reach + limits[_FARTHEST] + contact
     for direction in (-1, 1):
         a = ranks[_PLACE, i] + direction
@@ -427,10 +429,10 @@ def _bound_neighbours(
                 n_close += 1
             elif pair < margin:
                 margin, threat = pair, j
-    return margin, threat, n_close
+    return margin, threat, n_close  # type: ignore[return-value]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _sampled_margin(
     i: int,
     v: float,
@@ -513,7 +515,7 @@ def _sampled_margin(
     return margin, threat, left_here
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _way_out_from(
     i: int, threat: int, pose: FloatArray, world: ObstacleArrays, radius: float
 ) -> int:  # pragma: no cover - compiled
@@ -528,7 +530,7 @@ def _way_out_from(
     return _turn_towards(away_x, away_y, pose[i, 2])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _make_way(
     i: int,
     threat: int,
