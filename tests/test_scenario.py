@@ -285,3 +285,125 @@ def test_version_and_help():
         result = run_cli(command, "--help")
         assert result.returncode == 0
         assert "usage: shoal " + command in result.stdout
+
+
+# Sizes that would need more memory or time than a run can have, and values that mean nothing
+# physically: refused at load, in one line naming the key and the limit (issue 15).
+LIMITS = [
+    pytest.param(
+        MINIMAL + "[planner]\ncircle_segments = 1000000\n",
+        ["planner.circle_segments", "<= 1,024"],
+        id="circle-segments",
+    ),
+    pytest.param(
+        MINIMAL + "[planner.colony]\niterations = 10000000\n",
+        ["planner.colony.iterations", "<= 100,000"],
+        id="colony-iterations",
+    ),
+    pytest.param(
+        MINIMAL + "[planner.colony]\nants = 5000\niterations = 5000\n",
+        ["planner.colony.iterations", "25,000,000 ant walks", "at most 10,000,000"],
+        id="colony-walks",
+    ),
+    pytest.param(
+        MINIMAL + '[planner]\nlegs = "grid-aco"\n[planner.grid]\nresolution = 0.001\n',
+        ["planner.grid.resolution", "nodes", "at most 4,000,000"],
+        id="grid-nodes",
+    ),
+    pytest.param(
+        MINIMAL + "[formation]\nfollowers = 30000\n",
+        ["formation.followers", "<= 5,000"],
+        id="followers",
+    ),
+    pytest.param(
+        MINIMAL + "[controller]\nresolution = 10000000\n",
+        ["controller.resolution", "<= 10,001"],
+        id="fuzzy-resolution",
+    ),
+    pytest.param(
+        MINIMAL + "[simulation]\nmax_time = 1e9\n",
+        ["simulation.max_time", "GiB", "at most 2 GiB"],
+        id="record-memory",
+    ),
+    pytest.param(
+        MINIMAL + "[fish]\nspeed_gears = [0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0.3]\n",
+        ["simulation.leader_gear", "speed 0"],
+        id="cruise-gear-at-rest",
+    ),
+    pytest.param(
+        MINIMAL + "[fish]\nmax_speed = 1e308\n",
+        ["fish.max_speed", "<= 10"],
+        id="max-speed",
+    ),
+    pytest.param(
+        MINIMAL.replace("[0.0, 0.0, 10.0, 10.0]", "[-1e308, -1e308, 1e308, 1e308]"),
+        ["world.bounds", "at most 100000 m"],
+        id="bounds-huge",
+    ),
+    pytest.param(
+        MINIMAL.replace("center = [5.0, 5.0]", "center = [50.0, 50.0]"),
+        ["world.obstacles", "outside the world"],
+        id="obstacle-outside",
+    ),
+]
+
+
+@pytest.mark.parametrize(("text", "words"), LIMITS)
+def test_limits_are_checked_at_load_in_one_line(write_scenario, tmp_path, text, words):
+    path = write_scenario(text)
+    out = tmp_path / "out"
+    result = run_cli("plan", str(path), "--out", str(out))
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in result.stderr, result.stderr
+    for word in words:
+        assert word in lines[0], lines[0]
+    assert not out.exists()  # refused before anything was written
+
+
+def test_a_long_derived_run_is_refused_before_allocating(write_scenario):
+    """max_time is not given: the run's length follows from the path; a school too big for it
+    is refused when the simulation is set up, naming simulation.max_time."""
+    from shoal import plan
+    from shoal.sim import Simulation
+
+    scenario = load_scenario(
+        write_scenario(
+            MINIMAL.replace("[0.0, 0.0, 10.0, 10.0]", "[0.0, 0.0, 60000.0, 10.0]")
+            .replace("[[9.0, 9.0], [1.0, 9.0]]", "[[59000.0, 5.0]]")
+            .replace('{ shape = "circle", center = [5.0, 5.0], radius = 1.0 }', "")
+            + "[formation]\nfollowers = 200\n[planner]\nclearance = 0.5\n"
+        )
+    )
+    with pytest.raises(ScenarioError, match=r"simulation\.max_time: .* GiB"):
+        Simulation(scenario, plan(scenario))
+
+
+OUTPUTS = [
+    pytest.param(lambda tmp: tmp / "a-file", "it is not a folder", id="a-file"),
+    pytest.param(lambda tmp: Path("/dev/null"), "it is not a folder", id="dev-null"),
+    pytest.param(lambda tmp: Path("/proc/shoal-out"), "cannot write results there", id="proc"),
+]
+
+
+@pytest.mark.parametrize("command", ["plan", "run", "paper"])
+@pytest.mark.parametrize(("where", "reason"), OUTPUTS)
+def test_an_output_folder_that_cannot_be_written_is_one_line_before_any_work(
+    tmp_path, command, where, reason
+):
+    (tmp_path / "a-file").write_text("kept\n")
+    out = where(tmp_path)
+    scenario = [] if command == "paper" else [str(EXAMPLES / "open_water.toml")]
+    result = run_cli(command, *scenario, "--out", str(out))
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert lines[-1].startswith("shoal: error: ") and reason in lines[-1], result.stderr
+    assert "Traceback" not in result.stderr and result.stdout == ""  # no work was done
+    assert (tmp_path / "a-file").read_text() == "kept\n"
+
+
+def test_a_folder_in_place_of_a_result_file_is_one_line(tmp_path):
+    (tmp_path / "plan.json").mkdir()
+    result = run_cli("plan", str(EXAMPLES / "open_water.toml"), "--out", str(tmp_path))
+    assert result.returncode == 2
+    assert "plan.json: cannot write it: a folder of that name is there" in result.stderr

@@ -14,7 +14,7 @@ from pathlib import Path
 from . import __version__
 from .compiling import notify_compiling
 from .errors import ShoalError
-from .io import write_json
+from .io import prepare_output, write_json
 from .metrics import Metrics
 from .planning import Plan, plan
 from .scenario import Scenario, leader_clearance, load_scenario
@@ -82,6 +82,7 @@ def describe_plan(scenario: Scenario, tour: Plan) -> str:
 
 def _plan(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
+    prepare_output(args.out, ("plan.json",))
     tour = plan(scenario)
     target = args.out / "plan.json"
     write_json(target, tour.to_dict())
@@ -132,10 +133,11 @@ def describe_run(scenario: Scenario, metrics: Metrics) -> str:
 
 def _run(args: argparse.Namespace) -> int:
     from .metrics import evaluate
-    from .results import write_run
+    from .results import RUN_FILES, write_run
     from .sim import simulate
 
     scenario = load_scenario(args.scenario)
+    prepare_output(args.out, RUN_FILES)
     tour = plan(scenario)
     print(describe_plan(scenario, tour))
     result = simulate(scenario, tour, progress=_Progress("simulating"))
@@ -161,6 +163,7 @@ def _paper(args: argparse.Namespace) -> int:
     from .paper import run_paper
 
     out = args.out if args.out is not None else _fresh_folder("shoal-paper")
+    prepare_output(out, ("report.md", "result.json", "formation.gif"))
     talk = (
         (lambda message: print(f"  {message} ...", file=sys.stderr))
         if sys.stderr.isatty()
@@ -258,6 +261,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ShoalError as error:
         print(f"shoal: error: {error}", file=sys.stderr)
         return error.exit_code
+    except OSError as error:  # a file shoal reads or writes, not caught closer to it
+        where = f"{error.filename}: " if error.filename else ""
+        print(f"shoal: error: {where}{error.strerror or error}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("shoal: interrupted", file=sys.stderr)
         return 130

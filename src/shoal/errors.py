@@ -6,7 +6,7 @@ command line can print it as it is, without a traceback.
 
 from __future__ import annotations
 
-__all__ = ["InfeasibleMissionError", "ScenarioError", "ShoalError"]
+__all__ = ["InfeasibleMissionError", "OutputError", "ScenarioError", "ShoalError"]
 
 
 class ShoalError(Exception):
@@ -25,3 +25,10 @@ class InfeasibleMissionError(ShoalError):
     """The scenario is well formed but the mission cannot be done (a target no path reaches)."""
 
     exit_code = 1
+
+
+class OutputError(ShoalError, OSError):
+    """Results cannot be written where they were asked for (not a folder, no permission, a
+    read-only or full file system)."""
+
+    exit_code = 2

@@ -11,7 +11,9 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["atomic_path", "write_json", "write_text"]
+from .errors import OutputError
+
+__all__ = ["atomic_path", "prepare_output", "write_json", "write_text"]
 
 
 @contextmanager
@@ -64,3 +66,30 @@ _NUMBER_LIST = re.compile(r"\[\s*((?:-?[0-9.eE+-]+|null)(?:,\s*(?:-?[0-9.eE+-]+|
 def _compact_number_lists(text: str) -> str:
     """Put each innermost list of numbers on one line: ``[x, y]`` rather than four lines."""
     return _NUMBER_LIST.sub(lambda m: "[" + ", ".join(re.split(r",\s*", m.group(1))) + "]", text)
+
+
+def prepare_output(folder: str | os.PathLike[str], files: tuple[str, ...] = ()) -> Path:
+    """Make sure results can be written into ``folder`` before any work is done: create it if
+    needed, try writing a file in it, and check that none of ``files`` is there as a folder.
+
+    Raises
+    ------
+    OutputError
+        One line with the path and the reason (it is a file, permission denied, read-only file
+        system, ...).
+    """
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(f"{folder}: cannot write results there: it is not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        handle, probe = tempfile.mkstemp(prefix=".shoal-probe.", dir=folder)
+        os.close(handle)
+        os.unlink(probe)
+    except OSError as error:
+        reason = error.strerror or type(error).__name__
+        raise OutputError(f"{folder}: cannot write results there: {reason}") from None
+    for name in files:
+        if (folder / name).is_dir():
+            raise OutputError(f"{folder / name}: cannot write it: a folder of that name is there")
+    return folder

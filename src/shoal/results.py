@@ -16,7 +16,17 @@ from .plotting import Animation
 from .scenario import Scenario
 from .sim import SimulationResult
 
-__all__ = ["result_dict", "save_animation", "save_figure", "write_run", "write_trajectory"]
+#: The files ``shoal run`` writes into its folder.
+RUN_FILES = ("result.json", "trajectory.csv", "trajectory.png", "errors.png", "gears.png")
+
+__all__ = [
+    "RUN_FILES",
+    "result_dict",
+    "save_animation",
+    "save_figure",
+    "write_run",
+    "write_trajectory",
+]
 
 TRAJECTORY_COLUMNS = (
     "t",

@@ -84,11 +84,27 @@ __all__ = [
     "fish_params",
     "leader_clearance",
     "load_scenario",
+    "record_bytes",
     "safety_margin",
     "scenario_from_dict",
     "scenario_to_dict",
     "school_formation",
 ]
+
+# Limits on what a scenario may ask for, checked at load before any work: beyond them a run
+# would need more memory or time than it can have, or would mean nothing physically.
+MAX_CIRCLE_SEGMENTS = 1024
+MAX_ANTS = 10_000
+MAX_ITERATIONS = 100_000
+MAX_ANT_WALKS = 10_000_000  # ants x iterations, for one colony
+MAX_GRID_NODES = 4_000_000
+MAX_FOLLOWERS = 5_000
+MAX_FUZZY_RESOLUTION = 10_001
+MAX_RECORD_BYTES = 2 * 1024**3  # the simulation's record of a run
+RECORD_BYTES_PER_FISH_STEP = 96  # poses, speeds, gears, slots: 12 numbers of 8 bytes
+MAX_WORLD_METRES = 100_000.0  # the water's width and height
+MAX_SPEED_METRES = 10.0  # per second: any robotic fish is far slower
+MAX_TURN_RATE = 100.0  # rad/s
 
 
 def safety_margin(scenario: Scenario) -> float:
@@ -201,7 +217,14 @@ class _Table:
             self.fail(f"must be <= {maximum:g}, got {value:g}", name)
         return value
 
-    def integer(self, name: str, default: int | None = None, *, minimum: int | None = None) -> int:
+    def integer(
+        self,
+        name: str,
+        default: int | None = None,
+        *,
+        minimum: int | None = None,
+        maximum: int | None = None,
+    ) -> int:
         if default is not None and name not in self.data:
             self.used.add(name)
             return default
@@ -210,11 +233,15 @@ class _Table:
             self.fail(f"must be an integer, got {_describe(value)}", name)
         if minimum is not None and value < minimum:
             self.fail(f"must be >= {minimum}, got {value}", name)
+        if maximum is not None and value > maximum:
+            self.fail(f"must be <= {maximum:,}, got {value:,}", name)
         return value
 
-    def optional_integer(self, name: str, *, minimum: int) -> int | None:
+    def optional_integer(
+        self, name: str, *, minimum: int, maximum: int | None = None
+    ) -> int | None:
         self.used.add(name)
-        return self.integer(name, minimum=minimum) if self.has(name) else None
+        return self.integer(name, minimum=minimum, maximum=maximum) if self.has(name) else None
 
     def optional_number(self, name: str, *, above: float) -> float | None:
         self.used.add(name)
@@ -343,6 +370,13 @@ def _read_world(table: _Table) -> World:
     if ymin >= ymax:
         table.fail(f"ymin ({ymin:g}) must be less than ymax ({ymax:g})", "bounds")
     unit = cast(LengthUnit, table.choice("unit", tuple(METRES_PER_UNIT), default="m"))
+    largest = MAX_WORLD_METRES / METRES_PER_UNIT[unit]
+    if max(xmax - xmin, ymax - ymin) > largest:
+        table.fail(
+            f"the water is {xmax - xmin:g} x {ymax - ymin:g} {unit}; at most {largest:g} {unit} "
+            "either way",
+            "bounds",
+        )
     obstacles_value = table.data.get("obstacles", [])
     table.used.add("obstacles")
     if not isinstance(obstacles_value, list):
@@ -351,8 +385,21 @@ def _read_world(table: _Table) -> World:
         _read_obstacle(_Table(item, f"{table.key('obstacles')}[{i}]", table.source))
         for i, item in enumerate(obstacles_value)
     )
+    for i, obstacle in enumerate(obstacles):
+        ox0, oy0, ox1, oy1 = _obstacle_box(obstacle)
+        if ox1 < xmin or ox0 > xmax or oy1 < ymin or oy0 > ymax:
+            table.fail(f"obstacle [{i}] lies wholly outside the world bounds", "obstacles")
     table.finish()
     return World(bounds=(xmin, ymin, xmax, ymax), unit=unit, obstacles=obstacles)
+
+
+def _obstacle_box(obstacle: Obstacle) -> tuple[float, float, float, float]:
+    """The obstacle's bounding box (xmin, ymin, xmax, ymax)."""
+    if isinstance(obstacle, Circle):
+        (x, y), r = obstacle.center, obstacle.radius
+        return x - r, y - r, x + r, y + r
+    xs, ys = zip(*obstacle.vertices, strict=True)
+    return min(xs), min(ys), max(xs), max(ys)
 
 
 def _read_mission(table: _Table) -> Mission:
@@ -372,7 +419,9 @@ def _read_mission(table: _Table) -> Mission:
 def _read_ant_parameters(table: _Table, default: ColonySettings | GridSettings) -> dict[str, Any]:
     """The keys both colonies share: NC_max, alpha, beta, rho and Q (paper eq. 1-2)."""
     return {
-        "iterations": table.integer("iterations", default.iterations, minimum=1),
+        "iterations": table.integer(
+            "iterations", default.iterations, minimum=1, maximum=MAX_ITERATIONS
+        ),
         "pheromone_weight": table.number("pheromone_weight", default.pheromone_weight, minimum=0.0),
         "heuristic_weight": table.number("heuristic_weight", default.heuristic_weight, minimum=0.0),
         "evaporation_rate": table.number(
@@ -385,12 +434,13 @@ def _read_ant_parameters(table: _Table, default: ColonySettings | GridSettings) 
 def _read_colony(table: _Table) -> ColonySettings:
     default = ColonySettings()
     colony = ColonySettings(
-        ants=table.optional_integer("ants", minimum=1),
+        ants=table.optional_integer("ants", minimum=1, maximum=MAX_ANTS),
         local_search=cast(
             LocalSearch, table.choice("local_search", get_args(LocalSearch), default.local_search)
         ),
         **_read_ant_parameters(table, default),
     )
+    _check_walks(table, colony.ants, colony.iterations)
     table.finish()
     return colony
 
@@ -399,12 +449,23 @@ def _read_grid(table: _Table) -> GridSettings:
     default = GridSettings()
     grid = GridSettings(
         resolution=table.optional_number("resolution", above=0.0),
-        ants=table.integer("ants", default.ants, minimum=1),
+        ants=table.integer("ants", default.ants, minimum=1, maximum=MAX_ANTS),
         rule=cast(GridRule, table.choice("rule", get_args(GridRule), default.rule)),
         **_read_ant_parameters(table, default),
     )
+    _check_walks(table, grid.ants, grid.iterations)
     table.finish()
     return grid
+
+
+def _check_walks(table: _Table, ants: int | None, iterations: int) -> None:
+    """A colony may send out at most ``MAX_ANT_WALKS`` ants in all."""
+    if ants is not None and ants * iterations > MAX_ANT_WALKS:
+        table.fail(
+            f"{ants:,} ants x {iterations:,} iterations is {ants * iterations:,} ant walks; at "
+            f"most {MAX_ANT_WALKS:,}",
+            "iterations",
+        )
 
 
 def _read_planner(table: _Table) -> PlannerSettings:
@@ -413,12 +474,20 @@ def _read_planner(table: _Table) -> PlannerSettings:
         clearance=table.number("clearance", default.clearance, minimum=0.0),
         legs=cast(LegMethod, table.choice("legs", get_args(LegMethod), default.legs)),
         order=cast(OrderMethod, table.choice("order", get_args(OrderMethod), default.order)),
-        circle_segments=table.integer("circle_segments", default.circle_segments, minimum=4),
+        circle_segments=table.integer(
+            "circle_segments", default.circle_segments, minimum=4, maximum=MAX_CIRCLE_SEGMENTS
+        ),
         colony=_read_colony(table.table("colony")),
         grid=_read_grid(table.table("grid")),
     )
     table.finish()
     return planner
+
+
+def _optional_limited(table: _Table, name: str, maximum: float) -> float | None:
+    """An optional number above 0 and at most ``maximum``."""
+    table.used.add(name)
+    return table.number(name, above=0.0, maximum=maximum) if table.has(name) else None
 
 
 def _read_fish(table: _Table, metres_per_unit: float) -> FishSettings:
@@ -427,8 +496,8 @@ def _read_fish(table: _Table, metres_per_unit: float) -> FishSettings:
         preset=cast(Literal["pku"], table.choice("preset", ("pku",), default.preset)),
         length=table.optional_number("length", above=0.0),
         radius=table.optional_number("radius", above=0.0),
-        max_speed=table.optional_number("max_speed", above=0.0),
-        max_turn_rate=table.optional_number("max_turn_rate", above=0.0),
+        max_speed=_optional_limited(table, "max_speed", MAX_SPEED_METRES / metres_per_unit),
+        max_turn_rate=_optional_limited(table, "max_turn_rate", MAX_TURN_RATE),
         speed_time_constant=_optional_nonnegative(table, "speed_time_constant"),
         turn_time_constant=_optional_nonnegative(table, "turn_time_constant"),
         control_offset=table.optional_number("control_offset", above=0.0),
@@ -495,7 +564,7 @@ def _read_formation(table: _Table) -> FormationSettings:
         shape=shape,
         followers=len(slots)
         if shape == "custom"
-        else table.integer("followers", default.followers, minimum=0),
+        else table.integer("followers", default.followers, minimum=0, maximum=MAX_FOLLOWERS),
         spacing=table.optional_number("spacing", above=0.0),
         angle=table.number("angle", default.angle, above=0.0, maximum=90.0),
         slots=slots,
@@ -517,7 +586,9 @@ def _read_controller(table: _Table) -> ControllerSettings:
             DefuzzificationName,
             table.choice("defuzzification", get_args(DefuzzificationName), default.defuzzification),
         ),
-        resolution=table.integer("resolution", default.resolution, minimum=11),
+        resolution=table.integer(
+            "resolution", default.resolution, minimum=11, maximum=MAX_FUZZY_RESOLUTION
+        ),
     )
     table.finish()
     return controller
@@ -538,6 +609,46 @@ def _read_simulation(table: _Table) -> SimulationSettings:
         table.fail(f"must be a speed gear 1..15, got {simulation.leader_gear}", "leader_gear")
     table.finish()
     return simulation
+
+
+def record_bytes(scenario: Scenario, max_time: float) -> int:
+    """What the simulation's record of a run of ``max_time`` seconds takes, in bytes."""
+    steps = math.ceil(max_time / scenario.simulation.dt) + 1
+    return steps * (scenario.formation.followers + 1) * RECORD_BYTES_PER_FISH_STEP
+
+
+def _check_costs(scenario: Scenario, root: _Table) -> None:
+    """What follows from several tables: a leader that moves, and a grid and a record of the
+    run that fit in memory."""
+    simulation, planner = scenario.simulation, scenario.planner
+    cruise = fish_model(scenario).speed_gears[simulation.leader_gear]
+    if cruise <= 0.0:
+        root.fail(
+            f"the leader's gear {simulation.leader_gear} has speed {cruise:g} in fish.speed_gears;"
+            " choose a gear with a speed above 0",
+            "simulation.leader_gear",
+        )
+    if planner.legs.startswith("grid"):
+        xmin, ymin, xmax, ymax = scenario.world.bounds
+        spacing = planner.grid.resolution or max(xmax - xmin, ymax - ymin) / 100.0
+        nodes = (math.floor((xmax - xmin) / spacing) + 1) * (
+            math.floor((ymax - ymin) / spacing) + 1
+        )
+        if nodes > MAX_GRID_NODES:
+            root.fail(
+                f"a grid of {spacing:g} {scenario.world.unit} has {nodes:,} nodes on this map; at"
+                f" most {MAX_GRID_NODES:,}",
+                "planner.grid.resolution",
+            )
+    if simulation.max_time is not None:
+        needed = record_bytes(scenario, simulation.max_time)
+        if needed > MAX_RECORD_BYTES:
+            root.fail(
+                f"{simulation.max_time:g} s in steps of {simulation.dt:g} s with "
+                f"{scenario.formation.followers + 1} fish needs {needed / 1024**3:.1f} GiB of "
+                f"record; at most {MAX_RECORD_BYTES / 1024**3:g} GiB",
+                "simulation.max_time",
+            )
 
 
 def _check_points(scenario: Scenario, table: _Table) -> None:
@@ -614,6 +725,7 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
         source=source,
     )
     root.finish()
+    _check_costs(scenario, root)
     _check_points(scenario, root)
     check_formation(
         school_formation(scenario), fish_model(scenario).radius, safety_margin(scenario), source
