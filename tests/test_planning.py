@@ -336,3 +336,37 @@ def test_plan_on_bad_input_exits_2(write_scenario, tmp_path):
     assert result.returncode == 2
     assert "mission.colour: unknown key" in result.stderr
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    ("targets", "optimum"),
+    [
+        (((1.0, 1.0),), 0.0),  # the only target is the start
+        (((1.0, 1.0), (9.0, 1.0), (9.0, 1.0)), 16.0),  # one at the start, two on one spot
+    ],
+)
+@pytest.mark.parametrize("legs", ["visibility", "grid-astar"])
+def test_degenerate_tours_have_their_true_optimum_and_warn_nothing(targets, optimum, legs):
+    """Coincident points are joined in the leg graphs by a tiny weight, which is no length:
+    the optimum is the true one (0 for a tour that never leaves the start, gap 0), and no
+    numpy warning (overflow of a huge visibility) is raised on the way."""
+    scenario = Scenario(
+        world=World(bounds=(0.0, 0.0, 10.0, 10.0)),
+        mission=Mission(start=(1.0, 1.0), targets=targets),
+        planner=PlannerSettings(legs=legs),
+    )
+    with np.errstate(all="raise"):
+        tour = plan(scenario)
+    assert tour.optimum == pytest.approx(optimum, abs=1e-9)
+    assert tour.length == pytest.approx(optimum, rel=0.02, abs=1e-9)
+    assert tour.gap_percent is not None and 0.0 <= tour.gap_percent < 2.0
+
+
+def test_a_target_on_the_start_plans_without_a_word_on_stderr(write_scenario, tmp_path):
+    path = write_scenario(
+        "[world]\nbounds = [0.0, 0.0, 10.0, 10.0]\n[mission]\nstart = [1.0, 1.0]\n"
+        "targets = [[1.0, 1.0], [9.0, 9.0], [9.0, 9.0]]\n"
+    )
+    result = run_cli("plan", str(path), "--out", str(tmp_path / "out"))
+    assert result.returncode == 0 and result.stderr == "", result.stderr
+    assert "gap 0.00%" in result.stdout and "e-300" not in result.stdout

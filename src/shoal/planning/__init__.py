@@ -136,8 +136,10 @@ class Plan:
     @property
     def gap_percent(self) -> float | None:
         """How far ``length`` is above the exact optimum, in percent (None if not computed)."""
-        if self.optimum is None or self.optimum <= 0:
+        if self.optimum is None:
             return None
+        if self.optimum <= 0.0:  # every point in one place: any tour is as short
+            return 0.0
         gap = 100.0 * (self.length / self.optimum - 1.0)
         return 0.0 if abs(gap) < 1e-9 else gap  # the same tour summed in another order
 

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from ..config import GridSettings
 from ..geometry import FreeSpace
-from .legs import Legs, graph_legs
+from .legs import JOINED, Legs, graph_legs
 
 __all__ = ["Grid", "GridWalk", "build_grid", "grid_aco_legs", "grid_astar_legs", "smooth_path"]
 
@@ -93,7 +93,7 @@ def build_grid(free: FreeSpace, points: FloatArray, spacing: float) -> Grid:
     c = np.concatenate(cols)
     visible = free.segments_free(nodes[r], nodes[c])
     r, c = r[visible], c[visible]
-    w = np.maximum(np.hypot(*(nodes[r] - nodes[c]).T), 1e-300)
+    w = np.maximum(np.hypot(*(nodes[r] - nodes[c]).T), JOINED)
     # CSR, both directions
     both_r = np.concatenate([r, c])
     both_c = np.concatenate([c, r])

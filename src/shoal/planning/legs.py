@@ -23,6 +23,9 @@ from ..geometry import FreeSpace
 
 __all__ = ["Legs", "graph_legs", "visibility_legs"]
 
+#: The weight of an edge between coincident nodes (sparse graphs drop zero weights).
+JOINED = 1e-300
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
@@ -122,6 +125,9 @@ def graph_legs(
     )
     lengths = np.ascontiguousarray(distances[:, :n_points])
     lengths = np.minimum(lengths, lengths.T)  # symmetric up to rounding
+    # coincident nodes are joined by edges of weight JOINED (a zero would read as no edge):
+    # a path of them, n at most, is no length at all
+    lengths[lengths <= n * JOINED] = 0.0
 
     def path(i: int, j: int) -> FloatArray:
         if not np.isfinite(lengths[i, j]):
@@ -152,5 +158,5 @@ def visibility_legs(free: FreeSpace, points: FloatArray) -> Legs:
     rows, cols = rows[visible], cols[visible]
     weights = np.hypot(*(nodes[rows] - nodes[cols]).T)
     # A zero weight would read as "no edge" in a sparse matrix: keep coincident nodes joined.
-    weights = np.maximum(weights, 1e-300)
+    weights = np.maximum(weights, JOINED)
     return graph_legs(nodes, rows, cols, weights, len(points))
