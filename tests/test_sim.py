@@ -10,6 +10,7 @@ import pytest
 
 import shoal
 from conftest import EXAMPLES, REPO
+from shoal.errors import ScenarioError
 from shoal.fish import pku_fish, step
 from shoal.scenario import FishSettings, FormationSettings, Mission, Scenario, World, fish_model
 from shoal.sim.state import RECORD_FIELDS
@@ -193,3 +194,30 @@ def test_fish_model_is_the_preset_for_this_test_module():
     # the lone-fish tests above rely on the default PKU fish: top gear 0.3 m/s, full rudder
     fish = pku_fish(1.0)
     assert fish.speed_gears[15] == pytest.approx(0.3) and fish.turn_gears[0] == pytest.approx(0.75)
+
+
+def test_a_wide_formation_in_narrow_water_starts_in_clear_water() -> None:
+    """A line whose spacing puts its slots outside the walls at the start (issue 15): the
+    followers wait in clear water instead, and the run touches nothing."""
+    scenario = Scenario(
+        world=World(bounds=(0.0, 0.0, 20.0, 10.0)),
+        mission=Mission(start=(2.0, 5.0), targets=((18.0, 5.0),)),
+        formation=FormationSettings(shape="line", followers=4, spacing=5.0),
+    )
+    simulation = shoal.Simulation(scenario, shoal.plan(scenario))
+    start = simulation.state.poses
+    gaps = simulation.setup.world.gaps(start[:, :2])[0]
+    assert np.all(gaps >= fish_model(scenario).radius)  # every fish in the water, clear
+    result = simulation.run()
+    assert result.status == "completed" and not result.collisions
+
+
+def test_a_school_with_no_room_at_the_start_is_refused_before_any_step(tmp_path) -> None:
+    scenario = Scenario(
+        world=World(bounds=(0.0, 0.0, 3.0, 3.0)),
+        mission=Mission(start=(1.5, 1.5), targets=((2.5, 2.5),)),
+        formation=FormationSettings(shape="line", followers=200),
+        source="cramped.toml",
+    )
+    with pytest.raises(ScenarioError, match=r"^cramped\.toml: formation: follower \d+ has no "):
+        shoal.Simulation(scenario, shoal.plan(scenario))

@@ -7,7 +7,9 @@ import math
 
 import numpy as np
 import shapely
+from numpy.typing import NDArray
 
+from ..errors import ScenarioError
 from ..fish import FishParams
 from ..formation import Formation
 from .bundles import FloatArray, IntArray
@@ -46,8 +48,38 @@ def parking(
 ) -> FloatArray:
     """Where each follower waits at the start: its first slot if that water is clear, else the
     nearest clear point of a lattice around the start that keeps off the path and off the
-    fish already placed (followers placed in their order in the school)."""
-    separation = max(2 * fish.radius + 2 * (keep - fish.radius), spacing)
+    fish already placed (followers placed in their order in the school).
+
+    The lattice is spaced by the formation's ``spacing``; where that leaves a follower without
+    a place (a wide formation in narrow water), by the least separation of two fish. A school
+    that still cannot be placed is refused before any step
+    (:class:`~shoal.errors.ScenarioError`)."""
+    least = 2 * fish.radius + 2 * (keep - fish.radius)
+    out, placed = _place(trail, slots, rank, world, keep, max(least, spacing))
+    if not placed.all() and spacing > least:
+        out, placed = _place(trail, slots, rank, world, keep, least)
+    if not placed.all():
+        k = int(np.flatnonzero(~placed)[0])
+        x, y = slots[k]
+        raise ScenarioError(
+            f"formation: follower {k + 1} has no place to wait at the start: its slot ({x:g}, "
+            f"{y:g}) is not clear water or is taken, and no clear water near the start keeps "
+            f"{least:g} from the path and the followers placed before it (fewer followers, a "
+            "smaller spacing or more room around the start)"
+        )
+    return out
+
+
+def _place(
+    trail: Trail,
+    slots: FloatArray,
+    rank: IntArray,
+    world: ObstacleArrays,
+    keep: float,
+    separation: float,
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """:func:`parking` on a lattice spaced by ``separation``: the places, and which
+    followers got one (a clear slot, or a clear lattice point)."""
     reach = separation * (4 + 2 * math.sqrt(len(slots)))
     enough = separation * (1.0 - 1e-9)  # a slot exactly ``spacing`` from another is fine
     ticks = np.arange(-reach, reach + 1e-9, separation)
@@ -65,12 +97,15 @@ def parking(
     to_candidates = np.hypot(*(candidates - trail.points[0]).T)
     to_slots = np.hypot(*(slots - trail.points[0]).T)
     out = slots.copy()
+    placed = np.ones(len(slots), dtype=bool)
     for k in np.argsort(rank[1:], kind="stable"):
         if not (slot_clear[k] and to_slots[k] >= enough):
             free = to_candidates >= enough
             if free.any():
                 pool = np.flatnonzero(free)
                 out[k] = candidates[pool[np.argmin(np.hypot(*(candidates[pool] - slots[k]).T))]]
+            else:
+                placed[k] = False
         to_candidates = np.minimum(to_candidates, np.hypot(*(candidates - out[k]).T))
         to_slots = np.minimum(to_slots, np.hypot(*(slots - out[k]).T))
-    return out
+    return out, placed

@@ -16,6 +16,7 @@ import numba
 import numpy as np
 
 from ..compiling import FastKernel
+from ..errors import ScenarioError
 from ..fish import wrap
 from .arrays import interpolate
 from .bundles import FloatArray, SlotOutput
@@ -269,9 +270,18 @@ class SlotStage:
             first = slot_output(setup.formation.followers)
             frame = math.atan2(-trail.back[1], -trail.back[0])
             school_slots(trail, world, layout, 0.0, frame, False, first)
-            layout.parking[:] = parking(
-                trail, first.slot.copy(), setup.rank, setup.fish, world, setup.keep, layout.spacing
-            )
+            try:
+                layout.parking[:] = parking(
+                    trail,
+                    first.slot.copy(),
+                    setup.rank,
+                    setup.fish,
+                    world,
+                    setup.keep,
+                    layout.spacing,
+                )
+            except ScenarioError as error:  # name the file, before any step
+                raise ScenarioError(f"{setup.scenario.source}: {error}") from None
         self.reset(setup)
 
     @property
