@@ -10,6 +10,7 @@ import pytest
 import skfuzzy
 
 from shoal.controllers.fuzzy import paper_direction_system, paper_speed_system
+from shoal.errors import ScenarioError
 from shoal.fuzzy import (
     FuzzyVariable,
     MamdaniSystem,
@@ -251,3 +252,93 @@ def test_paper_systems_equal_the_definition(method):
         x = low + (high - low) * np.random.default_rng(3).uniform(-0.1, 1.1, (300, 2))
         x[:40] = np.round(x[:40])  # on the sets' corners
         np.testing.assert_allclose(system.evaluate(x), _reference_inference(system, x), atol=1e-12)
+
+
+def _paper_fis(tmp_path):
+    path = tmp_path / "speed.fis"
+    write_fis(paper_speed_system("centroid", 101), path)
+    return path.read_text()
+
+
+BAD_FIS = [
+    pytest.param(
+        lambda t: t.replace("NumInputs=2", "NumInputs=two"),
+        "[System] NumInputs",
+        id="num-inputs-word",
+    ),
+    pytest.param(
+        lambda t: t.replace("NumInputs=2", "NumInputs=0"), "[System] NumInputs", id="no-inputs"
+    ),
+    pytest.param(
+        lambda t: t.replace("(1) : 1", "(1.2.3) : 1", 1), "[Rules] weight", id="weight-two-dots"
+    ),
+    pytest.param(lambda t: t.replace("(1) : 1", "(-0.5) : 1", 1), "[Rules]", id="weight-negative"),
+    pytest.param(
+        lambda t: t.replace("(1) : 1", "(1e400) : 1", 1), "[Rules] weight", id="weight-infinite"
+    ),
+    pytest.param(lambda t: t.replace("(1) : 1", "(1) : 2", 1), "[Rules]", id="or-rule"),
+    pytest.param(
+        lambda t: t.replace("Range=[1 15]", "Range=[-inf inf]"),
+        "[Output1] Range",
+        id="range-infinite",
+    ),
+    pytest.param(
+        lambda t: t.replace("Range=[1 15]", "Range=[15]"), "[Output1] Range", id="range-one-number"
+    ),
+    pytest.param(
+        lambda t: t.replace("Range=[1 15]", "Range=[15 1]"), "[Output1]", id="range-decreasing"
+    ),
+    pytest.param(
+        lambda t: t.replace(":'trimf',[1 1 4.5]", ":'trimf',[nan 1 4.5]"),
+        "[Output1] MF1",
+        id="nan-parameter",
+    ),
+    pytest.param(
+        lambda t: t.replace(":'trimf',[1 1 4.5]", ":'trimf',[1 4.5]"),
+        "[Output1]",
+        id="too-few-parameters",
+    ),
+    pytest.param(
+        lambda t: t.replace(":'trimf',[1 1 4.5]", ":'bellmf',[1 1 4.5]"),
+        "[Output1] MF1",
+        id="unknown-shape",
+    ),
+    pytest.param(
+        lambda t: t.replace("NumMFs=5", "NumMFs=6", 1), "[Input1] lacks MF6", id="missing-set"
+    ),
+    pytest.param(
+        lambda t: t.replace("NumMFs=5", "NumMFs=many", 1), "[Input1] NumMFs", id="num-sets-word"
+    ),
+    pytest.param(lambda t: "junk\n" + t, "line 1", id="text-before-sections"),
+]
+
+
+@pytest.mark.parametrize(("mutate", "where"), BAD_FIS)
+def test_malformed_fis_files_give_one_line_naming_the_file_and_section_once(
+    tmp_path, mutate, where
+):
+    path = tmp_path / "bad.fis"
+    text = mutate(_paper_fis(tmp_path))
+    path.write_text(text)
+    with pytest.raises(ScenarioError) as caught:
+        read_fis(path)
+    message = str(caught.value)
+    assert "\n" not in message and message.startswith(f"{path}: "), message
+    assert message.count(str(path)) == 1 and where in message, message
+
+
+def test_a_fis_file_that_is_not_utf8_is_one_line(tmp_path):
+    path = tmp_path / "latin.fis"
+    path.write_bytes(_paper_fis(tmp_path).replace("speed", "vitesse\xe9").encode("latin-1"))
+    with pytest.raises(ScenarioError, match=r"latin\.fis: the file is not UTF-8 text"):
+        read_fis(path)
+
+
+def test_a_fis_file_with_a_byte_order_mark_reads(tmp_path):
+    path = tmp_path / "bom.fis"
+    path.write_text("\ufeff" + _paper_fis(tmp_path), encoding="utf-8")
+    system = read_fis(path)
+    assert (
+        system.evaluate([[0.0, 0.0]])[0]
+        == paper_speed_system("centroid", 101).evaluate([[0.0, 0.0]])[0]
+    )

@@ -64,6 +64,11 @@ class MembershipFunction:
                 f"membership function {self.name!r}: {self.shape} takes "
                 f"{_PARAMETER_COUNT[self.shape]} parameters, got {len(self.params)}"
             )
+        if not all(math.isfinite(p) for p in self.params):
+            raise ScenarioError(
+                f"membership function {self.name!r}: parameters must be finite, got "
+                f"{list(self.params)}"
+            )
         if self.shape == "gaussmf":
             if self.params[0] <= 0:
                 raise ScenarioError(f"membership function {self.name!r}: sigma must be > 0")
@@ -92,8 +97,12 @@ class FuzzyVariable:
     sets: tuple[MembershipFunction, ...]
 
     def __post_init__(self) -> None:
-        if not self.range[0] < self.range[1]:
-            raise ScenarioError(f"fuzzy variable {self.name!r}: range must increase")
+        low, high = self.range
+        if not (math.isfinite(low) and math.isfinite(high) and low < high):
+            raise ScenarioError(
+                f"fuzzy variable {self.name!r}: range must be finite and increase, got "
+                f"[{low:g}, {high:g}]"
+            )
         names = [s.name for s in self.sets]
         if len(set(names)) != len(names):
             raise ScenarioError(f"fuzzy variable {self.name!r}: set names repeat: {names}")

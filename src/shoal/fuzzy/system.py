@@ -19,6 +19,8 @@ from .membership import SHAPES, FuzzyVariable
 __all__ = ["AndMethod", "MamdaniSystem", "QueryTable", "Rule"]
 
 FloatArray = NDArray[np.float64]
+#: The most samples of an output universe (the scenario's limit on ``controller.resolution``).
+MAX_RESOLUTION = 10_001
 AndMethod = Literal["min", "prod"]
 
 
@@ -84,8 +86,11 @@ class MamdaniSystem:
             raise ScenarioError(
                 f"fuzzy system {self.name!r}: unknown defuzzification {self.defuzzification!r}"
             )
-        if self.resolution < 2:
-            raise ScenarioError(f"fuzzy system {self.name!r}: resolution must be >= 2")
+        if not 2 <= self.resolution <= MAX_RESOLUTION:
+            raise ScenarioError(
+                f"fuzzy system {self.name!r}: resolution must be 2..{MAX_RESOLUTION:,}, got "
+                f"{self.resolution:,}"
+            )
         for r, rule in enumerate(self.rules):
             if len(rule.antecedents) != len(self.inputs):
                 raise ScenarioError(f"fuzzy system {self.name!r}: rule {r + 1} has the wrong size")
@@ -97,6 +102,11 @@ class MamdaniSystem:
                     )
             if not 0 <= rule.consequent < len(self.output.sets):
                 raise ScenarioError(f"fuzzy system {self.name!r}: rule {r + 1} has a bad output")
+            if not 0.0 <= rule.weight <= 1.0:  # NaN fails too
+                raise ScenarioError(
+                    f"fuzzy system {self.name!r}: rule {r + 1}'s weight must be 0..1, got "
+                    f"{rule.weight:g}"
+                )
 
     @property
     def universe(self) -> FloatArray:
