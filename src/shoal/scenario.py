@@ -105,6 +105,7 @@ RECORD_BYTES_PER_FISH_STEP = 96  # poses, speeds, gears, slots: 12 numbers of 8 
 MAX_WORLD_METRES = 100_000.0  # the water's width and height
 MAX_SPEED_METRES = 10.0  # per second: any robotic fish is far slower
 MAX_TURN_RATE = 100.0  # rad/s
+MAX_TIME = 1e7  # s of simulated time (four months)
 
 
 def safety_margin(scenario: Scenario) -> float:
@@ -598,7 +599,7 @@ def _read_simulation(table: _Table) -> SimulationSettings:
     default = SimulationSettings()
     simulation = SimulationSettings(
         dt=table.number("dt", default.dt, above=0.0, maximum=1.0),
-        max_time=table.optional_number("max_time", above=0.0),
+        max_time=_optional_limited(table, "max_time", MAX_TIME),
         leader_gear=table.integer("leader_gear", default.leader_gear, minimum=1),
         lookahead=table.optional_number("lookahead", above=0.0),
         target_radius=table.optional_number("target_radius", above=0.0),
