@@ -321,7 +321,7 @@ LIMITS = [
         id="fuzzy-resolution",
     ),
     pytest.param(
-        MINIMAL + "[simulation]\nmax_time = 1e9\n",
+        MINIMAL + "[simulation]\nmax_time = 9e6\n",
         ["simulation.max_time", "GiB", "at most 2 GiB"],
         id="record-memory",
     ),
@@ -407,3 +407,37 @@ def test_a_folder_in_place_of_a_result_file_is_one_line(tmp_path):
     result = run_cli("plan", str(EXAMPLES / "open_water.toml"), "--out", str(tmp_path))
     assert result.returncode == 2
     assert "plan.json: cannot write it: a folder of that name is there" in result.stderr
+
+
+MISSION_LIMITS = [
+    pytest.param(
+        MINIMAL + "[simulation]\ntarget_radius = 1000\n",
+        ["simulation.target_radius", "takes in two mission points"],
+        id="target-radius",
+    ),
+    pytest.param(
+        MINIMAL + "[simulation]\nlookahead = 1e6\n",
+        ["simulation.lookahead", "more than the water's size"],
+        id="lookahead",
+    ),
+    pytest.param(
+        MINIMAL.replace(
+            "targets = [[9.0, 9.0], [1.0, 9.0]]",
+            "targets = " + str([[1.0 + 0.5 * (k % 16), 3.0 + 0.5 * (k // 16)] for k in range(17)]),
+        )
+        + '[planner]\norder = "exact"\n',
+        ["planner.order", "at most 16 mission points, got 18"],
+        id="exact-too-many",
+    ),
+]
+
+
+@pytest.mark.parametrize(("text", "words"), MISSION_LIMITS)
+def test_mission_limits_name_the_file_and_key(write_scenario, text, words):
+    path = write_scenario(text)
+    with pytest.raises(ScenarioError) as caught:
+        load_scenario(path)
+    message = str(caught.value)
+    assert "\n" not in message and message.startswith(str(path)), message
+    for word in words:
+        assert word in message, message

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 __all__ = [
+    "EXACT_MAX_POINTS",
     "METRES_PER_UNIT",
     "Circle",
     "ColonySettings",
@@ -38,6 +39,9 @@ FishDrive = Literal["gears", "continuous"]
 FormationShape = Literal["column", "line", "wedge", "diamond", "custom"]
 ControllerKind = Literal["fuzzy", "l-psi"]
 DefuzzificationName = Literal["mom", "centroid", "bisector", "som", "lom"]
+
+#: The most mission points (start and targets) the exact order (Held-Karp) takes.
+EXACT_MAX_POINTS = 16
 
 #: Metres per unit of length, for each unit a scenario may use.
 METRES_PER_UNIT: dict[str, float] = {"m": 1.0, "dm": 0.1, "cm": 0.01}

@@ -37,6 +37,7 @@ from shapely.geometry import Polygon as ShapelyPolygon
 from shapely.validation import explain_validity
 
 from .config import (
+    EXACT_MAX_POINTS,
     METRES_PER_UNIT,
     Circle,
     ColonySettings,
@@ -622,6 +623,14 @@ def _check_costs(scenario: Scenario, root: _Table) -> None:
     """What follows from several tables: a leader that moves, and a grid and a record of the
     run that fit in memory."""
     simulation, planner = scenario.simulation, scenario.planner
+    n_points = len(scenario.mission.points)
+    if planner.order == "exact" and n_points > EXACT_MAX_POINTS:
+        root.fail(
+            f"'exact' handles at most {EXACT_MAX_POINTS} mission points, got {n_points}; use "
+            "'mmas'",
+            "planner.order",
+        )
+    _check_reach(scenario, root)
     cruise = fish_model(scenario).speed_gears[simulation.leader_gear]
     if cruise <= 0.0:
         root.fail(
@@ -650,6 +659,29 @@ def _check_costs(scenario: Scenario, root: _Table) -> None:
                 f"record; at most {MAX_RECORD_BYTES / 1024**3:g} GiB",
                 "simulation.max_time",
             )
+
+
+def _check_reach(scenario: Scenario, root: _Table) -> None:
+    """The leader's target radius and lookahead fit the mission: a radius that takes in two
+    mission points would count a target as reached before the leader left the other."""
+    simulation, unit = scenario.simulation, scenario.world.unit
+    points = np.array(scenario.mission.points)
+    apart = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
+    shortest = float(apart[apart > 0].min()) if (apart > 0).any() else math.inf
+    radius = simulation.target_radius
+    if radius is not None and radius >= 0.5 * shortest:
+        root.fail(
+            f"{radius:g} {unit} takes in two mission points {shortest:g} {unit} apart; it must be"
+            f" under half that ({0.5 * shortest:g} {unit})",
+            "simulation.target_radius",
+        )
+    xmin, ymin, xmax, ymax = scenario.world.bounds
+    side = max(xmax - xmin, ymax - ymin)
+    if simulation.lookahead is not None and simulation.lookahead > side:
+        root.fail(
+            f"{simulation.lookahead:g} {unit} is more than the water's size ({side:g} {unit})",
+            "simulation.lookahead",
+        )
 
 
 def _check_points(scenario: Scenario, table: _Table) -> None:

@@ -22,12 +22,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..config import EXACT_MAX_POINTS
 from ..errors import InfeasibleMissionError
 from ..geometry import FreeSpace, build_free_space, path_clearance
 from ..scenario import Scenario, leader_clearance
 from .grid import GridWalk, build_grid, grid_aco_legs, grid_astar_legs
 from .legs import Legs, visibility_legs
-from .order import EXACT_MAX_POINTS, ORDER_METHODS, TourOrder, exact_order, order_tour
+from .order import ORDER_METHODS, TourOrder, exact_order, order_tour
 
 __all__ = [
     "LEG_METHODS",

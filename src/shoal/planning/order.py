@@ -31,7 +31,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from ..config import ColonySettings
+from ..config import EXACT_MAX_POINTS, ColonySettings
 from ..errors import ScenarioError
 
 __all__ = [
@@ -48,7 +48,6 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 #: The largest number of points Held-Karp is allowed (2^(n-1) * n^2 work, 2^(n-1) * n memory).
-EXACT_MAX_POINTS = 16
 
 
 @dataclass(frozen=True)
