@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import textwrap
 import tomllib
 from pathlib import Path
 
@@ -441,3 +442,33 @@ def test_mission_limits_name_the_file_and_key(write_scenario, text, words):
     assert "\n" not in message and message.startswith(str(path)), message
     for word in words:
         assert word in message, message
+
+
+def test_a_byte_order_mark_is_read_past(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + textwrap.dedent(MINIMAL).encode())
+    assert load_scenario(path).mission.start == (1.0, 1.0)
+
+
+@pytest.mark.parametrize(
+    ("text", "words"),
+    [
+        pytest.param(
+            MINIMAL.replace('shape = "circle", ', ""),
+            ["world.obstacles[0].shape", "needs a shape"],
+            id="missing-shape",
+        ),
+        pytest.param(
+            MINIMAL + '[formation]\nshape = "custom"\nslots = [{ distance = 1.0, bearing = 180.0,'
+            " reference = 1 }]\n",
+            ["formation.slots[0].reference", "may follow the leader (0), got 1"],
+            id="first-slot-reference",
+        ),
+    ],
+)
+def test_unclear_messages_are_clear(write_scenario, text, words):
+    with pytest.raises(ScenarioError) as caught:
+        load_scenario(write_scenario(text))
+    for word in words:
+        assert word in str(caught.value), str(caught.value)
+    assert "''" not in str(caught.value) and "(1..0)" not in str(caught.value)

@@ -343,6 +343,8 @@ def _as_point(value: Any, fail: Any) -> Point2:
 
 
 def _read_obstacle(table: _Table) -> Obstacle:
+    if not table.has("shape"):
+        table.fail("an obstacle needs a shape: 'circle' or 'polygon'", "shape")
     shape = table.choice("shape", ("circle", "polygon"), default="")
     if shape == "circle":
         center = table.point("center")
@@ -546,9 +548,13 @@ def _read_formation(table: _Table) -> FormationSettings:
             slot_table = _Table(item, f"{table.key('slots')}[{k}]", table.source)
             reference = slot_table.integer("reference", 0, minimum=0)
             if reference > k:
+                earlier = (
+                    f" or an earlier follower (1..{k})"
+                    if k > 1
+                    else (" or follower 1" if k == 1 else "")
+                )
                 slot_table.fail(
-                    f"follower {k + 1} may follow the leader (0) or an earlier follower "
-                    f"(1..{k}), got {reference}",
+                    f"follower {k + 1} may follow the leader (0){earlier}, got {reference}",
                     "reference",
                 )
             items.append(
@@ -777,7 +783,7 @@ def load_scenario(path: str | os.PathLike[str]) -> Scenario:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a byte-order mark is not TOML
     except OSError as error:
         raise ScenarioError(f"{path}: cannot read the file: {error.strerror}") from None
     except UnicodeDecodeError:
