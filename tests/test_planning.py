@@ -303,7 +303,7 @@ def test_unreachable_target_is_infeasible(tmp_path):
     result = run_cli("plan", str(path), "--out", str(out))
     assert result.returncode == 1
     assert len(result.stderr.strip().splitlines()) == 1
-    assert "target 1 (7.5, 7.5) cannot be reached" in result.stderr
+    assert "target 2 (7.5, 7.5) cannot be reached" in result.stderr
     assert not out.exists() or not any(out.iterdir())
 
 

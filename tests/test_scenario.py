@@ -78,7 +78,7 @@ BAD_INPUTS = [
     ),
     pytest.param(
         MINIMAL.replace("[9.0, 9.0]", "[19.0, 9.0]"),
-        ["mission.targets[0]", "target 0 (19, 9)", "outside the world bounds"],
+        ["mission.targets[0]", "target 1 (19, 9)", "outside the world bounds"],
         id="target-outside",
     ),
     pytest.param(
@@ -88,7 +88,7 @@ BAD_INPUTS = [
     ),
     pytest.param(
         MINIMAL.replace("[1.0, 9.0]", "[5.2, 5.3]"),
-        ["mission.targets[1]", "target 1 (5.2, 5.3)", "world.obstacles[0]"],
+        ["mission.targets[1]", "target 2 (5.2, 5.3)", "world.obstacles[0]"],
         id="target-in-obstacle",
     ),
     pytest.param(

@@ -699,7 +699,7 @@ def _check_points(scenario: Scenario, table: _Table) -> None:
         inflate_obstacle(o, clearance, scenario.planner.circle_segments) for o in world.obstacles
     ]
     labelled = [("mission.start", "start", mission.start)] + [
-        (f"mission.targets[{i}]", f"target {i}", p) for i, p in enumerate(mission.targets)
+        (f"mission.targets[{i}]", f"target {i + 1}", p) for i, p in enumerate(mission.targets)
     ]
     why = ""
     if clearance > scenario.planner.clearance:

@@ -185,7 +185,7 @@ def _check_reachable(scenario: Scenario, lengths: FloatArray) -> None:
         j = int(unreachable[0])
         x, y = scenario.mission.points[j]
         raise InfeasibleMissionError(
-            f"{scenario.source}: mission.targets[{j - 1}]: target {j - 1} ({x:g}, {y:g}) cannot "
+            f"{scenario.source}: mission.targets[{j - 1}]: target {j} ({x:g}, {y:g}) cannot "
             f"be reached from the start: no collision-free path keeps the clearance "
             f"{leader_clearance(scenario):g}"
         )
