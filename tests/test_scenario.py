@@ -472,3 +472,14 @@ def test_unclear_messages_are_clear(write_scenario, text, words):
     for word in words:
         assert word in str(caught.value), str(caught.value)
     assert "''" not in str(caught.value) and "(1..0)" not in str(caught.value)
+
+
+def test_run_without_out_writes_a_fresh_folder_each_time(write_scenario, tmp_path):
+    path = write_scenario(MINIMAL.replace("[[9.0, 9.0], [1.0, 9.0]]", "[[9.0, 1.0]]"))
+    work = tmp_path / "work"
+    work.mkdir()
+    for _ in range(2):
+        result = run_cli("run", str(path), cwd=work)
+        assert result.returncode == 0, result.stderr
+    assert sorted(p.name for p in work.iterdir()) == ["shoal-run-1", "shoal-run-2"]
+    assert (work / "shoal-run-2" / "result.json").is_file()

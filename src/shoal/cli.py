@@ -137,12 +137,13 @@ def _run(args: argparse.Namespace) -> int:
     from .sim import simulate
 
     scenario = load_scenario(args.scenario)
-    prepare_output(args.out, RUN_FILES)
+    out = args.out if args.out is not None else _fresh_folder("shoal-run")
+    prepare_output(out, RUN_FILES)
     tour = plan(scenario)
     print(describe_plan(scenario, tour))
     result = simulate(scenario, tour, progress=_Progress("simulating"))
     metrics = evaluate(result, scenario)
-    written = write_run(args.out, scenario, tour, result, metrics)
+    written = write_run(out, scenario, tour, result, metrics)
     print(describe_run(scenario, metrics))
     print("wrote " + ", ".join(str(p) for p in written))
     if result.status != "completed":
@@ -227,8 +228,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--out",
         type=Path,
         metavar="DIR",
-        default=Path("."),
-        help="folder for result.json, trajectory.csv and figures",
+        default=None,
+        help="folder for result.json, trajectory.csv and figures (default: a fresh folder "
+        "named shoal-run-N, so that no earlier run is overwritten)",
     )
     run.set_defaults(handler=_run)
 
