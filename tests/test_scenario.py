@@ -346,6 +346,19 @@ LIMITS = [
         ["world.obstacles", "outside the world"],
         id="obstacle-outside",
     ),
+    pytest.param(
+        MINIMAL.replace(
+            'obstacles = [{ shape = "circle", center = [5.0, 5.0], radius = 1.0 }]',
+            "obstacles = ["
+            + ", ".join(
+                f'{{ shape = "circle", center = [{3 + 0.01 * k:.2f}, 5.0], radius = 0.004 }}'
+                for k in range(400)
+            )
+            + "]",
+        ),
+        ["planner.legs", "12,800 corners", "at most 10,000"],
+        id="too-many-corners",
+    ),
 ]
 
 

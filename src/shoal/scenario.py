@@ -99,6 +99,7 @@ MAX_ANTS = 10_000
 MAX_ITERATIONS = 100_000
 MAX_ANT_WALKS = 10_000_000  # ants x iterations, for one colony
 MAX_GRID_NODES = 4_000_000
+MAX_CORNERS = 10_000  # of the inflated obstacles, for visibility legs (time grows as its square)
 MAX_FOLLOWERS = 5_000
 MAX_FUZZY_RESOLUTION = 10_001
 MAX_RECORD_BYTES = 2 * 1024**3  # the simulation's record of a run
@@ -625,6 +626,16 @@ def record_bytes(scenario: Scenario, max_time: float) -> int:
     return steps * (scenario.formation.followers + 1) * RECORD_BYTES_PER_FISH_STEP
 
 
+def _corner_estimate(scenario: Scenario) -> int:
+    """About how many corners the inflated obstacles have: ``circle_segments`` per circle, and
+    per polygon vertex a rounded corner of a quarter of that."""
+    segments = scenario.planner.circle_segments
+    return sum(
+        segments if isinstance(o, Circle) else len(o.vertices) * (segments // 4 + 1)
+        for o in scenario.world.obstacles
+    )
+
+
 def _check_costs(scenario: Scenario, root: _Table) -> None:
     """What follows from several tables: a leader that moves, and a grid and a record of the
     run that fit in memory."""
@@ -644,6 +655,15 @@ def _check_costs(scenario: Scenario, root: _Table) -> None:
             " choose a gear with a speed above 0",
             "simulation.leader_gear",
         )
+    if planner.legs == "visibility":
+        corners = _corner_estimate(scenario)
+        if corners > MAX_CORNERS:
+            root.fail(
+                f"{len(scenario.world.obstacles)} obstacles make about {corners:,} corners to "
+                f"plan around; at most {MAX_CORNERS:,} (fewer circle_segments, or legs = "
+                "'grid-astar')",
+                "planner.legs",
+            )
     if planner.legs.startswith("grid"):
         xmin, ymin, xmax, ymax = scenario.world.bounds
         spacing = planner.grid.resolution or max(xmax - xmin, ymax - ymin) / 100.0
