@@ -1,0 +1,195 @@
+"""The catalogue of bad and extreme inputs (issue 15), each through the real command line in a
+subprocess: bad input is one line on stderr, exit 2, no traceback and nothing written; inputs
+that used to give wrong results now give right ones, without a word on stderr."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from conftest import MINIMAL, run_cli
+
+WORLD = "[world]\nbounds = [0.0, 0.0, 10.0, 10.0]\n"
+ONE_TARGET = "[mission]\nstart = [1.0, 1.0]\ntargets = [[9.0, 9.0]]\n"
+
+
+def _circles(count: int) -> str:
+    items = ", ".join(
+        f'{{ shape = "circle", center = [{1.5 + 0.02 * k:.2f}, 5.0], radius = 0.005 }}'
+        for k in range(count)
+    )
+    return f"[world]\nbounds = [0.0, 0.0, 10.0, 10.0]\nobstacles = [{items}]\n" + ONE_TARGET
+
+
+REFUSED = [  # (id, command, scenario text, words in the one line)
+    (
+        "cruise-gear-at-rest",
+        "run",
+        MINIMAL + "[fish]\nspeed_gears = [" + "0, " * 15 + "0.3]\n",
+        ["simulation.leader_gear", "speed 0"],
+    ),
+    (
+        "grid-terabytes",
+        "plan",
+        MINIMAL + '[planner]\nlegs = "grid-aco"\n[planner.grid]\nresolution = 1e-6\n',
+        ["planner.grid.resolution", "nodes"],
+    ),
+    (
+        "max-time-terabytes",
+        "run",
+        MINIMAL + "[simulation]\nmax_time = 9e6\ndt = 0.001\n",
+        ["simulation.max_time", "GiB"],
+    ),
+    (
+        "followers-30000",
+        "run",
+        MINIMAL + "[formation]\nfollowers = 30000\n",
+        ["formation.followers", "<= 5,000"],
+    ),
+    (
+        "circle-segments-hang",
+        "plan",
+        MINIMAL + "[planner]\ncircle_segments = 1000000\n",
+        ["planner.circle_segments"],
+    ),
+    ("many-circles-hang", "plan", _circles(400), ["planner.legs", "corners"]),
+    (
+        "colony-iterations-hang",
+        "plan",
+        MINIMAL + "[planner.colony]\niterations = 10000000\n",
+        ["planner.colony.iterations"],
+    ),
+    (
+        "fuzzy-resolution-hang",
+        "run",
+        MINIMAL + "[controller]\nresolution = 10000000\n",
+        ["controller.resolution"],
+    ),
+    ("max-speed-1e308", "run", MINIMAL + "[fish]\nmax_speed = 1e308\n", ["fish.max_speed"]),
+    (
+        "target-radius-1000",
+        "run",
+        MINIMAL + "[simulation]\ntarget_radius = 1000\n",
+        ["simulation.target_radius"],
+    ),
+    (
+        "obstacle-outside",
+        "plan",
+        MINIMAL.replace("[5.0, 5.0]", "[50.0, 50.0]"),
+        ["world.obstacles", "outside"],
+    ),
+    (
+        "bounds-1e308",
+        "plan",
+        MINIMAL.replace("[0.0, 0.0, 10.0, 10.0]", "[-1e308, -1e308, 1e308, 1e308]"),
+        ["world.bounds"],
+    ),
+    (
+        "exact-17-targets",
+        "plan",
+        WORLD
+        + "[mission]\nstart = [1.0, 1.0]\ntargets = ["
+        + ", ".join(f"[{1 + 0.5 * (k % 16)}, {3 + 0.5 * (k // 16)}]" for k in range(17))
+        + ']\n[planner]\norder = "exact"\n',
+        ["planner.order", "at most 16"],
+    ),
+    (
+        "missing-shape",
+        "validate",
+        MINIMAL.replace('shape = "circle", ', ""),
+        ["world.obstacles[0].shape", "needs a shape"],
+    ),
+    (
+        "first-slot-reference",
+        "validate",
+        MINIMAL + '[formation]\nshape = "custom"\nslots = '
+        "[{ distance = 1.0, bearing = 180.0, reference = 1 }]\n",
+        ["formation.slots[0].reference", "leader (0), got 1"],
+    ),
+    (
+        "no-room-at-start",
+        "run",
+        "[world]\nbounds = [0.0, 0.0, 3.0, 3.0]\n[mission]\nstart = "
+        '[1.5, 1.5]\ntargets = [[2.5, 2.5]]\n[formation]\nshape = "line"\nfollowers = 200\n',
+        ["formation: follower", "no place to wait"],
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("command", "text", "words"), [pytest.param(*case[1:], id=case[0]) for case in REFUSED]
+)
+def test_bad_input_is_one_line_exit_2_and_nothing_written(tmp_path, command, text, words):
+    path = tmp_path / "scenario.toml"
+    path.write_text(text)
+    out = tmp_path / "out"
+    extra = [] if command == "validate" else ["--out", str(out)]
+    result = run_cli(command, str(path), *extra)
+    assert result.returncode == 2, result.stderr
+    errors = [line for line in result.stderr.splitlines() if line.startswith("shoal: error:")]
+    assert len(errors) == 1 and "Traceback" not in result.stderr, result.stderr
+    for word in words:
+        assert word in errors[0], errors[0]
+    assert not out.exists() or not any(out.iterdir())  # nothing written
+
+
+RIGHT_NOW = [  # (id, command, scenario text, words in stdout)
+    (
+        "target-at-start",
+        "plan",
+        WORLD + "[mission]\nstart = [1.0, 1.0]\ntargets = [[1.0, 1.0]]\n",
+        ["exact optimum: 0 m", "gap 0.00%"],
+    ),
+    (
+        "duplicate-targets",
+        "plan",
+        WORLD + "[mission]\nstart = [1.0, 1.0]\ntargets = [[9.0, 9.0], [9.0, 9.0]]\n",
+        ["gap 0.00%"],
+    ),
+    (
+        "line-outside-the-walls",
+        "run",
+        "[world]\nbounds = [0.0, 0.0, 20.0, 10.0]\n[mission]\n"
+        'start = [2.0, 5.0]\ntargets = [[18.0, 5.0]]\n[formation]\nshape = "line"\nfollowers = 4\n'
+        "spacing = 5.0\n",
+        ["simulation: completed", "0 collisions"],
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("command", "text", "words"), [pytest.param(*case[1:], id=case[0]) for case in RIGHT_NOW]
+)
+def test_inputs_that_gave_wrong_results_give_right_ones(tmp_path, command, text, words):
+    path = tmp_path / "scenario.toml"
+    path.write_text(text)
+    result = run_cli(command, str(path), "--out", str(tmp_path / "out"))
+    assert result.returncode == 0, result.stderr
+    assert (
+        result.stderr.replace(
+            "shoal: compiling kernels (once: they are cached for later runs) ...\n", ""
+        )
+        == ""
+    ), result.stderr  # no warning, nothing else
+    for word in words:
+        assert word in result.stdout, result.stdout
+
+
+def test_a_byte_order_mark_is_no_error(tmp_path):
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + (WORLD + ONE_TARGET).encode())
+    result = run_cli("validate", str(path))
+    assert result.returncode == 0 and result.stderr == "", result.stderr
+
+
+@pytest.mark.parametrize("out", ["a-file", "/dev/null", "/proc/shoal", "/sys/kernel/shoal"])
+def test_an_output_that_cannot_be_written_is_one_line(tmp_path, out):
+    (tmp_path / "a-file").write_text("kept\n")
+    target = tmp_path / out if out == "a-file" else Path(out)
+    path = tmp_path / "scenario.toml"
+    path.write_text(WORLD + ONE_TARGET)
+    result = run_cli("run", str(path), "--out", str(target))
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert result.stderr.strip().splitlines()[-1].startswith(f"shoal: error: {target}: ")
+    assert (tmp_path / "a-file").read_text() == "kept\n"
