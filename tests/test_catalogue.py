@@ -10,6 +10,8 @@ import pytest
 
 from conftest import MINIMAL, run_cli
 
+#: What shoal says on stderr, once, when it compiles its kernels (not an error).
+COMPILING = "shoal: compiling kernels (once: they are cached for later runs) ..."
 WORLD = "[world]\nbounds = [0.0, 0.0, 10.0, 10.0]\n"
 ONE_TARGET = "[mission]\nstart = [1.0, 1.0]\ntargets = [[9.0, 9.0]]\n"
 
@@ -33,13 +35,13 @@ REFUSED = [  # (id, command, scenario text, words in the one line)
         "grid-terabytes",
         "plan",
         MINIMAL + '[planner]\nlegs = "grid-aco"\n[planner.grid]\nresolution = 1e-6\n',
-        ["planner.grid.resolution", "nodes"],
+        ["planner.grid.resolution", "nodes", "at most 4,000,000"],
     ),
     (
         "max-time-terabytes",
         "run",
         MINIMAL + "[simulation]\nmax_time = 9e6\ndt = 0.001\n",
-        ["simulation.max_time", "GiB"],
+        ["simulation.max_time", "GiB", "at most 2 GiB"],
     ),
     (
         "followers-30000",
@@ -51,39 +53,55 @@ REFUSED = [  # (id, command, scenario text, words in the one line)
         "circle-segments-hang",
         "plan",
         MINIMAL + "[planner]\ncircle_segments = 1000000\n",
-        ["planner.circle_segments"],
+        ["planner.circle_segments", "<= 1,024"],
     ),
-    ("many-circles-hang", "plan", _circles(400), ["planner.legs", "corners"]),
+    (
+        "many-circles-hang",
+        "plan",
+        _circles(400),
+        ["planner.legs", "12,800 corners", "at most 10,000"],
+    ),
     (
         "colony-iterations-hang",
         "plan",
         MINIMAL + "[planner.colony]\niterations = 10000000\n",
-        ["planner.colony.iterations"],
+        ["planner.colony.iterations", "<= 100,000"],
+    ),
+    (
+        "colony-walks",
+        "plan",
+        MINIMAL + "[planner.colony]\nants = 5000\niterations = 5000\n",
+        ["planner.colony.iterations", "25,000,000 ant walks", "at most 10,000,000"],
     ),
     (
         "fuzzy-resolution-hang",
         "run",
         MINIMAL + "[controller]\nresolution = 10000000\n",
-        ["controller.resolution"],
+        ["controller.resolution", "<= 10,001"],
     ),
-    ("max-speed-1e308", "run", MINIMAL + "[fish]\nmax_speed = 1e308\n", ["fish.max_speed"]),
+    (
+        "max-speed-1e308",
+        "run",
+        MINIMAL + "[fish]\nmax_speed = 1e308\n",
+        ["fish.max_speed", "<= 10"],
+    ),
     (
         "target-radius-1000",
         "run",
         MINIMAL + "[simulation]\ntarget_radius = 1000\n",
-        ["simulation.target_radius"],
+        ["simulation.target_radius", "takes in two mission points"],
     ),
     (
         "obstacle-outside",
         "plan",
         MINIMAL.replace("[5.0, 5.0]", "[50.0, 50.0]"),
-        ["world.obstacles", "outside"],
+        ["world.obstacles", "outside the world"],
     ),
     (
         "bounds-1e308",
         "plan",
         MINIMAL.replace("[0.0, 0.0, 10.0, 10.0]", "[-1e308, -1e308, 1e308, 1e308]"),
-        ["world.bounds"],
+        ["world.bounds", "at most 100000 m"],
     ),
     (
         "exact-17-targets",
@@ -92,7 +110,13 @@ REFUSED = [  # (id, command, scenario text, words in the one line)
         + "[mission]\nstart = [1.0, 1.0]\ntargets = ["
         + ", ".join(f"[{1 + 0.5 * (k % 16)}, {3 + 0.5 * (k // 16)}]" for k in range(17))
         + ']\n[planner]\norder = "exact"\n',
-        ["planner.order", "at most 16"],
+        ["planner.order", "at most 16 mission points, got 18"],
+    ),
+    (
+        "lookahead-beyond-the-water",
+        "plan",
+        MINIMAL + "[simulation]\nlookahead = 1e6\n",
+        ["simulation.lookahead", "more than the water's size"],
     ),
     (
         "missing-shape",
@@ -127,8 +151,8 @@ def test_bad_input_is_one_line_exit_2_and_nothing_written(tmp_path, command, tex
     extra = [] if command == "validate" else ["--out", str(out)]
     result = run_cli(command, str(path), *extra)
     assert result.returncode == 2, result.stderr
-    errors = [line for line in result.stderr.splitlines() if line.startswith("shoal: error:")]
-    assert len(errors) == 1 and "Traceback" not in result.stderr, result.stderr
+    errors = [line for line in result.stderr.splitlines() if line != COMPILING]
+    assert len(errors) == 1 and errors[0].startswith(f"shoal: error: {path}: "), result.stderr
     for word in words:
         assert word in errors[0], errors[0]
     assert not out.exists() or not any(out.iterdir())  # nothing written
@@ -166,12 +190,7 @@ def test_inputs_that_gave_wrong_results_give_right_ones(tmp_path, command, text,
     path.write_text(text)
     result = run_cli(command, str(path), "--out", str(tmp_path / "out"))
     assert result.returncode == 0, result.stderr
-    assert (
-        result.stderr.replace(
-            "shoal: compiling kernels (once: they are cached for later runs) ...\n", ""
-        )
-        == ""
-    ), result.stderr  # no warning, nothing else
+    assert result.stderr.replace(COMPILING + "\n", "") == "", result.stderr  # no warning
     for word in words:
         assert word in result.stdout, result.stdout
 
@@ -183,13 +202,36 @@ def test_a_byte_order_mark_is_no_error(tmp_path):
     assert result.returncode == 0 and result.stderr == "", result.stderr
 
 
-@pytest.mark.parametrize("out", ["a-file", "/dev/null", "/proc/shoal", "/sys/kernel/shoal"])
-def test_an_output_that_cannot_be_written_is_one_line(tmp_path, out):
+OUTPUTS = [
+    pytest.param(lambda tmp: tmp / "a-file", "it is not a folder", id="a-file"),
+    pytest.param(lambda tmp: Path("/dev/null"), "it is not a folder", id="dev-null"),
+    pytest.param(lambda tmp: Path("/proc/shoal-out"), "cannot write results there", id="proc"),
+    pytest.param(lambda tmp: Path("/sys/kernel/shoal"), "cannot write results there", id="sys"),
+]
+
+
+@pytest.mark.parametrize("command", ["plan", "run", "paper"])
+@pytest.mark.parametrize(("where", "reason"), OUTPUTS)
+def test_an_output_folder_that_cannot_be_written_is_one_line_before_any_work(
+    tmp_path, command, where, reason
+):
     (tmp_path / "a-file").write_text("kept\n")
-    target = tmp_path / out if out == "a-file" else Path(out)
+    out = where(tmp_path)
     path = tmp_path / "scenario.toml"
     path.write_text(WORLD + ONE_TARGET)
-    result = run_cli("run", str(path), "--out", str(target))
-    assert result.returncode == 2 and "Traceback" not in result.stderr
-    assert result.stderr.strip().splitlines()[-1].startswith(f"shoal: error: {target}: ")
+    scenario = [] if command == "paper" else [str(path)]
+    result = run_cli(command, *scenario, "--out", str(out))
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert lines == [lines[-1]] and lines[-1].startswith(f"shoal: error: {out}: "), result.stderr
+    assert reason in lines[-1] and result.stdout == ""  # no work was done
     assert (tmp_path / "a-file").read_text() == "kept\n"
+
+
+def test_a_folder_in_place_of_a_result_file_is_one_line(tmp_path):
+    (tmp_path / "plan.json").mkdir()
+    path = tmp_path / "scenario.toml"
+    path.write_text(WORLD + ONE_TARGET)
+    result = run_cli("plan", str(path), "--out", str(tmp_path))
+    assert result.returncode == 2
+    assert "plan.json: cannot write it: a folder of that name is there" in result.stderr

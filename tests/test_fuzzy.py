@@ -188,24 +188,15 @@ def test_user_system_with_product_and_gaussians():
 
 
 def _reference_inference(system, x):
-    """Mamdani inference written out in numpy over the whole sampled universe: the plain
-    definition the compiled shortcuts (rule groups, supports, the peak) must agree with."""
-    universe = system.universe
-    curves = np.stack([mf(universe) for mf in system.output.sets])
-    out = []
-    for row in np.atleast_2d(x):
-        degrees = [
-            np.array([float(mf(min(max(v, var.range[0]), var.range[1]))[0]) for mf in var.sets])
-            for v, var in zip(row, system.inputs, strict=True)
+    """Mamdani inference by the definition, in numpy over the whole sampled universe
+    (:meth:`MamdaniSystem.aggregated`, then the defuzzifier on the whole curve): what the
+    compiled shortcuts (rule groups, supports, the peak) must agree with."""
+    return np.array(
+        [
+            defuzzify(system.universe, system.aggregated(row), system.defuzzification)
+            for row in np.atleast_2d(x)
         ]
-        strength = np.zeros(len(system.output.sets))
-        for rule in system.rules:
-            parts = [degrees[i][a] for i, a in enumerate(rule.antecedents) if a >= 0]
-            fire = float(np.prod(parts)) if system.and_method == "prod" else min(parts, default=1.0)
-            strength[rule.consequent] = max(strength[rule.consequent], fire * rule.weight)
-        curve = np.max(np.minimum(strength[:, None], curves), axis=0)
-        out.append(defuzzify(universe, curve, system.defuzzification))
-    return np.array(out)
+    )
 
 
 @pytest.mark.parametrize("method", ["mom", "som", "lom", "centroid", "bisector"])

@@ -83,6 +83,7 @@ __all__ = [
     "World",
     "fish_model",
     "fish_params",
+    "grid_spacing",
     "leader_clearance",
     "load_scenario",
     "record_bytes",
@@ -125,6 +126,13 @@ def fish_model(scenario: Scenario) -> FishParams:
 def school_formation(scenario: Scenario) -> Formation:
     """The followers' slots, in world units and radians."""
     return build_formation(scenario.formation, fish_model(scenario).length)
+
+
+def grid_spacing(scenario: Scenario) -> float:
+    """The grid legs' node spacing: ``planner.grid.resolution``, by default a hundredth of the
+    water's larger side."""
+    xmin, ymin, xmax, ymax = scenario.world.bounds
+    return scenario.planner.grid.resolution or max(xmax - xmin, ymax - ymin) / 100.0
 
 
 def leader_clearance(scenario: Scenario) -> float:
@@ -666,7 +674,7 @@ def _check_costs(scenario: Scenario, root: _Table) -> None:
             )
     if planner.legs.startswith("grid"):
         xmin, ymin, xmax, ymax = scenario.world.bounds
-        spacing = planner.grid.resolution or max(xmax - xmin, ymax - ymin) / 100.0
+        spacing = grid_spacing(scenario)
         nodes = (math.floor((xmax - xmin) / spacing) + 1) * (
             math.floor((ymax - ymin) / spacing) + 1
         )

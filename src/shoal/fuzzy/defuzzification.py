@@ -34,56 +34,32 @@ def defuzzify_curve(
     middle of the universe.
     """
     k = universe.shape[0]
-    if method <= 1:
-        total = 0.0
-        moment = 0.0
-        for i in range(k - 1):
-            x1, x2 = universe[i], universe[i + 1]
-            y1, y2 = curve[i], curve[i + 1]
-            area = 0.5 * (x2 - x1) * (y1 + y2)
-            total += area
-            moment += (x2 - x1) * (y1 * (2.0 * x1 + x2) + y2 * (x1 + 2.0 * x2)) / 6.0
-        if total <= 0.0:
-            return float(0.5 * (universe[0] + universe[k - 1]))
-        if method == 0:
-            return moment / total
-        half = 0.5 * total
-        running = 0.0
-        for i in range(k - 1):
-            x1, x2 = universe[i], universe[i + 1]
-            y1, y2 = curve[i], curve[i + 1]
-            area = 0.5 * (x2 - x1) * (y1 + y2)
-            if running + area >= half:
-                # solve for the split point inside this trapezoid: area left of t = need
-                need = half - running
-                width = x2 - x1
-                slope = (y2 - y1) / width
-                if abs(slope) < 1e-15:
-                    return float(x1 + need / y1 if y1 > 0 else x1)
-                # y1 t + slope t^2 / 2 = need
-                disc = y1 * y1 + 2.0 * slope * need
-                t = (-y1 + math.sqrt(max(disc, 0.0))) / slope
-                return float(x1 + min(max(t, 0.0), width))
-            running += area
-        return float(universe[k - 1])
-    peak = curve.max()
-    if peak <= 0.0:
-        return float(0.5 * (universe[0] + universe[k - 1]))
+    if method != 1:
+        return defuzzify_range(universe, curve, method, 0, k - 1)
     total = 0.0
-    count = 0
-    smallest = np.inf
-    largest = -np.inf
-    for i in range(k):
-        if curve[i] == peak:
-            total += universe[i]
-            count += 1
-            smallest = min(smallest, universe[i])
-            largest = max(largest, universe[i])
-    if method == 2:
-        return total / count
-    if method == 3:
-        return smallest
-    return largest
+    for i in range(k - 1):
+        total += 0.5 * (universe[i + 1] - universe[i]) * (curve[i] + curve[i + 1])
+    if total <= 0.0:
+        return float(0.5 * (universe[0] + universe[k - 1]))
+    half = 0.5 * total
+    running = 0.0
+    for i in range(k - 1):
+        x1, x2 = universe[i], universe[i + 1]
+        y1, y2 = curve[i], curve[i + 1]
+        area = 0.5 * (x2 - x1) * (y1 + y2)
+        if running + area >= half:
+            # solve for the split point inside this trapezoid: area left of t = need
+            need = half - running
+            width = x2 - x1
+            slope = (y2 - y1) / width
+            if abs(slope) < 1e-15:
+                return float(x1 + need / y1 if y1 > 0 else x1)
+            # y1 t + slope t^2 / 2 = need
+            disc = y1 * y1 + 2.0 * slope * need
+            t = (-y1 + math.sqrt(max(disc, 0.0))) / slope
+            return float(x1 + min(max(t, 0.0), width))
+        running += area
+    return float(universe[k - 1])
 
 
 @numba.njit(cache=True)

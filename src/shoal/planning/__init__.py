@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from ..config import EXACT_MAX_POINTS
 from ..errors import InfeasibleMissionError
 from ..geometry import FreeSpace, build_free_space, path_clearance
-from ..scenario import Scenario, leader_clearance
+from ..scenario import Scenario, grid_spacing, leader_clearance
 from .grid import GridWalk, build_grid, grid_aco_legs, grid_astar_legs
 from .legs import Legs, visibility_legs
 from .order import ORDER_METHODS, TourOrder, exact_order, order_tour
@@ -61,11 +61,6 @@ class LegResult:
     colonies: dict[tuple[int, int], GridWalk] = field(default_factory=dict)
 
 
-def _grid_spacing(scenario: Scenario) -> float:
-    xmin, ymin, xmax, ymax = scenario.world.bounds
-    return scenario.planner.grid.resolution or max(xmax - xmin, ymax - ymin) / 100.0
-
-
 def _visibility(
     scenario: Scenario, free: FreeSpace, points: FloatArray, rng: np.random.Generator
 ) -> LegResult:
@@ -75,7 +70,7 @@ def _visibility(
 def _grid_astar(
     scenario: Scenario, free: FreeSpace, points: FloatArray, rng: np.random.Generator
 ) -> LegResult:
-    grid = build_grid(free, points, _grid_spacing(scenario))
+    grid = build_grid(free, points, grid_spacing(scenario))
     legs, grid_lengths = grid_astar_legs(grid, free)
     return LegResult(legs, grid_lengths)
 
@@ -83,7 +78,7 @@ def _grid_astar(
 def _grid_aco(
     scenario: Scenario, free: FreeSpace, points: FloatArray, rng: np.random.Generator
 ) -> LegResult:
-    grid = build_grid(free, points, _grid_spacing(scenario))
+    grid = build_grid(free, points, grid_spacing(scenario))
     legs, grid_lengths, colonies = grid_aco_legs(grid, free, scenario.planner.grid, rng)
     return LegResult(legs, grid_lengths, colonies)
 

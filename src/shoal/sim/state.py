@@ -161,12 +161,13 @@ class Setup:
             trail = Trail.from_plan(plan, line_up(trail, formation, fish, world, keep))
         cruise = fish.speed_gears[settings.leader_gear]
         max_time = settings.max_time or 3.0 * trail.length / cruise + 60.0
-        if record_bytes(scenario, max_time) > MAX_RECORD_BYTES:  # a long path, a big school
+        needed = record_bytes(scenario, max_time)
+        if needed > MAX_RECORD_BYTES:  # a long path, a big school
             raise ScenarioError(
                 f"{scenario.source}: simulation.max_time: the run may last {max_time:g} s (three"
                 f" times the path at cruise speed, plus a minute); with "
                 f"{formation.followers + 1} fish its record would need "
-                f"{record_bytes(scenario, max_time) / 1024**3:.1f} GiB; set a shorter max_time"
+                f"{needed / 1024**3:.1f} GiB; set a shorter max_time"
             )
         single_file = np.asarray(formation.trail_distances(), dtype=float)
         rank = np.concatenate([[0], 1 + np.argsort(np.argsort(single_file, kind="stable"))])
