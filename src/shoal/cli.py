@@ -16,6 +16,7 @@ from .compiling import notify_compiling
 from .errors import ShoalError
 from .io import prepare_output, write_json
 from .metrics import Metrics
+from .overrides import parse_settings
 from .planning import Plan, plan
 from .scenario import Scenario, leader_clearance, load_scenario
 
@@ -49,8 +50,26 @@ def describe_scenario(scenario: Scenario) -> str:
     )
 
 
+def _load(args: argparse.Namespace) -> Scenario:
+    """The scenario file named on the command line, with its ``--set`` changes."""
+    return load_scenario(args.scenario, parse_settings(args.set))
+
+
+def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("scenario", type=Path, metavar="SCENARIO", help="a scenario TOML file")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="change one setting of the scenario before it is validated, by its dotted key "
+        "(repeatable): --set formation.followers=5 --set controller.kind=l-psi; VALUE is "
+        "read as TOML (5, 0.3, true, [1, 2]) or else as text",
+    )
+
+
 def _validate(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.scenario)
+    scenario = _load(args)
     print(describe_scenario(scenario))
     return 0
 
@@ -81,7 +100,7 @@ def describe_plan(scenario: Scenario, tour: Plan) -> str:
 
 
 def _plan(args: argparse.Namespace) -> int:
-    scenario = load_scenario(args.scenario)
+    scenario = _load(args)
     prepare_output(args.out, ("plan.json",))
     tour = plan(scenario)
     target = args.out / "plan.json"
@@ -136,7 +155,7 @@ def _run(args: argparse.Namespace) -> int:
     from .results import RUN_FILES, write_run
     from .sim import simulate
 
-    scenario = load_scenario(args.scenario)
+    scenario = _load(args)
     out = args.out if args.out is not None else _fresh_folder("shoal-run")
     prepare_output(out, RUN_FILES)
     tour = plan(scenario)
@@ -197,7 +216,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="check a scenario file and summarise it",
         description="Read a scenario file, report the first problem in it or summarise it.",
     )
-    validate.add_argument("scenario", type=Path, metavar="SCENARIO", help="a scenario TOML file")
+    _add_scenario_arguments(validate)
     validate.set_defaults(handler=_validate)
 
     plan = commands.add_parser(
@@ -208,7 +227,7 @@ def build_parser() -> argparse.ArgumentParser:
             "back), print a summary and write DIR/plan.json."
         ),
     )
-    plan.add_argument("scenario", type=Path, metavar="SCENARIO", help="a scenario TOML file")
+    _add_scenario_arguments(plan)
     plan.add_argument(
         "--out",
         type=Path,
@@ -223,7 +242,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="plan, then simulate the school swimming the mission",
         description="Plan the tour, simulate the formation swimming it, write results and figures.",
     )
-    run.add_argument("scenario", type=Path, metavar="SCENARIO", help="a scenario TOML file")
+    _add_scenario_arguments(run)
     run.add_argument(
         "--out",
         type=Path,

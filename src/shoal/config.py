@@ -7,8 +7,9 @@ modules (fish, formation, planning, controllers, simulation) read their settings
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 __all__ = [
     "EXACT_MAX_POINTS",
@@ -332,3 +333,15 @@ class Scenario:
     name: str = ""
     seed: int = 0
     source: str = field(default="<dict>", compare=False)
+
+    def with_changes(self, changes: Mapping[str, Any]) -> Scenario:
+        """A new scenario with each dotted key of ``changes`` set, validated exactly as a
+        scenario file is: ``scenario.with_changes({"formation.followers": 5})``.
+
+        Raises :class:`~shoal.errors.ScenarioError` naming the dotted key. (The reading lives
+        in :func:`shoal.scenario.with_changes`; it is imported here when called, so that the
+        schema itself imports nothing of shoal.)
+        """
+        from .scenario import with_changes
+
+        return with_changes(self, changes)

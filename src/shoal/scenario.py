@@ -68,6 +68,7 @@ from .errors import ScenarioError
 from .fish import FishParams, pku_fish
 from .formation import Formation, build_formation, check_formation
 from .geometry import inflate_obstacle
+from .overrides import apply_changes
 
 __all__ = [
     "ColonySettings",
@@ -81,16 +82,19 @@ __all__ = [
     "SimulationSettings",
     "Slot",
     "World",
+    "check_scenario",
     "fish_model",
     "fish_params",
     "grid_spacing",
     "leader_clearance",
     "load_scenario",
+    "read_scenario_data",
     "record_bytes",
     "safety_margin",
     "scenario_from_dict",
     "scenario_to_dict",
     "school_formation",
+    "with_changes",
 ]
 
 # Limits on what a scenario may ask for, checked at load before any work: beyond them a run
@@ -313,7 +317,7 @@ class _Table:
         for name in self.data:
             if name not in self.used:
                 unset = [k for k in self.used if k not in self.data]
-                hint = _did_you_mean(name, unset or self.used)
+                hint = _did_you_mean(name, unset) or _did_you_mean(name, self.used)
                 self.fail(f"unknown key{hint}", name)
 
 
@@ -800,14 +804,13 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
     return scenario
 
 
-def load_scenario(path: str | os.PathLike[str]) -> Scenario:
-    """Read and validate the scenario file at ``path``.
+def read_scenario_data(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The plain data of the scenario file at ``path`` (TOML parsed, not yet validated).
 
     Raises
     ------
     ScenarioError
-        If the file cannot be read, is not valid TOML (line and column given), or describes an
-        invalid scenario.
+        If the file cannot be read, is not UTF-8, or is not valid TOML (line and column given).
     """
     path = Path(path)
     try:
@@ -817,12 +820,68 @@ def load_scenario(path: str | os.PathLike[str]) -> Scenario:
     except UnicodeDecodeError:
         raise ScenarioError(f"{path}: the file is not UTF-8 text") from None
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as error:
         raise ScenarioError(f"{path}: invalid TOML: {error}") from None
-    scenario = scenario_from_dict(data, source=str(path))
+
+
+def load_scenario(
+    path: str | os.PathLike[str], changes: Mapping[str, Any] | None = None
+) -> Scenario:
+    """Read and validate the scenario file at ``path``, with optional dotted-key ``changes``
+    (``{"formation.followers": 5}``, as ``--set`` gives them) written over the file's values
+    before validation.
+
+    Raises
+    ------
+    ScenarioError
+        If the file cannot be read, is not valid TOML (line and column given), or describes an
+        invalid scenario (with the changes made).
+    """
+    path = Path(path)
+    data = read_scenario_data(path)
+    source = str(path)
+    if changes:
+        source += " (with --set)"
+        data = apply_changes(data, changes, source)
+    scenario = scenario_from_dict(data, source=source)
     if not scenario.name:
         scenario = replace(scenario, name=path.stem)
+    return scenario
+
+
+def with_changes(
+    scenario: Scenario, changes: Mapping[str, Any], source: str | None = None
+) -> Scenario:
+    """A new, validated scenario: ``scenario`` with each dotted key of ``changes`` set, as
+    ``Scenario.with_changes`` offers it.
+
+    ``with_changes(s, {"formation.followers": 5, "controller.kind": "l-psi"})``: keys and values
+    are checked exactly as in a scenario file, on the scenario's resolved values (every default
+    filled in).
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the dotted key, as for a file.
+    """
+    if source is None:
+        mark = " (with changes)"
+        source = scenario.source + ("" if scenario.source.endswith(mark) else mark)
+    data = apply_changes(scenario_to_dict(scenario), changes, source)
+    return scenario_from_dict(data, source=source)
+
+
+def check_scenario(scenario: Scenario) -> Scenario:
+    """Validate a scenario made in code (``dataclasses.replace`` checks nothing) exactly as a
+    file is read; returns it unchanged. ``plan`` and ``Simulation`` call it on what they get.
+
+    Raises
+    ------
+    ScenarioError
+        On the first problem, naming the scenario's source and the dotted key.
+    """
+    scenario_from_dict(scenario_to_dict(scenario), source=scenario.source)
     return scenario
 
 

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 from ..config import EXACT_MAX_POINTS
 from ..errors import InfeasibleMissionError
 from ..geometry import FreeSpace, build_free_space, path_clearance
-from ..scenario import Scenario, grid_spacing, leader_clearance
+from ..scenario import Scenario, check_scenario, grid_spacing, leader_clearance
 from .grid import GridWalk, build_grid, grid_aco_legs, grid_astar_legs
 from .legs import Legs, visibility_legs
 from .order import ORDER_METHODS, TourOrder, exact_order, order_tour
@@ -215,9 +215,12 @@ def plan(scenario: Scenario, rng: np.random.Generator | int | None = None) -> Pl
 
     Raises
     ------
+    ScenarioError
+        If ``scenario`` (made in code, say by ``dataclasses.replace``) is not valid.
     InfeasibleMissionError
         If a target cannot be reached from the start.
     """
+    check_scenario(scenario)
     if rng is None:
         legs_rng, order_rng = planner_rng(scenario)
     else:

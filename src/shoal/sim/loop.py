@@ -31,7 +31,7 @@ import numpy as np
 from ..controllers import Controller
 from ..errors import ShoalError
 from ..planning import Plan
-from ..scenario import Scenario
+from ..scenario import Scenario, check_scenario
 from .avoid import ReactiveStage
 from .bundles import Commands, FloatArray, SlotOutput, SweepIndex
 from .contacts import ContactStage
@@ -97,7 +97,7 @@ class Simulation:
     """
 
     def __init__(self, scenario: Scenario, plan: Plan, controller: Controller | None = None):
-        self.setup = setup = Setup.build(scenario, plan)
+        self.setup = setup = Setup.build(check_scenario(scenario), plan)
         self._contacts = ContactStage(setup)
         self._leader = LeaderStage(setup)
         self._slots = SlotStage(setup)
