@@ -7,6 +7,7 @@ The front door::
     tour = shoal.plan(scenario)
     result = shoal.simulate(scenario, tour)        # or step it: shoal.Simulation(scenario, tour)
     metrics = shoal.evaluate(result, scenario)
+    run = shoal.load_run("shoal-run-1")               # what `shoal run` wrote, read back
 
 References
 ----------
@@ -21,10 +22,10 @@ from .errors import InfeasibleMissionError, ScenarioError, ShoalError
 from .geometry import Circle, Polygon
 from .metrics import Metrics, evaluate
 from .planning import Plan, plan
+from .results import Run, load_run
 from .scenario import Scenario, load_scenario, scenario_from_dict, scenario_to_dict
 from .sim import Simulation, SimulationResult, SimulationState, Stage, Step, simulate
-
-__version__ = "0.1.0"
+from .version import __version__
 
 __all__ = [
     "Circle",
@@ -32,6 +33,7 @@ __all__ = [
     "Metrics",
     "Plan",
     "Polygon",
+    "Run",
     "Scenario",
     "ScenarioError",
     "ShoalError",
@@ -42,6 +44,7 @@ __all__ = [
     "Step",
     "__version__",
     "evaluate",
+    "load_run",
     "load_scenario",
     "plan",
     "scenario_from_dict",

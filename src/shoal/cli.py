@@ -11,7 +11,6 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from . import __version__
 from .compiling import notify_compiling
 from .errors import ShoalError
 from .io import prepare_output, write_json
@@ -19,6 +18,7 @@ from .metrics import Metrics
 from .overrides import parse_settings
 from .planning import Plan, plan
 from .scenario import Scenario, leader_clearance, load_scenario
+from .version import __version__
 
 __all__ = ["main"]
 

@@ -161,7 +161,9 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
     save_animation(
         animate(scenario, paper_plan, paper_run.result, frames=frames), out / "formation.gif"
     )
-    write_json(out / "result.json", result_dict(paper_plan, paper_run.result, paper_run.metrics))
+    write_json(
+        out / "result.json", result_dict(scenario, paper_plan, paper_run.result, paper_run.metrics)
+    )
 
     say("beyond the paper: shoal's default planner, the l-psi controller, five fish")
     default = dataclasses.replace(

@@ -1,51 +1,130 @@
-"""Writing a run's results: ``result.json``, ``trajectory.csv`` and the figures, atomically."""
+"""A run's results: writing ``result.json``, the trajectory (CSV and Parquet) and the figures,
+atomically, and reading them back (:func:`load_run`).
+
+Units, one per kind of quantity, in every file: lengths in the scenario's unit
+(``world.unit``), times in seconds, angles in degrees, speeds in units per second, turn rates
+in degrees per second, gears as integers. ``result.json`` says so under ``"units"``, and the
+Parquet file carries the same in its schema's metadata (key ``shoal.units``).
+"""
 
 from __future__ import annotations
 
-import csv
+import json
 import math
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .errors import ShoalError
 from .io import atomic_path, write_json
 from .metrics import Metrics, formation_errors
 from .planning import Plan
 from .plotting import Animation
-from .scenario import Scenario
+from .scenario import Scenario, scenario_from_dict, scenario_to_dict
 from .sim import SimulationResult
+from .version import __version__
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 #: The files ``shoal run`` writes into its folder.
-RUN_FILES = ("result.json", "trajectory.csv", "trajectory.png", "errors.png", "gears.png")
+RUN_FILES = (
+    "result.json",
+    "trajectory.csv",
+    "trajectory.parquet",
+    "trajectory.png",
+    "errors.png",
+    "gears.png",
+)
 
 __all__ = [
     "RUN_FILES",
+    "Run",
+    "load_run",
     "result_dict",
+    "result_units",
     "save_animation",
     "save_figure",
+    "trajectory_table",
     "write_run",
     "write_trajectory",
 ]
 
-TRAJECTORY_COLUMNS = (
-    "t",
-    "fish",
-    "x",
-    "y",
-    "heading",
-    "speed",
-    "turn_rate",
-    "speed_gear",
-    "direction_gear",
-    "distance_error",
-    "bearing_error",
-)
+#: The trajectory's columns and the unit of each (``{length}`` is the scenario's unit).
+TRAJECTORY_UNITS = {
+    "t": "s",
+    "fish": "index (0 = the leader)",
+    "x": "{length}",
+    "y": "{length}",
+    "heading": "deg",
+    "speed": "{length}/s",
+    "turn_rate": "deg/s",
+    "speed_gear": "gear",
+    "direction_gear": "gear",
+    "distance_error": "{length}",
+    "bearing_error": "deg",
+}
+
+#: The unit of each of the metrics (:class:`~shoal.metrics.Metrics`).
+METRIC_UNITS = {
+    "mission_time": "s",
+    "distance_error_rms": "{length}",
+    "distance_error_rms_settled": "{length}",
+    "distance_error_max": "{length}",
+    "bearing_error_rms": "deg",
+    "bearing_error_rms_settled": "deg",
+    "bearing_error_max": "deg",
+    "settling_time": "s",
+    "min_obstacle_clearance": "{length}",
+    "min_fish_separation": "{length}",
+    "distance_swum": "{length}",
+    "gear_changes": "count",
+    "gear_jumps": "count",
+    "guard_interventions": "count",
+    "collisions": "count",
+}
+
+#: The unit of the plan's quantities.
+PLAN_UNITS = {
+    "waypoints": "{length}",
+    "length": "{length}",
+    "min_clearance": "{length}",
+    "optimum": "{length}",
+    "gap_percent": "%",
+    "legs.lengths": "{length}",
+    "history": "{length}",
+    "seconds": "s (wall clock)",
+}
 
 
-def result_dict(plan: Plan, result: SimulationResult, metrics: Metrics) -> dict[str, Any]:
-    """``{"plan": ..., "simulation": {"status", "metrics", "collisions", "target_times"}}``."""
+def result_units(length_unit: str) -> dict[str, Any]:
+    """The units of every quantity in a run's files, with the scenario's length unit filled in."""
+
+    def fill(table: dict[str, str]) -> dict[str, str]:
+        return {key: unit.format(length=length_unit) for key, unit in table.items()}
+
     return {
+        "trajectory": fill(TRAJECTORY_UNITS),
+        "metrics": fill(METRIC_UNITS),
+        "plan": fill(PLAN_UNITS),
+        "target_times": "s",
+        "collisions.time": "s",
+    }
+
+
+def result_dict(
+    scenario: Scenario, plan: Plan, result: SimulationResult, metrics: Metrics
+) -> dict[str, Any]:
+    """Everything ``result.json`` holds: shoal's version, the seed, the resolved scenario (every
+    default filled in), the units, the plan, and the simulation's status, metrics, collisions
+    and target times."""
+    return {
+        "shoal_version": __version__,
+        "seed": scenario.seed,
+        "scenario": scenario_to_dict(scenario),
+        "units": result_units(scenario.world.unit),
         "plan": plan.to_dict(),
         "simulation": {
             "status": result.status,
@@ -59,37 +138,55 @@ def result_dict(plan: Plan, result: SimulationResult, metrics: Metrics) -> dict[
     }
 
 
-def write_trajectory(path: Path, result: SimulationResult) -> None:
-    """One row per fish per step; the formation errors (l - l_d in world units, psi - psi_d
-    in degrees) are empty for the leader."""
-    e_distance, e_bearing = formation_errors(result)
+def trajectory_table(result: SimulationResult) -> pd.DataFrame:
+    """One row per fish per step, in the units of :data:`TRAJECTORY_UNITS`; the formation
+    errors (l - l_d, psi - psi_d) are NaN for the leader."""
+    import pandas as pd
+
     steps, n = result.poses.shape[:2]
-    with atomic_path(path) as temporary, open(temporary, "w", newline="", encoding="utf-8") as f:
-        writer = csv.writer(f)
-        writer.writerow(TRAJECTORY_COLUMNS)
-        for k in range(steps):
-            t = f"{result.times[k]:.3f}"
-            for i in range(n):
-                x, y, heading = result.poses[k, i]
-                errors = (
-                    ("", "")
-                    if i == 0
-                    else (f"{e_distance[k, i - 1]:.6g}", f"{np.degrees(e_bearing[k, i - 1]):.6g}")
-                )
-                writer.writerow(
-                    (
-                        t,
-                        i,
-                        f"{x:.6g}",
-                        f"{y:.6g}",
-                        f"{heading:.6g}",
-                        f"{result.speeds[k, i]:.6g}",
-                        f"{result.turn_rates[k, i]:.6g}",
-                        int(result.speed_gears[k, i]),
-                        int(result.direction_gears[k, i]),
-                        *errors,
-                    )
-                )
+    e_distance, e_bearing = formation_errors(result)
+    leader_gap = np.full((steps, 1), np.nan)
+    return pd.DataFrame(
+        {
+            "t": np.repeat(result.times, n),
+            "fish": np.tile(np.arange(n, dtype=np.int64), steps),
+            "x": result.poses[:, :, 0].ravel(),
+            "y": result.poses[:, :, 1].ravel(),
+            "heading": np.degrees(result.poses[:, :, 2]).ravel(),
+            "speed": result.speeds.ravel(),
+            "turn_rate": np.degrees(result.turn_rates).ravel(),
+            "speed_gear": result.speed_gears.astype(np.int64).ravel(),
+            "direction_gear": result.direction_gears.astype(np.int64).ravel(),
+            "distance_error": np.hstack([leader_gap, e_distance]).ravel(),
+            "bearing_error": np.degrees(np.hstack([leader_gap, e_bearing])).ravel(),
+        }
+    )
+
+
+def write_trajectory(
+    directory: Path, result: SimulationResult, length_unit: str, csv: bool = True
+) -> list[Path]:
+    """Write ``trajectory.parquet`` (full precision, units in its metadata) and, unless told
+    not to, ``trajectory.csv`` (six significant digits, times to the millisecond; the
+    leader's formation errors empty) into ``directory``, atomically; returns the paths."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = trajectory_table(result)
+    units = result_units(length_unit)["trajectory"]
+    arrow = pa.Table.from_pandas(table, preserve_index=False)
+    arrow = arrow.replace_schema_metadata(
+        {**(arrow.schema.metadata or {}), b"shoal.units": json.dumps(units).encode()}
+    )
+    written = [directory / "trajectory.parquet"]
+    with atomic_path(written[0]) as temporary:
+        pq.write_table(arrow, temporary)
+    if csv:
+        written.append(directory / "trajectory.csv")
+        text = table.assign(t=table["t"].map("{:.3f}".format))
+        with atomic_path(written[1]) as temporary:
+            text.to_csv(temporary, index=False, float_format="%.6g", lineterminator="\n")
+    return written
 
 
 def save_figure(figure: Any, path: Path, dpi: int = 130) -> None:
@@ -140,21 +237,106 @@ def save_animation(animation: Animation, path: Path, fps: int = 10, dpi: int = 7
 
 
 def write_run(
-    directory: Path, scenario: Scenario, plan: Plan, result: SimulationResult, metrics: Metrics
+    directory: Path,
+    scenario: Scenario,
+    plan: Plan,
+    result: SimulationResult,
+    metrics: Metrics,
+    figures: bool = True,
 ) -> list[Path]:
-    """Write ``result.json``, ``trajectory.csv``, ``trajectory.png``, ``errors.png`` and
-    ``gears.png`` into ``directory``; returns the paths written."""
+    """Write a run into ``directory``: the trajectory (Parquet and CSV), the figures
+    (``trajectory.png``, and with followers ``errors.png`` and ``gears.png``) unless
+    ``figures`` is false, and last ``result.json``, so that a folder with ``result.json``
+    holds a whole run. Returns the paths written."""
     from .plotting import plot_errors, plot_gears, plot_trajectories
 
     directory.mkdir(parents=True, exist_ok=True)
-    written = [directory / "result.json", directory / "trajectory.csv"]
-    write_json(written[0], result_dict(plan, result, metrics))
-    write_trajectory(written[1], result)
-    unit = scenario.world.unit
-    save_figure(plot_trajectories(scenario, plan, result), directory / "trajectory.png")
-    written.append(directory / "trajectory.png")
-    if result.poses.shape[1] > 1:
-        save_figure(plot_errors(result, unit), directory / "errors.png")
-        save_figure(plot_gears(result, fish=1), directory / "gears.png")
-        written += [directory / "errors.png", directory / "gears.png"]
-    return written
+    written = write_trajectory(directory, result, scenario.world.unit)
+    if figures:
+        save_figure(plot_trajectories(scenario, plan, result), directory / "trajectory.png")
+        written.append(directory / "trajectory.png")
+        if result.poses.shape[1] > 1:
+            save_figure(plot_errors(result, scenario.world.unit), directory / "errors.png")
+            save_figure(plot_gears(result, fish=1), directory / "gears.png")
+            written += [directory / "errors.png", directory / "gears.png"]
+    write_json(directory / "result.json", result_dict(scenario, plan, result, metrics))
+    return [directory / "result.json", *written]
+
+
+@dataclass(frozen=True)
+class Run:
+    """A run read back from its folder by :func:`load_run`.
+
+    Attributes
+    ----------
+    directory : Path
+    scenario : Scenario
+        The resolved scenario the run was made from.
+    plan : Plan
+        The leader's plan (:meth:`Plan.from_dict`: the tour's legs only).
+    metrics : Metrics
+    status : str
+    seed : int
+    version : str
+        The shoal that made the run.
+    units : dict
+        The unit of every quantity (``units["trajectory"]["heading"] == "deg"``).
+    collisions : list of dict
+        ``{"time", "fish", "with"}`` for every contact.
+    target_times : list of float or None
+    trajectory : pandas.DataFrame
+        One row per fish per step, from ``trajectory.parquet``.
+    """
+
+    directory: Path
+    scenario: Scenario
+    plan: Plan
+    metrics: Metrics
+    status: str
+    seed: int
+    version: str
+    units: dict[str, Any]
+    collisions: list[dict[str, Any]]
+    target_times: list[float | None]
+    trajectory: pd.DataFrame
+
+
+def load_run(directory: str | Path) -> Run:
+    """Read the run that ``shoal run`` (or :func:`write_run`) wrote into ``directory``.
+
+    Raises
+    ------
+    ShoalError
+        One line naming the file, if ``result.json`` or ``trajectory.parquet`` is missing or is
+        not what shoal writes.
+    """
+    import pandas as pd
+
+    directory = Path(directory)
+    path = directory / "result.json"
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        simulation = data["simulation"]
+        run = {
+            "scenario": scenario_from_dict(data["scenario"], source=str(path)),
+            "plan": Plan.from_dict(data["plan"]),
+            "metrics": Metrics(**simulation["metrics"]),
+            "status": str(simulation["status"]),
+            "seed": int(data["seed"]),
+            "version": str(data["shoal_version"]),
+            "units": data["units"],
+            "collisions": list(simulation["collisions"]),
+            "target_times": list(simulation["target_times"]),
+        }
+    except FileNotFoundError:
+        raise ShoalError(f"{path}: no such file: {directory} holds no run") from None
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise ShoalError(
+            f"{path}: not a result of shoal run ({type(error).__name__}: {error})"
+        ) from None
+    table = directory / "trajectory.parquet"
+    try:
+        trajectory = pd.read_parquet(table)
+    except (OSError, ValueError) as error:
+        raise ShoalError(f"{table}: cannot read the trajectory: {error}") from None
+    return Run(directory=directory, trajectory=trajectory, **run)

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -162,6 +162,56 @@ class Plan:
             },
             "seconds": {k: round(v, 6) for k, v in self.seconds.items()},
         }
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Plan:
+        """The plan back from :meth:`to_dict`'s data (``plan.json``, ``result.json``'s plan).
+
+        Everything ``to_dict`` wrote comes back; the legs' own polylines are known only for
+        the legs of the tour (the pieces of ``waypoints`` between visits), so ``leg_result``
+        gives those and raises ``KeyError`` for any other pair. The grid colonies are not kept.
+        """
+        order = np.asarray(data["order"], dtype=np.int64)
+        waypoints = np.asarray(data["waypoints"], dtype=float).reshape(-1, 2)
+        visits = np.asarray(data["visits"], dtype=np.int64)
+        lengths = np.array(
+            [[np.inf if v is None else v for v in row] for row in data["legs"]["lengths"]],
+            dtype=float,
+        )
+        history = data["history"]
+        pieces = {
+            (int(a), int(b)): waypoints[start : stop + 1]
+            for a, b, start, stop in zip(
+                order[:-1], order[1:], visits[:-1], visits[1:], strict=True
+            )
+        }
+
+        def path(i: int, j: int) -> FloatArray:
+            if (i, j) in pieces:
+                return pieces[i, j]
+            return pieces[j, i][::-1]
+
+        length = float(data["length"])
+        return cls(
+            order=order,
+            waypoints=waypoints,
+            visits=visits,
+            length=length,
+            min_clearance=float(data["min_clearance"]),
+            leg_lengths=lengths,
+            tour=TourOrder(
+                order,
+                length,
+                np.asarray(history["best"], dtype=float),
+                np.asarray(history["mean"], dtype=float),
+                int(history["best_iteration"]),
+            ),
+            optimum=None if data["optimum"] is None else float(data["optimum"]),
+            leg_method=str(data["legs"]["method"]),
+            order_method=str(data["order_method"]),
+            leg_result=LegResult(Legs(lengths=lengths, path=path)),
+            seconds={str(k): float(v) for k, v in data.get("seconds", {}).items()},
+        )
 
 
 def _finite(value: float) -> float | None:
