@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import difflib
 import itertools
+import json
 import math
 import os
 import tomllib
@@ -93,6 +94,7 @@ __all__ = [
     "safety_margin",
     "scenario_from_dict",
     "scenario_to_dict",
+    "scenario_toml",
     "school_formation",
     "with_changes",
 ]
@@ -914,3 +916,43 @@ def _plain(value: Any) -> Any:
 def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     """The scenario as plain data; ``scenario_from_dict`` of it gives the same scenario back."""
     return cast(dict[str, Any], _plain(scenario))
+
+
+def _toml_value(value: Any) -> str:
+    """One TOML value on one line: arrays and tables inline."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        if not math.isfinite(value):
+            raise ValueError(f"a scenario value is not finite: {value}")
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)  # JSON's escapes are TOML basic-string escapes
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, Mapping):
+        return "{ " + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + " }"
+    raise TypeError(f"cannot write {type(value).__name__} as TOML")
+
+
+def _toml_table(data: Mapping[str, Any], name: str) -> list[str]:
+    lines = [f"[{name}]"] if name else []
+    tables = {k: v for k, v in data.items() if isinstance(v, Mapping)}
+    for key, value in data.items():
+        if key in tables:
+            continue
+        line = f"{key} = {_toml_value(value)}"
+        if len(line) > 100 and isinstance(value, list | tuple):  # an item per line
+            line = f"{key} = [\n" + "".join(f"  {_toml_value(v)},\n" for v in value) + "]"
+        lines.append(line)
+    for key, table in tables.items():
+        lines += ["", *_toml_table(table, f"{name}.{key}" if name else key)]
+    return lines
+
+
+def scenario_toml(data: Mapping[str, Any]) -> str:
+    """Plain scenario data (``scenario_to_dict``'s, or a file's) as the text of a TOML file:
+    top-level keys, then a ``[table]`` per table, points and obstacles inline (an item per
+    line where an array is long). ``tomllib.loads`` of it gives ``data`` back."""
+    lines = _toml_table(data, "")
+    return "\n".join(lines).lstrip("\n") + "\n"
