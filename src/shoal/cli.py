@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -199,6 +200,40 @@ def _generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sweep(args: argparse.Namespace) -> int:
+    from .studies.sweep import MAX_WORKERS, expand_sweep, parse_grid, parse_seeds, run_sweep
+
+    if args.workers is not None and not 1 <= args.workers <= MAX_WORKERS:
+        raise ShoalError(f"--workers must be 1..{MAX_WORKERS}, got {args.workers}")
+    specs = expand_sweep(
+        args.sources, parse_grid(args.grid), parse_seeds(args.seeds), parse_settings(args.set)
+    )
+    prepare_output(args.out, ("summary.parquet", "summary.csv", "summary.png"))
+    if (args.out / "runs").exists() and not (args.out / "runs").is_dir():
+        raise ShoalError(f"{args.out / 'runs'}: cannot write runs there: it is not a folder")
+    bar = _Progress("sweeping")
+    started = time.perf_counter()
+    table = run_sweep(
+        specs,
+        args.out,
+        scheduler=args.scheduler,
+        workers=args.workers,
+        figures=args.figures,
+        progress=lambda done, total: bar(done / total if total else 1.0),
+    )
+    reused = int(table["reused"].sum())
+    counts = ", ".join(f"{n} {status}" for status, n in table["status"].value_counts().items())
+    print(
+        f"sweep: {len(table)} runs ({reused} done before, {len(table) - reused} run now) in "
+        f"{time.perf_counter() - started:.1f} s: {counts}"
+    )
+    print(f"wrote {args.out}/summary.parquet, summary.csv, summary.png and runs/")
+    failed = table[table["status"] == "failed"]
+    if len(failed):
+        print(f"shoal: {len(failed)} runs failed; their errors are in summary.csv", file=sys.stderr)
+    return 0
+
+
 def _fresh_folder(stem: str) -> Path:
     for k in range(1, 10_000):
         candidate = Path(f"{stem}-{k}")
@@ -302,6 +337,57 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", type=Path, required=True, metavar="FILE.toml", help="the file to write"
     )
     generate.set_defaults(handler=_generate)
+
+    sweep = commands.add_parser(
+        "sweep",
+        help="run a study: many runs over settings, seeds and maps, on Dask",
+        description=(
+            "Run the product of the sources (scenario files or generator kinds), the seeds and "
+            "the --grid values, each run in its own folder DIR/runs/<hash of its scenario>/ "
+            "(a run already there is not run again: a killed sweep started again loses no run "
+            "and repeats none), on a local Dask cluster or an existing one; write "
+            "DIR/summary.parquet, .csv and .png, one row per run."
+        ),
+    )
+    sweep.add_argument(
+        "sources",
+        nargs="+",
+        metavar="SOURCE",
+        help="scenario files, or generator kinds (" + ", ".join(KINDS) + ")",
+    )
+    sweep.add_argument(
+        "--grid",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2,...",
+        help="a dotted key and its values to sweep (repeatable; the runs are the product)",
+    )
+    sweep.add_argument(
+        "--seeds",
+        default=None,
+        metavar="SEEDS",
+        help="the scenario seeds, e.g. 0-9 or 1,4,7 (for a generator kind they also draw the "
+        "map; default: a file's own seed, a kind's seed 0)",
+    )
+    sweep.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a setting changed in every run (repeatable)",
+    )
+    sweep.add_argument("--out", type=Path, required=True, metavar="DIR", help="the sweep's folder")
+    sweep.add_argument(
+        "--workers", type=int, default=None, help="worker processes (default: one per core)"
+    )
+    sweep.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run on an existing Dask cluster, e.g. tcp://10.0.0.5:8786",
+    )
+    sweep.add_argument("--figures", action="store_true", help="also draw every run's figures")
+    sweep.set_defaults(handler=_sweep)
 
     paper = commands.add_parser(
         "paper",
