@@ -178,3 +178,24 @@ def test_readme_studies_example_runs(tmp_path, monkeypatch):
     assert (table["status"] == "completed").all()
     run = namespace["run"]
     assert isinstance(run, shoal.Run) and run.status == "completed"
+
+
+def test_a_sweep_runs_on_an_existing_cluster_by_its_address(tmp_path):
+    import logging
+
+    from distributed import LocalCluster
+
+    specs = expand_sweep(["spur"], {"formation.followers": [1, 2]})
+    with LocalCluster(
+        n_workers=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR
+    ) as cluster:
+        table = run_sweep(specs, tmp_path, scheduler=cluster.scheduler_address)
+        assert cluster.scheduler_address.startswith("tcp://")
+    assert len(table) == 2 and (table["status"] == "completed").all()
+    assert not table["reused"].any()
+
+
+def test_an_address_with_no_scheduler_is_one_line(tmp_path):
+    specs = expand_sweep(["spur"], {})
+    with pytest.raises(shoal.ShoalError, match=r"--scheduler tcp://127\.0\.0\.1:9: cannot connect"):
+        run_sweep(specs, tmp_path, scheduler="tcp://127.0.0.1:9")
