@@ -15,7 +15,7 @@ import pytest
 import shoal
 from conftest import MINIMAL, run_cli
 from shoal.planning import Plan
-from shoal.results import RUN_FILES, TRAJECTORY_UNITS
+from shoal.results import TRAJECTORY_UNITS, run_files
 
 #: MINIMAL ten times larger, in decimetres.
 DECIMETRES = """
@@ -48,7 +48,7 @@ def written_run(tmp_path_factory):
 
 def test_run_writes_every_file(written_run):
     out, _ = written_run
-    assert sorted(p.name for p in out.iterdir()) == sorted(RUN_FILES)
+    assert sorted(p.name for p in out.iterdir()) == sorted(run_files())
 
 
 def test_result_json_says_which_scenario_version_seed_and_units(written_run):

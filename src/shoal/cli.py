@@ -18,6 +18,8 @@ from .io import prepare_output, write_json
 from .metrics import Metrics
 from .overrides import parse_settings
 from .planning import Plan, plan
+from .plotting.animation import MAX_FRAMES
+from .results import FIGURE_FORMATS, MAX_DPI, MIN_DPI, Views
 from .scenario import Scenario, leader_clearance, load_scenario
 from .version import __version__
 
@@ -54,6 +56,21 @@ def describe_scenario(scenario: Scenario) -> str:
 def _load(args: argparse.Namespace) -> Scenario:
     """The scenario file named on the command line, with its ``--set`` changes."""
     return load_scenario(args.scenario, parse_settings(args.set))
+
+
+def _add_figure_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--format",
+        choices=FIGURE_FORMATS,
+        default="png",
+        help="the figures' file format (default png)",
+    )
+    parser.add_argument(
+        "--dpi",
+        type=int,
+        default=130,
+        help=f"the figures' resolution, {MIN_DPI}..{MAX_DPI} dots per inch (default 130)",
+    )
 
 
 def _add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
@@ -100,14 +117,30 @@ def describe_plan(scenario: Scenario, tour: Plan) -> str:
     return "\n".join(lines)
 
 
+def _views(args: argparse.Namespace, animate: bool = False) -> Views:
+    """The pictures asked for on the command line, checked before any work."""
+    if not MIN_DPI <= args.dpi <= MAX_DPI:
+        raise ShoalError(f"--dpi must be {MIN_DPI}..{MAX_DPI}, got {args.dpi}")
+    frames = getattr(args, "frames", None)
+    if frames is not None and not 2 <= frames <= MAX_FRAMES:
+        raise ShoalError(f"--frames must be 2..{MAX_FRAMES}, got {frames}")
+    return Views(format=args.format, dpi=args.dpi, animate=animate, frames=frames)
+
+
 def _plan(args: argparse.Namespace) -> int:
+    from .plotting import plot_plan
+    from .results import save_figure
+
     scenario = _load(args)
-    prepare_output(args.out, ("plan.json",))
+    views = _views(args)
+    picture = f"plan.{views.format}"
+    prepare_output(args.out, ("plan.json", picture))
     tour = plan(scenario)
     target = args.out / "plan.json"
     write_json(target, tour.to_dict())
+    save_figure(plot_plan(scenario, tour), args.out / picture, dpi=views.dpi)
     print(describe_plan(scenario, tour))
-    print(f"wrote {target}")
+    print(f"wrote {target}, {args.out / picture}")
     return 0
 
 
@@ -153,17 +186,18 @@ def describe_run(scenario: Scenario, metrics: Metrics) -> str:
 
 def _run(args: argparse.Namespace) -> int:
     from .metrics import evaluate
-    from .results import RUN_FILES, write_run
+    from .results import run_files, write_run
     from .sim import simulate
 
     scenario = _load(args)
+    views = _views(args, animate=args.animate)
     out = args.out if args.out is not None else _fresh_folder("shoal-run")
-    prepare_output(out, RUN_FILES)
+    prepare_output(out, run_files(views))
     tour = plan(scenario)
     print(describe_plan(scenario, tour))
     result = simulate(scenario, tour, progress=_Progress("simulating"))
     metrics = evaluate(result, scenario)
-    written = write_run(out, scenario, tour, result, metrics)
+    written = write_run(out, scenario, tour, result, metrics, views)
     print(describe_run(scenario, metrics))
     print("wrote " + ", ".join(str(p) for p in written))
     if result.status != "completed":
@@ -298,6 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=Path("."),
         help="folder for plan.json (default: the current folder)",
     )
+    _add_figure_arguments(plan)
     plan.set_defaults(handler=_plan)
 
     run = commands.add_parser(
@@ -313,6 +348,19 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="folder for result.json, trajectory.csv and figures (default: a fresh folder "
         "named shoal-run-N, so that no earlier run is overwritten)",
+    )
+    _add_figure_arguments(run)
+    run.add_argument(
+        "--animate",
+        action="store_true",
+        help="also write formation.gif (and formation.mp4 when ffmpeg or imageio-ffmpeg is "
+        "installed): the school swimming the mission",
+    )
+    run.add_argument(
+        "--frames",
+        type=int,
+        default=None,
+        help=f"frames of the animation, 2..{MAX_FRAMES} (default: every step up to 150)",
     )
     run.set_defaults(handler=_run)
 

@@ -11,11 +11,13 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .errors import ShoalError
 from .io import atomic_path, write_json
@@ -29,25 +31,20 @@ from .version import __version__
 if TYPE_CHECKING:
     import pandas as pd
 
-#: The files ``shoal run`` writes into its folder.
-RUN_FILES = (
-    "result.json",
-    "trajectory.csv",
-    "trajectory.parquet",
-    "trajectory.png",
-    "errors.png",
-    "gears.png",
-)
 
 __all__ = [
-    "RUN_FILES",
+    "FIGURE_FORMATS",
     "Run",
+    "Views",
     "load_run",
     "result_dict",
     "result_units",
+    "run_files",
     "save_animation",
     "save_figure",
+    "save_video",
     "trajectory_table",
+    "video_encoder",
     "write_run",
     "write_trajectory",
 ]
@@ -198,28 +195,30 @@ def save_figure(figure: Any, path: Path, dpi: int = 130) -> None:
     plt.close(figure)
 
 
-def save_animation(animation: Animation, path: Path, fps: int = 10, dpi: int = 72) -> None:
-    """Write an :class:`~shoal.plotting.Animation` as a looping GIF, atomically.
-
-    The still part of the figure is rendered once; each frame restores it and draws only the
-    artists that move (blitting), then Pillow writes the frames with one shared palette."""
-    import matplotlib.pyplot as plt
+def _frames(animation: Animation) -> Iterator[NDArray[np.uint8]]:
+    """The animation's frames as RGBA arrays: the still part rendered once, each frame
+    restoring it and drawing only the artists that move (blitting)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from PIL import Image
 
     figure, ax = animation.figure, animation.axes
-    figure.set_dpi(dpi)
+    figure.set_dpi(animation.dpi)
     canvas: Any = FigureCanvasAgg(figure)  # whatever the backend: frames are rendered by Agg
     canvas.draw()
     still = canvas.copy_from_bbox(figure.bbox)
-    frames = []
     for frame in range(animation.frames):
         canvas.restore_region(still)
         for artist in animation.draw(frame):
             ax.draw_artist(artist)
-        frames.append(
-            Image.fromarray(np.array(canvas.buffer_rgba()))
-        )  # a copy: the canvas is reused
+        yield np.array(canvas.buffer_rgba())  # a copy: the canvas is reused
+
+
+def save_animation(animation: Animation, path: Path, fps: int = 15) -> None:
+    """Write an :class:`~shoal.plotting.Animation` as a looping GIF, atomically (Pillow, one
+    palette shared by every frame)."""
+    import matplotlib.pyplot as plt
+    from PIL import Image
+
+    frames = [Image.fromarray(f) for f in _frames(animation)]
     palette = frames[-1].convert("RGB").quantize(colors=255)
     pictures = [
         f.convert("RGB").quantize(palette=palette, dither=Image.Dither.NONE) for f in frames
@@ -233,7 +232,91 @@ def save_animation(animation: Animation, path: Path, fps: int = 10, dpi: int = 7
             duration=round(1000 / fps),
             loop=0,
         )
-    plt.close(figure)
+    plt.close(animation.figure)
+
+
+def video_encoder() -> str | None:
+    """The ffmpeg to encode MP4 with: ``ffmpeg`` on the PATH, else the one the
+    ``imageio-ffmpeg`` package carries (the ``video`` extra); None if neither."""
+    import shutil
+
+    found = shutil.which("ffmpeg")
+    if found:
+        return found
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        return None
+    return str(imageio_ffmpeg.get_ffmpeg_exe())
+
+
+def save_video(animation: Animation, path: Path, fps: int = 15, encoder: str | None = None) -> None:
+    """Write the animation as an H.264 MP4 through ffmpeg (:func:`video_encoder`), atomically.
+
+    Raises
+    ------
+    ShoalError
+        If there is no encoder, or ffmpeg fails (its last line of output given).
+    """
+    import subprocess
+
+    import matplotlib.pyplot as plt
+
+    ffmpeg = encoder or video_encoder()
+    if ffmpeg is None:
+        raise ShoalError(f"{path}: no MP4 encoder: install ffmpeg or pip install imageio-ffmpeg")
+    frames = _frames(animation)
+    first = next(frames)
+    height, width = first.shape[:2]
+    with atomic_path(path) as temporary:
+        command = [
+            ffmpeg, "-loglevel", "error", "-y", "-f", "rawvideo", "-pix_fmt", "rgba",
+            "-s", f"{width}x{height}", "-r", str(fps), "-i", "-",
+            "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", "-c:v", "libx264", "-pix_fmt", "yuv420p",
+            "-f", "mp4", str(temporary),
+        ]  # fmt: skip
+        with subprocess.Popen(command, stdin=subprocess.PIPE, stderr=subprocess.PIPE) as process:
+            assert process.stdin is not None and process.stderr is not None
+            try:
+                for frame in (first, *frames):
+                    process.stdin.write(frame.tobytes())
+            finally:
+                process.stdin.close()
+                error = process.stderr.read().decode(errors="replace")
+        if process.returncode != 0:
+            last = error.strip().splitlines()[-1] if error.strip() else f"exit {process.returncode}"
+            raise ShoalError(f"{path}: ffmpeg failed: {last}")
+    plt.close(animation.figure)
+
+
+@dataclass(frozen=True)
+class Views:
+    """What pictures a run gets: figures in ``format`` at ``dpi``, and an animation
+    (``formation.gif``, and ``formation.mp4`` when an encoder is found) if ``animate``."""
+
+    figures: bool = True
+    format: str = "png"
+    dpi: int = 130
+    animate: bool = False
+    frames: int | None = None
+
+
+#: The figure formats a run can be drawn in, and the limits on their resolution.
+FIGURE_FORMATS = ("png", "pdf", "svg")
+MIN_DPI, MAX_DPI = 20, 600
+
+
+def run_files(views: Views = Views()) -> tuple[str, ...]:
+    """The names of the files :func:`write_run` may write with ``views``."""
+    figures = ("trajectory", "errors", "gears") if views.figures else ()
+    movies = ("formation.gif", "formation.mp4") if views.animate else ()
+    return (
+        "result.json",
+        "trajectory.csv",
+        "trajectory.parquet",
+        *(f"{name}.{views.format}" for name in figures),
+        *movies,
+    )
 
 
 def write_run(
@@ -242,23 +325,34 @@ def write_run(
     plan: Plan,
     result: SimulationResult,
     metrics: Metrics,
-    figures: bool = True,
+    views: Views = Views(),
 ) -> list[Path]:
     """Write a run into ``directory``: the trajectory (Parquet and CSV), the figures
-    (``trajectory.png``, and with followers ``errors.png`` and ``gears.png``) unless
-    ``figures`` is false, and last ``result.json``, so that a folder with ``result.json``
-    holds a whole run. Returns the paths written."""
-    from .plotting import plot_errors, plot_gears, plot_trajectories
+    (``trajectory``, and with followers ``errors`` and ``gears``, in ``views.format``) and the
+    animation as ``views`` asks, and last ``result.json``, so that a folder with
+    ``result.json`` holds a whole run. Returns the paths written."""
+    from .plotting import animate, plot_errors, plot_school_gears, plot_trajectories
 
     directory.mkdir(parents=True, exist_ok=True)
     written = write_trajectory(directory, result, scenario.world.unit)
-    if figures:
-        save_figure(plot_trajectories(scenario, plan, result), directory / "trajectory.png")
-        written.append(directory / "trajectory.png")
+    figures = []
+    if views.figures:
+        figures.append(("trajectory", plot_trajectories(scenario, plan, result)))
         if result.poses.shape[1] > 1:
-            save_figure(plot_errors(result, scenario.world.unit), directory / "errors.png")
-            save_figure(plot_gears(result, fish=1), directory / "gears.png")
-            written += [directory / "errors.png", directory / "gears.png"]
+            figures.append(("errors", plot_errors(result, scenario.world.unit)))
+            figures.append(("gears", plot_school_gears(result)))
+    for name, figure in figures:
+        path = directory / f"{name}.{views.format}"
+        save_figure(figure, path, dpi=views.dpi)
+        written.append(path)
+    if views.animate:
+        written.append(directory / "formation.gif")
+        save_animation(animate(scenario, plan, result, frames=views.frames), written[-1])
+        encoder = video_encoder()
+        if encoder is not None:
+            written.append(directory / "formation.mp4")
+            movie = animate(scenario, plan, result, frames=views.frames)
+            save_video(movie, written[-1], encoder=encoder)
     write_json(directory / "result.json", result_dict(scenario, plan, result, metrics))
     return [directory / "result.json", *written]
 

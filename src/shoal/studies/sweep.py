@@ -274,7 +274,7 @@ def run_one(spec: RunSpec, runs: str, figures: bool = False) -> dict[str, Any]:
     """
     from ..metrics import evaluate
     from ..planning import plan
-    from ..results import write_run
+    from ..results import Views, write_run
     from ..sim import simulate
 
     folder = Path(runs) / spec.key
@@ -289,7 +289,7 @@ def run_one(spec: RunSpec, runs: str, figures: bool = False) -> dict[str, Any]:
         tour = plan(scenario)
         result = simulate(scenario, tour)
         metrics = evaluate(result, scenario)
-        write_run(folder, scenario, tour, result, metrics, figures=figures)
+        write_run(folder, scenario, tour, result, metrics, Views(figures=figures))
     except Exception as error:  # a failed run is a row, not a crashed sweep
         line = str(error).splitlines()[0] if str(error) else type(error).__name__
         failure = {
