@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 import shapely
+from PIL import Image
 
 import shoal
 from conftest import EXAMPLES, run_cli
@@ -284,7 +285,7 @@ def test_custom_slots_and_too_tight_formation_are_validated(write_scenario):
 
 @pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*.toml")), ids=lambda p: p.stem)
 def test_shoal_run_on_every_example_has_no_collision(path, tmp_path):
-    result = run_cli("run", str(path), "--out", str(tmp_path))
+    result = run_cli("run", str(path), "--out", str(tmp_path), "--animate", "--frames", "12")
     assert result.returncode == 0, result.stdout + result.stderr
     data = json.loads((tmp_path / "result.json").read_text())
     assert data["simulation"]["status"] == "completed"
@@ -305,6 +306,12 @@ def test_shoal_run_on_every_example_has_no_collision(path, tmp_path):
     ]
     for name in ["trajectory.png", "errors.png", "gears.png"]:
         assert (tmp_path / name).stat().st_size > 10_000
+    with Image.open(tmp_path / "formation.gif") as gif:  # every example animates
+        assert gif.n_frames == 12
+    viewed = run_cli("view", str(tmp_path))  # and replays
+    assert viewed.returncode == 0, viewed.stderr
+    page = (tmp_path / "replay.html").read_text()
+    assert page.count('<script id="shoal-data"') == 1 and data["plan"]["order"] is not None
 
 
 # --- safety: hairpins, time gaps, contacts ------------------------------------------------------

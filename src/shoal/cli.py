@@ -268,6 +268,21 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _view(args: argparse.Namespace) -> int:
+    from .replay import write_replay
+    from .results import load_run
+
+    target = args.out if args.out is not None else args.run / "replay.html"
+    if target.is_dir():
+        raise ShoalError(f"{target}: cannot write the replay there: it is a folder")
+    run = load_run(args.run)
+    prepare_output(target.parent)
+    write_replay(run, target)
+    size = target.stat().st_size / 1e6
+    print(f"wrote {target} ({size:.1f} MB): open it in a browser; it needs no network")
+    return 0
+
+
 def _fresh_folder(stem: str) -> Path:
     for k in range(1, 10_000):
         candidate = Path(f"{stem}-{k}")
@@ -280,7 +295,17 @@ def _paper(args: argparse.Namespace) -> int:
     from .paper import run_paper
 
     out = args.out if args.out is not None else _fresh_folder("shoal-paper")
-    prepare_output(out, ("report.md", "result.json", "formation.gif"))
+    prepare_output(
+        out,
+        (
+            "report.md",
+            "result.json",
+            "formation.gif",
+            "trajectory.csv",
+            "trajectory.parquet",
+            "replay.html",
+        ),
+    )
     talk = (
         (lambda message: print(f"  {message} ...", file=sys.stderr))
         if sys.stderr.isatty()
@@ -289,8 +314,8 @@ def _paper(args: argparse.Namespace) -> int:
     numbers = run_paper(out, frames=args.frames, progress=talk)
     print((out / "report.md").read_text(encoding="utf-8").split("## Beyond")[0].strip())
     print(
-        f"\nwrote {out}/ (report.md, figures, formation.gif, result.json) in "
-        f"{numbers['seconds']:.1f} s"
+        f"\nwrote {out}/ (report.md, figures, formation.gif, replay.html, result.json, "
+        f"trajectory) in {numbers['seconds']:.1f} s"
     )
     return 0 if numbers["fuzzy"]["status"] == "completed" else 1
 
@@ -385,6 +410,25 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", type=Path, required=True, metavar="FILE.toml", help="the file to write"
     )
     generate.set_defaults(handler=_generate)
+
+    view = commands.add_parser(
+        "view",
+        help="write replay.html: a run to watch in a browser",
+        description=(
+            "Write one self-contained HTML file (script, style and data inside; it works "
+            "offline) that replays the run in RUN_DIR: the fish moving with play, pause, speed "
+            "and a time slider, trails, each follower's formation errors, gears on hover."
+        ),
+    )
+    view.add_argument("run", type=Path, metavar="RUN_DIR", help="a folder shoal run wrote")
+    view.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        metavar="FILE.html",
+        help="where to write the page (default: RUN_DIR/replay.html)",
+    )
+    view.set_defaults(handler=_view)
 
     sweep = commands.add_parser(
         "sweep",

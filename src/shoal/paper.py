@@ -24,7 +24,8 @@ from numpy.typing import NDArray
 from .io import write_json, write_text
 from .metrics import Metrics, evaluate
 from .planning import Plan, plan
-from .results import result_dict, save_animation, save_figure
+from .replay import write_replay
+from .results import load_run, result_dict, save_animation, save_figure, write_trajectory
 from .scenario import FormationSettings, PlannerSettings, Scenario, scenario_from_dict
 from .sim import SimulationResult, simulate
 
@@ -161,9 +162,11 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
     save_animation(
         animate(scenario, paper_plan, paper_run.result, frames=frames), out / "formation.gif"
     )
+    write_trajectory(out, paper_run.result, unit)
     write_json(
         out / "result.json", result_dict(scenario, paper_plan, paper_run.result, paper_run.metrics)
     )
+    write_replay(load_run(out), out / "replay.html")
 
     say("beyond the paper: shoal's default planner, the l-psi controller, five fish")
     default = dataclasses.replace(

@@ -25,7 +25,7 @@ if TYPE_CHECKING:
     from ..scenario import Scenario
     from ..sim import SimulationResult
 
-__all__ = ["Animation", "animate", "default_frames", "target_reach_times"]
+__all__ = ["Animation", "animate", "default_frames", "reach_times", "target_reach_times"]
 
 #: The most frames an animation gets by default (at 15 frames per second, 10 s of video).
 DEFAULT_MAX_FRAMES = 150
@@ -56,15 +56,23 @@ def default_frames(steps: int) -> int:
     return max(2, min(steps, DEFAULT_MAX_FRAMES))
 
 
-def target_reach_times(plan: Plan, result: SimulationResult, targets: int) -> NDArray[np.float64]:
-    """When the leader first reached each target (file order; NaN if never)."""
+def reach_times(
+    order: NDArray[np.int64], passed: NDArray[np.float64], targets: int
+) -> NDArray[np.float64]:
+    """When the leader first reached each target, in file order (NaN if never), from the plan's
+    ``order`` and the times it ``passed`` each point of it after the start."""
     reached = np.full(targets, np.nan)
-    for j, point in enumerate(plan.order[1:]):
-        if point > 0 and j < len(result.target_times):
-            t = result.target_times[j]
+    for j, point in enumerate(order[1:]):
+        if point > 0 and j < len(passed):
+            t = passed[j]
             if np.isfinite(t) and not t >= reached[point - 1]:
                 reached[point - 1] = t
     return reached
+
+
+def target_reach_times(plan: Plan, result: SimulationResult, targets: int) -> NDArray[np.float64]:
+    """When the leader first reached each target of ``plan`` in ``result`` (file order)."""
+    return reach_times(plan.order, result.target_times, targets)
 
 
 def _pixels_per_unit(ax: Axes, figure: Figure, dpi: int) -> float:
