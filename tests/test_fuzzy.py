@@ -132,7 +132,7 @@ def test_fis_round_trip(tmp_path):
         and "NumRules=25" in text
         and "MF1='NB':'trapmf',[-60 -60 -15 -5]" in text
     )
-    again = read_fis(path, resolution=101)
+    again = read_fis(path, resolution=101, semantics="piecewise").to_mamdani()
     assert again == system
     inputs = np.random.default_rng(2).uniform(-70, 70, size=(50, 2))
     np.testing.assert_array_equal(again.evaluate(inputs), system.evaluate(inputs))
@@ -267,7 +267,14 @@ BAD_FIS = [
     pytest.param(
         lambda t: t.replace("(1) : 1", "(1e400) : 1", 1), "[Rules] weight", id="weight-infinite"
     ),
-    pytest.param(lambda t: t.replace("(1) : 1", "(1) : 2", 1), "[Rules]", id="or-rule"),
+    pytest.param(
+        lambda t: t.replace("(1) : 1", "(1) : 3", 1), "[Rules]: connection", id="connection-3"
+    ),
+    pytest.param(
+        lambda t: t.replace("ImpMethod='min'", "ImpMethod='lukasiewicz'"),
+        "[System] ImpMethod",
+        id="implication-unknown",
+    ),
     pytest.param(
         lambda t: t.replace("Range=[1 15]", "Range=[-inf inf]"),
         "[Output1] Range",
@@ -328,7 +335,7 @@ def test_a_fis_file_that_is_not_utf8_is_one_line(tmp_path):
 def test_a_fis_file_with_a_byte_order_mark_reads(tmp_path):
     path = tmp_path / "bom.fis"
     path.write_text("\ufeff" + _paper_fis(tmp_path), encoding="utf-8")
-    system = read_fis(path)
+    system = read_fis(path, semantics="piecewise")
     assert (
         system.evaluate([[0.0, 0.0]])[0]
         == paper_speed_system("centroid", 101).evaluate([[0.0, 0.0]])[0]

@@ -38,6 +38,13 @@ follower slower and falls apart; a test shows both.
 
 The maximum-membership defuzzification of the paper jumps: a tiny change of input can move the
 gear by two; centroid is offered beside it.
+
+Semantics: both systems run on shoal's compiled :class:`~shoal.fuzzy.MamdaniSystem` (101 output
+samples, min / max inference, piecewise-linear defuzzification, as scikit-fuzzy). For the
+paper's mean of maxima this is exactly MATLAB's ``defuzz`` (tested on random inputs); for
+centroid and bisector MATLAB's discrete sums differ by up to 0.07 and 0.3 gear (the speed
+system; a :class:`~shoal.fuzzy.FisSystem` made by ``FisSystem.from_mamdani(system)`` evaluates
+MATLAB's way).
 """
 
 from __future__ import annotations

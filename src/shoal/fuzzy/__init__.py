@@ -18,25 +18,38 @@ References
    controller", Int. J. Man-Machine Studies 7(1), 1975.
 .. [2] MathWorks, Fuzzy Logic Toolbox, "Fuzzy Inference Process" and the FIS file format.
 
+Two semantics. The compiled :class:`MamdaniSystem` (the paper's controllers inside shoal run on
+it) defuzzifies the sampled output as a piecewise-linear curve, as scikit-fuzzy does. A
+:class:`FisSystem` (what :func:`read_fis` returns) evaluates a ``.fis`` file as MATLAB does:
+every MATLAB membership shape, OR rules, NOT, weights, the file's methods, and MATLAB's
+``defuzz`` on the sampled universe (``semantics="piecewise"`` for the other). The two agree
+exactly for the paper's mean-of-maxima controllers, and differ by a few hundredths of a gear
+for centroid (:mod:`shoal.fuzzy.matlab`).
+
 The package: :mod:`~shoal.fuzzy.membership` (sets and variables),
 :mod:`~shoal.fuzzy.defuzzification`, :mod:`~shoal.fuzzy.inference` (the compiled kernels),
-:mod:`~shoal.fuzzy.system` (rules, systems, query tables) and :mod:`~shoal.fuzzy.fis` (MATLAB
-files).
+:mod:`~shoal.fuzzy.system` (rules, systems, query tables), :mod:`~shoal.fuzzy.matlab`
+(MATLAB's inference) and :mod:`~shoal.fuzzy.fis` (MATLAB files).
 """
 
 from .defuzzification import DEFUZZIFICATION_METHODS, defuzzify
 from .fis import read_fis, write_fis
-from .membership import FuzzyVariable, MembershipFunction
+from .matlab import FisRule, FisSystem, matlab_defuzz
+from .membership import ALL_SHAPES, FuzzyVariable, MembershipFunction
 from .system import MamdaniSystem, QueryTable, Rule
 
 __all__ = [
+    "ALL_SHAPES",
     "DEFUZZIFICATION_METHODS",
+    "FisRule",
+    "FisSystem",
     "FuzzyVariable",
     "MamdaniSystem",
     "MembershipFunction",
     "QueryTable",
     "Rule",
     "defuzzify",
+    "matlab_defuzz",
     "read_fis",
     "write_fis",
 ]

@@ -1,4 +1,11 @@
-"""MATLAB Fuzzy Logic Toolbox ``.fis`` files, read and written."""
+"""MATLAB Fuzzy Logic Toolbox ``.fis`` files, read and written.
+
+:func:`read_fis` reads what MATLAB's files hold (Mamdani systems with one output; every
+membership shape of :data:`~shoal.fuzzy.membership.ALL_SHAPES`; AND and OR rules, NOT, rule
+weights; the AND, OR, implication and aggregation methods named in the file) into a
+:class:`~shoal.fuzzy.matlab.FisSystem` that evaluates as MATLAB does by default. Anything else
+is refused with one line naming the file, the section and what is not supported.
+"""
 
 from __future__ import annotations
 
@@ -12,13 +19,21 @@ from typing import Any, TypeVar, cast
 from ..errors import ScenarioError
 from ..io import write_text
 from .defuzzification import Defuzzification
-from .membership import SHAPES, FuzzyVariable, MembershipFunction, ShapeName
-from .system import AndMethod, MamdaniSystem, Rule
+from .matlab import (
+    AGGREGATION_METHODS,
+    AND_METHODS,
+    IMPLICATION_METHODS,
+    OR_METHODS,
+    FisRule,
+    FisSystem,
+    Semantics,
+)
+from .membership import ALL_SHAPES, FuzzyVariable, MembershipFunction, ShapeName
+from .system import MamdaniSystem
 
 __all__ = ["read_fis", "write_fis"]
 
 T = TypeVar("T")
-
 
 _DEFUZZ_FROM_FIS = {
     "centroid": "centroid",
@@ -30,28 +45,31 @@ _DEFUZZ_FROM_FIS = {
 
 
 def _format_number(value: float) -> str:
-    return f"{value:.10g}"
+    """The shortest text that reads back as ``value`` exactly ("-60", "0.3", "1e-05")."""
+    short = f"{value:.15g}"
+    return short if float(short) == value else repr(float(value))
 
 
-def write_fis(system: MamdaniSystem, path: str | os.PathLike[str]) -> None:
+def write_fis(system: FisSystem | MamdaniSystem, path: str | os.PathLike[str]) -> None:
     """Write ``system`` as a MATLAB Fuzzy Logic Toolbox ``.fis`` file (atomically)."""
+    fis = system if isinstance(system, FisSystem) else FisSystem.from_mamdani(system)
     lines = [
         "[System]",
-        f"Name='{system.name}'",
+        f"Name='{fis.name}'",
         "Type='mamdani'",
         "Version=2.0",
-        f"NumInputs={len(system.inputs)}",
+        f"NumInputs={len(fis.inputs)}",
         "NumOutputs=1",
-        f"NumRules={len(system.rules)}",
-        f"AndMethod='{system.and_method}'",
-        "OrMethod='max'",
-        "ImpMethod='min'",
-        "AggMethod='max'",
-        f"DefuzzMethod='{system.defuzzification}'",
+        f"NumRules={len(fis.rules)}",
+        f"AndMethod='{fis.and_method}'",
+        f"OrMethod='{fis.or_method}'",
+        f"ImpMethod='{fis.implication}'",
+        f"AggMethod='{fis.aggregation}'",
+        f"DefuzzMethod='{fis.defuzzification}'",
         "",
     ]
-    for title, variable in [(f"Input{i + 1}", v) for i, v in enumerate(system.inputs)] + [
-        ("Output1", system.output)
+    for title, variable in [(f"Input{i + 1}", v) for i, v in enumerate(fis.inputs)] + [
+        ("Output1", fis.output)
     ]:
         lines += [
             f"[{title}]",
@@ -64,9 +82,10 @@ def write_fis(system: MamdaniSystem, path: str | os.PathLike[str]) -> None:
             lines.append(f"MF{s + 1}='{mf.name}':'{mf.shape}',[{numbers}]")
         lines.append("")
     lines.append("[Rules]")
-    for rule in system.rules:
-        antecedents = " ".join(str(a + 1) for a in rule.antecedents)
-        lines.append(f"{antecedents}, {rule.consequent + 1} ({_format_number(rule.weight)}) : 1")
+    for rule in fis.rules:
+        antecedents = " ".join(str(a) for a in rule.antecedents)
+        weight = _format_number(rule.weight)
+        lines.append(f"{antecedents}, {rule.consequent} ({weight}) : {rule.connection}")
     write_text(path, "\n".join(lines) + "\n")
 
 
@@ -145,9 +164,11 @@ def _fis_variable(lines: list[str], source: str, title: str) -> FuzzyVariable:
         if not match:
             raise ScenarioError(f"{where} {key}: cannot read {data[key]!r}")
         name, shape, numbers = match.groups()
-        if shape not in SHAPES:
+        if shape not in ALL_SHAPES:
+            variable = _unquote(data.get("Name", title))
             raise ScenarioError(
-                f"{where} {key}: shape {shape!r} is not supported (supported: {', '.join(SHAPES)})"
+                f"{where} {key}: variable {variable!r}: shape {shape!r} is not supported "
+                f"(supported: {', '.join(ALL_SHAPES)})"
             )
         params = tuple(_finite(v, f"{where} {key}") for v in numbers.replace(",", " ").split())
         sets.append(_checked(where, MembershipFunction, name, cast(ShapeName, shape), params))
@@ -165,33 +186,52 @@ def _checked(where: str, build: Callable[..., T], *args: Any, **kwargs: Any) -> 
         raise ScenarioError(f"{where}: {error}") from None
 
 
-def _fis_rule(line: str, source: str) -> Rule:
-    """One line of [Rules]: 'a b ..., c (weight) : 1' (AND rules, no negation)."""
+def _fis_rule(line: str, source: str) -> FisRule:
+    """One line of [Rules]: 'a b ..., c (weight) : connection', indices 1-based, negative for
+    NOT, 0 for any; connection 1 (AND) or 2 (OR)."""
     where = f"{source}: [Rules]"
-    match = re.fullmatch(r"([-\d\s]+),\s*(-?\d+)\s*\(([^)]*)\)\s*:\s*(\d)", line)
+    match = re.fullmatch(r"([-\d\s]+),\s*(-?\d+)\s*\(([^)]*)\)\s*:\s*(\d+)", line)
     if not match:
         raise ScenarioError(f"{where}: cannot read {line!r}")
     antecedents, consequent, weight_text, connective = match.groups()
-    if connective != "1":
-        raise ScenarioError(f"{where}: only AND rules (': 1') are supported: {line!r}")
-    numbers = [int(v) for v in antecedents.split()]
-    if any(v < 0 for v in numbers) or int(consequent) <= 0:
-        raise ScenarioError(f"{where}: negated sets are not supported: {line!r}")
+    if connective not in ("1", "2"):
+        raise ScenarioError(f"{where}: connection must be 1 (AND) or 2 (OR) in {line!r}")
     weight = _finite(weight_text, f"{where} weight of {line!r}")
     if not 0.0 <= weight <= 1.0:
         raise ScenarioError(f"{where}: a rule's weight is 0..1, got {weight:g} in {line!r}")
-    return Rule(tuple(v - 1 for v in numbers), int(consequent) - 1, weight)
+    numbers = tuple(int(v) for v in antecedents.split())
+    return FisRule(numbers, int(consequent), weight, int(connective))
 
 
-def read_fis(path: str | os.PathLike[str], resolution: int = 101) -> MamdaniSystem:
+def _method(
+    system: dict[str, str], key: str, default: str, allowed: tuple[str, ...], where: str
+) -> str:
+    value = _unquote(system.get(key, default))
+    if value not in allowed:
+        raise ScenarioError(
+            f"{where} {key}: {value!r} is not supported (supported: {', '.join(allowed)})"
+        )
+    return value
+
+
+def read_fis(
+    path: str | os.PathLike[str], resolution: int = 101, semantics: Semantics = "matlab"
+) -> FisSystem:
     """Read a Mamdani system with one output from a MATLAB ``.fis`` file.
+
+    Parameters
+    ----------
+    resolution : int
+        Points of the sampled output universe (MATLAB's default 101).
+    semantics : {"matlab", "piecewise"}
+        Defuzzify as MATLAB's ``defuzz`` does (default), or piecewise linearly as scikit-fuzzy
+        and shoal's compiled engine do (see :mod:`shoal.fuzzy.matlab`).
 
     Raises
     ------
     ScenarioError
         One line naming the file and the section: the file cannot be read, is malformed, or
-        uses what this engine does not support (Sugeno systems, several outputs, OR rules,
-        other implication or aggregation methods).
+        uses what is not supported (Sugeno systems, several outputs, other methods or shapes).
     """
     source = str(path)
     try:
@@ -208,12 +248,17 @@ def read_fis(path: str | os.PathLike[str], resolution: int = 101) -> MamdaniSyst
         raise ScenarioError(f"{where} Type: only 'mamdani' systems are supported")
     if _integer(system.get("NumOutputs", "1"), f"{where} NumOutputs", 1, 1) != 1:
         raise ScenarioError(f"{where} NumOutputs: only one output is supported")
-    for key, allowed in [("ImpMethod", "min"), ("AggMethod", "max"), ("OrMethod", "max")]:
-        if _unquote(system.get(key, allowed)) != allowed:
-            raise ScenarioError(f"{where} {key}: only '{allowed}' is supported")
+    methods = {
+        "and_method": _method(system, "AndMethod", "min", AND_METHODS, where),
+        "or_method": _method(system, "OrMethod", "max", OR_METHODS, where),
+        "implication": _method(system, "ImpMethod", "min", IMPLICATION_METHODS, where),
+        "aggregation": _method(system, "AggMethod", "max", AGGREGATION_METHODS, where),
+    }
     defuzz = _DEFUZZ_FROM_FIS.get(_unquote(system.get("DefuzzMethod", "centroid")))
     if defuzz is None:
-        raise ScenarioError(f"{where} DefuzzMethod: not supported")
+        raise ScenarioError(
+            f"{where} DefuzzMethod: not supported (supported: {', '.join(_DEFUZZ_FROM_FIS)})"
+        )
     n_inputs = _integer(system.get("NumInputs", "0"), f"{where} NumInputs", 1, _MAX_INPUTS)
     inputs = tuple(
         _fis_variable(sections.get(f"Input{i + 1}", []), source, f"Input{i + 1}")
@@ -223,12 +268,13 @@ def read_fis(path: str | os.PathLike[str], resolution: int = 101) -> MamdaniSyst
     rules = tuple(_fis_rule(line, source) for line in sections.get("Rules", []))
     return _checked(
         source,
-        MamdaniSystem,
+        FisSystem,
         name=_unquote(system.get("Name", Path(path).stem)),
         inputs=inputs,
         output=output,
         rules=rules,
-        and_method=cast(AndMethod, _unquote(system.get("AndMethod", "min"))),
         defuzzification=cast(Defuzzification, defuzz),
-        resolution=resolution,
+        samples=resolution,
+        semantics=semantics,
+        **methods,
     )

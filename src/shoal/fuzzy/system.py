@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal, cast
+from typing import ClassVar, Literal, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -68,7 +68,12 @@ class MamdaniSystem:
     defuzzification : {"centroid", "bisector", "mom", "som", "lom"}
     resolution : int
         Number of samples of the output universe (MATLAB's default is 101).
+    semantics : "piecewise"
+        How the sampled output is defuzzified: as a piecewise-linear curve (scikit-fuzzy's
+        reading). :class:`~shoal.fuzzy.matlab.FisSystem` evaluates MATLAB's way.
     """
+
+    semantics: ClassVar[str] = "piecewise"
 
     name: str
     inputs: tuple[FuzzyVariable, ...]
@@ -91,6 +96,14 @@ class MamdaniSystem:
                 f"fuzzy system {self.name!r}: resolution must be 2..{MAX_RESOLUTION:,}, got "
                 f"{self.resolution:,}"
             )
+        for variable in (*self.inputs, self.output):
+            for mf in variable.sets:
+                if mf.shape not in SHAPES:
+                    raise ScenarioError(
+                        f"fuzzy system {self.name!r}: {variable.name!r} set {mf.name!r} is a "
+                        f"{mf.shape}; this compiled engine takes {', '.join(SHAPES)} (a FisSystem "
+                        "takes every MATLAB shape)"
+                    )
         for r, rule in enumerate(self.rules):
             if len(rule.antecedents) != len(self.inputs):
                 raise ScenarioError(f"fuzzy system {self.name!r}: rule {r + 1} has the wrong size")
