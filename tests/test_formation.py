@@ -532,3 +532,25 @@ def test_paper_school_of_10_in_lateral_shapes_completes_untouched(shape):
     result, metrics = _school_run(EXAMPLES / "paper_2013.toml", shape=shape, followers=9)
     separation = metrics.min_fish_separation
     assert separation is not None and separation > 2 * result.fish.radius
+
+
+def test_slot_error_is_the_distance_from_the_followers_point_to_its_slot():
+    from shoal.metrics import slot_errors
+
+    scenario = shoal.load_scenario(EXAMPLES / "paper_2013.toml").with_changes(
+        {"formation.followers": 3, "formation.shape": "wedge", "planner.legs": "visibility"}
+    )
+    result = simulate(scenario, shoal.plan(scenario))
+    got = slot_errors(result)
+    # the oracle: both points in world coordinates, straight from the poses
+    ref = result.reference_poses  # (T, m, 3)
+    angle = ref[..., 2] + result.desired_bearing
+    slot = ref[..., :2] + result.desired_distance[..., None] * np.stack(
+        [np.cos(angle), np.sin(angle)], axis=-1
+    )
+    heading = result.poses[:, 1:, 2]
+    offset = result.fish.control_offset
+    point = result.poses[:, 1:, :2] + offset * np.stack([np.cos(heading), np.sin(heading)], -1)
+    want = np.hypot(*(point - slot).transpose(2, 0, 1))
+    np.testing.assert_allclose(got, want, atol=1e-9)
+    assert got.shape == (len(result.times), 3) and got.max() > 0

@@ -12,6 +12,8 @@ import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+import numpy as np
+
 from .compiling import notify_compiling
 from .errors import ShoalError
 from .io import prepare_output, write_json
@@ -106,8 +108,16 @@ def describe_plan(scenario: Scenario, tour: Plan) -> str:
         lines.append("exact optimum: not computed (more than 12 mission points)")
     if tour.tour.best_iteration:
         lines.append(
-            f"colony: best found at iteration {tour.tour.best_iteration} of "
-            f"{len(tour.tour.best_history)}"
+            f"order colony ({tour.order_method}, over the targets): best tour found at iteration "
+            f"{tour.tour.best_iteration} of {len(tour.tour.best_history)}"
+        )
+    walks = tour.walk_history()
+    if walks is not None:
+        best = walks[1]
+        settled = int(np.argmax(best <= best[-1] + 1e-9)) + 1
+        lines.append(
+            f"leg colonies ({tour.leg_method}, on the grid): best walks along the tour settled at "
+            f"iteration {settled} of {len(best)}"
         )
     lines.append(
         f"min clearance: {tour.min_clearance:.4g} {unit} (kept at least "

@@ -19,7 +19,7 @@ from .fish import wrap_angle
 from .scenario import Scenario
 from .sim import SimulationResult, obstacle_distances
 
-__all__ = ["Metrics", "evaluate", "formation_errors"]
+__all__ = ["Metrics", "evaluate", "formation_errors", "slot_errors"]
 
 FloatArray = NDArray[np.float64]
 
@@ -75,6 +75,26 @@ def formation_errors(result: SimulationResult) -> tuple[FloatArray, FloatArray]:
     e_distance = distance.reshape(steps, m) - result.desired_distance
     e_bearing = bearing.reshape(steps, m) - result.desired_bearing
     return e_distance, wrap_angle(e_bearing)
+
+
+def slot_errors(result: SimulationResult) -> FloatArray:
+    """How far each follower's controlled point is from the point its slot asks for, at every
+    step, (T, m), in world units.
+
+    The slot is the point at (l_d, psi_d) from the reference and the follower's point at (l, psi)
+    (Desai et al.'s polar coordinates in the reference's frame), so the distance between them
+    is, by the law of cosines, sqrt(l^2 + l_d^2 - 2 l l_d cos(psi - psi_d)).
+    """
+    steps, m = result.desired_distance.shape
+    if m == 0:
+        return np.zeros((steps, 0))
+    poses = result.poses[:, 1:].reshape(-1, 3)
+    references = result.reference_poses.reshape(-1, 3)
+    distance, bearing, _ = relative_state(poses, references, result.fish.control_offset)
+    length = distance.reshape(steps, m)
+    wanted = result.desired_distance
+    cross = 2.0 * length * wanted * np.cos(bearing.reshape(steps, m) - result.desired_bearing)
+    return np.asarray(np.sqrt(np.maximum(length**2 + wanted**2 - cross, 0.0)), dtype=float)
 
 
 def _settling(

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.resources
-import itertools
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,23 +51,15 @@ def paper_scenario() -> Scenario:
 
 
 def tour_history(tour: Plan) -> tuple[FloatArray, FloatArray]:
-    """The mean and best tour length per iteration, as in the paper's Fig. 11-12.
+    """The paper's Fig. 11-12: per iteration, the mean closed-tour length of the order colony's
+    ants and the best tour so far (eq. 1 moves an ant "from target point i to target point j"),
+    lengths along the legs the plan uses."""
+    return tour.tour.mean_history, tour.tour.best_history
 
-    With pheromone on the map's nodes (``grid-aco`` legs) the ants' walks are what improves
-    from one iteration to the next: the tour length of an iteration is the sum, along the final
-    tour, of the leg colonies' mean walk length (Fig. 11) and best walk so far (Fig. 12), on the
-    grid before smoothing. Otherwise it is the order colony's own history.
-    """
-    colonies = tour.leg_result.colonies
-    if not colonies:
-        return tour.tour.mean_history, tour.tour.best_history
-    mean = np.zeros_like(next(iter(colonies.values())).mean_history)
-    best = np.zeros_like(mean)
-    for a, b in itertools.pairwise(int(i) for i in tour.order):
-        walk = colonies[(min(a, b), max(a, b))]
-        mean += walk.mean_history
-        best += walk.best_history
-    return mean, best
+
+def _first_settled(best: FloatArray) -> int:
+    """The iteration (from 1) where a best-so-far curve first reaches its final value."""
+    return int(np.argmax(best <= best[-1] + 1e-9)) + 1
 
 
 @dataclass(frozen=True)
@@ -101,6 +92,166 @@ def _history_figure(
     return figure
 
 
+def _walks_figure(mean: FloatArray, best: FloatArray, unit: str) -> Any:
+    import matplotlib.pyplot as plt
+
+    figure, ax = plt.subplots(figsize=(6.0, 3.8), layout="constrained")
+    iterations = np.arange(1, len(mean) + 1)
+    ax.plot(iterations, mean, marker=".", color="#ff7f0e", label="mean walk, summed over the legs")
+    ax.plot(iterations, best, marker=".", color="#1f77b4", label="best walks so far, summed")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel(f"length on the grid ({unit})")
+    ax.set_title("Supplement: the leg colonies' walks on the grid (before smoothing)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return figure
+
+
+#: A bearing error beyond this is the follower on the wrong side of its reference.
+WRONG_SIDE = np.radians(90.0)
+
+
+def bearing_episodes(result: SimulationResult, tour: Plan, scenario: Scenario) -> dict[str, Any]:
+    """Where the follower's bearing error comes from: its largest value and when, the
+    follower's distance from its reference and from its slot then, and each stretch of time
+    with |psi - psi_d| > 90 degrees (the follower on the wrong side of its reference), with the
+    mission point the leader reached last before it."""
+    from .controllers import relative_state
+    from .metrics import formation_errors, slot_errors
+
+    _, bearing = formation_errors(result)
+    e = bearing[:, 0]
+    slot = slot_errors(result)[:, 0]
+    k = int(np.argmax(np.abs(e)))
+    distance, _, _ = relative_state(
+        result.poses[:, 1], result.reference_poses[:, 0], result.fish.control_offset
+    )
+    wrong = np.abs(e) > WRONG_SIDE
+    edges = np.flatnonzero(np.diff(np.r_[0, wrong.astype(int), 0]))
+    points = [int(i) for i in tour.order[1:]]
+    episodes = []
+    for start, stop in zip(edges[::2], edges[1::2], strict=True):
+        t0, t1 = float(result.times[start]), float(result.times[stop - 1])
+        passed = [
+            (float(t), j) for t, j in zip(result.target_times, points, strict=False) if t <= t0
+        ]
+        last_time, last_point = passed[-1] if passed else (0.0, 0)
+        episodes.append(
+            {"start": t0, "end": t1, "after_point": last_point, "after_time": last_time}
+        )
+    dt = float(result.times[1] - result.times[0])
+    return {
+        "max_deg": float(np.degrees(e[k])),
+        "max_time": float(result.times[k]),
+        "distance": float(distance[k]),
+        "desired_distance": float(result.desired_distance[k, 0]),
+        "slot_error": float(slot[k]),
+        "slot_error_rms": float(np.sqrt(np.mean(slot**2))),
+        "slot_error_max": float(slot.max()),
+        "wrong_side_seconds": float(wrong.sum() * dt),
+        "rms_deg": float(np.degrees(np.sqrt(np.mean(e**2)))),
+        "rms_deg_outside": float(np.degrees(np.sqrt(np.mean(e[~wrong] ** 2)))),
+        "episodes": episodes,
+        "fish_length": float(result.fish.length),
+        "unit": scenario.world.unit,
+    }
+
+
+def _errors_figure(result: SimulationResult, scenario: Scenario, tour: Plan) -> Any:
+    """The follower's distance, bearing and slot errors over time, with the times the leader
+    reached each mission point and the stretches where it was on the wrong side."""
+    import matplotlib.pyplot as plt
+
+    from .metrics import formation_errors, slot_errors
+
+    e_distance, e_bearing = formation_errors(result)
+    slot = slot_errors(result)
+    unit = scenario.world.unit
+    figure, axes = plt.subplots(3, 1, sharex=True, figsize=(7.5, 6.2), layout="constrained")
+    series = [
+        (e_distance[:, 0], f"l - l_d ({unit})"),
+        (np.degrees(e_bearing[:, 0]), "psi - psi_d (deg)"),
+        (slot[:, 0], f"slot error ({unit})"),
+    ]
+    wrong = np.abs(e_bearing[:, 0]) > WRONG_SIDE
+    for ax, (values, label) in zip(axes, series, strict=True):
+        ax.plot(result.times, values, color="#ff7f0e", linewidth=1.0)
+        ax.fill_between(
+            result.times, 0, 1, where=wrong, transform=ax.get_xaxis_transform(),
+            color="#d62728", alpha=0.12, linewidth=0,
+        )  # fmt: skip
+        for t, point in zip(result.target_times, tour.order[1:], strict=False):
+            if np.isfinite(t):
+                ax.axvline(t, color="black", linewidth=0.6, linestyle=":")
+                if ax is axes[0]:
+                    name = "start" if point == 0 else f"target {point}"
+                    ax.annotate(
+                        name,
+                        (t, 1.0),
+                        xycoords=("data", "axes fraction"),
+                        xytext=(2, -10),
+                        textcoords="offset points",
+                        fontsize=7,
+                    )
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].set_title(
+        "The follower's errors (shaded: bearing error beyond 90 deg, the wrong side of its "
+        "reference)",
+        fontsize=9,
+    )
+    axes[-1].set_xlabel("time (s)")
+    return figure
+
+
+def _explain_bearing(b: dict[str, Any]) -> str:
+    """The report's paragraph on the bearing error's maximum."""
+    unit = b["unit"]
+    around = next(
+        (e for e in b["episodes"] if e["start"] <= b["max_time"] <= e["end"] + 1e-9), None
+    )
+    where = (
+        f"here round target {around['after_point']}"
+        if around and around["after_time"] > 0 and around["after_point"] > 0
+        else "here as the school sets off"
+    )
+    stretches = "; ".join(
+        f"{e['start']:.1f}-{e['end']:.1f} s, "
+        + (
+            f"{e['start'] - e['after_time']:.1f} s after the leader reached "
+            + ("the start" if e["after_point"] == 0 else f"target {e['after_point']}")
+            if e["after_time"] > 0
+            else "while the school lines up"
+        )
+        for e in b["episodes"]
+    )
+    return (
+        f"The follower's largest bearing error, {b['max_deg']:.0f} deg at t = "
+        f"{b['max_time']:.1f} s, is the follower on the wrong side of its reference: where the "
+        f"leader turns back on its way ({where}), the reference's heading reverses, "
+        f"and the follower, which was behind it, is for a while ahead of it; its bearing from "
+        f"the reference's heading is then near 180 deg from the slot's (at a hairpin the "
+        f"follower takes the chord, so it reaches the way back before its reference does; "
+        f"the error grows as the school nears the turn and wraps through 180 deg there). "
+        f"At that moment it is "
+        f"{b['distance']:.2f} {unit} from its reference (the slot asks "
+        f"{b['desired_distance']:.2f}) and {b['slot_error']:.2f} {unit} "
+        f"({b['slot_error'] / b['fish_length']:.1f} body lengths) from its slot. The bearing "
+        f"error exceeds 90 deg for {b['wrong_side_seconds']:.1f} s in all ({stretches}); "
+        f"outside those stretches its RMS is {b['rms_deg_outside']:.1f} deg instead of "
+        f"{b['rms_deg']:.1f}. The slot error, which does not blow up when the follower is near "
+        f"its reference, is {b['slot_error_rms']:.2f} {unit} RMS and {b['slot_error_max']:.2f} "
+        f"{unit} at most (`follower_errors.png`)."
+    )
+
+
+def _settled_mean(n: dict[str, Any]) -> int:
+    """The iteration from which the ants' mean tour stays at its last value."""
+    mean = np.asarray(n["history"]["mean"])
+    moving = np.flatnonzero(np.abs(mean - mean[-1]) > 1e-9)
+    return int(moving[-1]) + 2 if moving.size else 1
+
+
 def _fmt(value: float | None, digits: int = 3) -> str:
     return "n/a" if value is None else f"{value:.{digits}g}"
 
@@ -123,6 +274,9 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
     say("simulating two fish in column formation (fuzzy control)")
     paper_run = _simulate(scenario, paper_plan)
     mean, best = tour_history(paper_plan)
+    walks = paper_plan.walk_history()
+    assert walks is not None  # the paper's legs are grid-aco
+    walk_mean, walk_best = walks
 
     say("writing figures")
     save_figure(
@@ -139,7 +293,7 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
             mean,
             (PAPER_VALUES["mean_first"], PAPER_VALUES["mean_last"]),
             "mean tour length",
-            "Fig. 11: mean tour length of the colony",
+            "Fig. 11: mean tour length of the Ant System's 12 ants over the targets",
             unit,
         ),
         out / "fig11_mean_length.png",
@@ -149,11 +303,13 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
             best,
             (PAPER_VALUES["best_length"], PAPER_VALUES["best_length"]),
             "best tour length",
-            "Fig. 12: best tour length so far",
+            "Fig. 12: best tour so far of the Ant System over the targets",
             unit,
         ),
         out / "fig12_best_length.png",
     )
+    save_figure(_walks_figure(walk_mean, walk_best, unit), out / "supplement_grid_walks.png")
+    save_figure(_errors_figure(paper_run.result, scenario, paper_plan), out / "follower_errors.png")
     for number, which in [(13, "speed"), (14, "direction")]:
         figure = plot_gears(paper_run.result, fish=1, which=which)
         figure.axes[0].set_title(f"Fig. {number}: {which} gear of the follower")
@@ -193,11 +349,15 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
         "paper": PAPER_VALUES,
         "paper_planner": {
             "length": paper_plan.length,
-            "best_iteration": int(np.argmax(best <= best[-1] + 1e-9) + 1),
-            "grid_best_first": float(best[0]),
-            "grid_best_last": float(best[-1]),
-            "grid_mean_first": float(mean[0]),
-            "grid_mean_last": float(mean[-1]),
+            "tour_mean_first": float(mean[0]),
+            "tour_mean_last": float(mean[-1]),
+            "tour_best": float(best[-1]),
+            "tour_best_iteration": int(paper_plan.tour.best_iteration),
+            "grid_best_iteration": _first_settled(walk_best),
+            "grid_best_first": float(walk_best[0]),
+            "grid_best_last": float(walk_best[-1]),
+            "grid_mean_first": float(walk_mean[0]),
+            "grid_mean_last": float(walk_mean[-1]),
             "optimum": paper_plan.optimum,
             "gap_percent": paper_plan.gap_percent,
         },
@@ -210,6 +370,8 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
         "l_psi": lpsi_run.metrics.to_dict(),
         "wedge": wedge_run.metrics.to_dict(),
         "history": {"mean": mean.tolist(), "best": best.tolist()},
+        "walk_history": {"mean": walk_mean.tolist(), "best": walk_best.tolist()},
+        "bearing_episodes": bearing_episodes(paper_run.result, paper_plan, scenario),
         "seconds": time.perf_counter() - started,
     }
     write_json(out / "numbers.json", numbers)
@@ -223,19 +385,25 @@ def _report(scenario: Scenario, n: dict[str, Any]) -> str:
     fz, lp, wd = n["fuzzy"], n["l_psi"], n["wedge"]
     rows = [
         (
-            "best tour length",
+            "the plan's tour length",
             f"about {p['best_length']:g} {unit}",
-            f"{pp['length']:.2f} {unit} (after smoothing)",
+            f"{pp['length']:.2f} {unit} (grid legs, smoothed)",
         ),
         (
-            "iteration of the best",
-            f"within {p['best_iteration']}",
-            f"{pp['best_iteration']} (grid walks)",
+            "best tour of the Ant System over the targets (Fig. 12)",
+            f"about {p['best_length']:g} {unit}, within {p['best_iteration']} iterations",
+            f"{pp['tour_best']:.2f} {unit}, found at iteration {pp['tour_best_iteration']}",
         ),
         (
-            "mean tour length, first -> last iteration",
+            "mean tour length of its ants, first -> last iteration (Fig. 11)",
             f"{p['mean_first']:g} -> {p['mean_last']:g} {unit}",
-            f"{pp['grid_mean_first']:.1f} -> {pp['grid_mean_last']:.1f} {unit} (grid walks)",
+            f"{pp['tour_mean_first']:.1f} -> {pp['tour_mean_last']:.1f} {unit}",
+        ),
+        (
+            "leg colonies' walks on the grid, mean first -> last (supplement)",
+            "not given",
+            f"{pp['grid_mean_first']:.1f} -> {pp['grid_mean_last']:.1f} {unit}; best walks "
+            f"settled at iteration {pp['grid_best_iteration']}",
         ),
         (
             "exact optimum (visibility legs + Held-Karp)",
@@ -252,6 +420,12 @@ def _report(scenario: Scenario, n: dict[str, Any]) -> str:
             "follower bearing error, RMS / max",
             "not given",
             f"{fz['bearing_error_rms'][0]:.3g} / {fz['bearing_error_max'][0]:.3g} deg",
+        ),
+        (
+            "follower slot error, RMS / max",
+            "not given",
+            f"{n['bearing_episodes']['slot_error_rms']:.3g} / "
+            f"{n['bearing_episodes']['slot_error_max']:.3g} {unit}",
         ),
         ("collisions", str(p["collisions"]), str(fz["collisions"])),
         (
@@ -289,7 +463,21 @@ Q = 0.5, rho = 0.5, m = 12, NC_max = 50).
 {table}
 
 Figures: `fig10_trajectory.png`, `fig11_mean_length.png`, `fig12_best_length.png`,
-`fig13_speed_gear.png`, `fig14_direction_gear.png`, `formation.gif`.
+`fig13_speed_gear.png`, `fig14_direction_gear.png`, `formation.gif`; beside them
+`supplement_grid_walks.png`, `follower_errors.png` and `replay.html` (open it in a browser).
+
+Fig. 11-12 are the Ant System that orders the targets (eq. 1: an ant moves "from target point i
+to target point j"), with the paper's 12 ants and 50 iterations, its tours measured along the
+legs the plan uses (the grid colonies' legs, smoothed). With three targets there are only three
+different closed tours; the ants meet the best at once and their mean settles on it within
+{_settled_mean(n)} iterations. The paper's curves start about 20% above their end; shoal's
+start {100 * (pp["tour_mean_first"] / pp["tour_mean_last"] - 1):.0f}% above. The grid colonies
+that find each leg, where the paper keeps its pheromone on the map's nodes, are a different
+colony: their walks (`supplement_grid_walks.png`) are several times the tour and settle later.
+
+## The follower's errors
+
+{_explain_bearing(n["bearing_episodes"])}
 
 ## Beyond the paper
 
@@ -308,9 +496,9 @@ follower: {fz["gear_jumps"][1]}; of the l-psi follower: {lp["gear_jumps"][1]}.
   wall; a full-size 0.4 m fish cannot reach it, so the fish is the PKU model at a quarter size
   (1 dm long, 0.75 dm/s top speed). The paper's 350 s mission time does not fit dm and cm/s
   speeds together; shoal's is what its fish take.
-* Fig. 11-12 here are the ants' walks on the grid (summed along the tour, before line-of-sight
-  smoothing), which is where the paper keeps its pheromone; the tour through four points has
-  only three distinct orders, which the Ant System settles at once.
+* The tour through four points has only three distinct orders, which the Ant System settles
+  at once; the paper's slower descent (49 -> 41 over about 20 iterations) suggests more
+  variety among its ants than three tours allow, or lengths measured on rougher legs.
 * The fuzzy controller's error signs follow the reading under which the loop converges (see
   `shoal.controllers.fuzzy`); the followers keep their slots from a virtual leader on the
   leader's trail, which bends the column along the path.

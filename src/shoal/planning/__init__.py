@@ -139,6 +139,21 @@ class Plan:
         gap = 100.0 * (self.length / self.optimum - 1.0)
         return 0.0 if abs(gap) < 1e-9 else gap  # the same tour summed in another order
 
+    def walk_history(self) -> tuple[FloatArray, FloatArray] | None:
+        """The grid leg colonies' progress along this tour (``grid-aco`` legs only, else None):
+        per iteration, the sum over the tour's legs of the colony's mean walk length and of its
+        best walk so far, on the grid before smoothing."""
+        colonies = self.leg_result.colonies
+        if not colonies:
+            return None
+        mean = np.zeros_like(next(iter(colonies.values())).mean_history)
+        best = np.zeros_like(mean)
+        for a, b in itertools.pairwise(int(i) for i in self.order):
+            walk = colonies[(min(a, b), max(a, b))]
+            mean += walk.mean_history
+            best += walk.best_history
+        return mean, best
+
     def to_dict(self) -> dict[str, Any]:
         """Plain data for ``plan.json``."""
         gap = self.gap_percent
