@@ -84,6 +84,8 @@ def _history_figure(
     iterations = np.arange(1, len(values) + 1)
     ax.plot(iterations, values, marker=".", color="#1f77b4", label="shoal")
     ax.axhline(paper[1], color="#d62728", linestyle=":", label=f"paper, end ({paper[1]:g} {unit})")
+    if paper[0] != paper[1]:
+        ax.plot([1], [paper[0]], "o", color="#d62728", label=f"paper, start ({paper[0]:g} {unit})")
     ax.set_xlabel("iteration")
     ax.set_ylabel(f"{ylabel} ({unit})")
     ax.set_title(title)
@@ -293,7 +295,7 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
             mean,
             (PAPER_VALUES["mean_first"], PAPER_VALUES["mean_last"]),
             "mean tour length",
-            "Fig. 11: mean tour length of the Ant System's 12 ants over the targets",
+            "Fig. 11: mean tour of the Ant System's 12 ants",
             unit,
         ),
         out / "fig11_mean_length.png",
@@ -303,7 +305,7 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
             best,
             (PAPER_VALUES["best_length"], PAPER_VALUES["best_length"]),
             "best tour length",
-            "Fig. 12: best tour so far of the Ant System over the targets",
+            "Fig. 12: best tour so far (Ant System)",
             unit,
         ),
         out / "fig12_best_length.png",
