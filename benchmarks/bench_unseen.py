@@ -5,10 +5,12 @@ Run by hand::
     python benchmarks/bench_unseen.py [--instances 5] [--shapes column wedge] [--sizes 2 5 10]
 
 The five kinds of random scenario of ``bench_plan_quality.py`` (open water; a wall with a
-narrow gap; a concave U; a field of 30 circles; polygons), drawn fresh per seed (seeds 2000
-on, not those the examples were tuned on), with the default fish, controller and safety layer.
-Prints, per kind, shape and school size, how many runs completed without a collision, and the
-collisions and timeouts of the rest.
+narrow gap; a concave U; a field of 30 circles; polygons) and, with ``--spurs``, the formation
+issue's two more (``spur``: the start in a bay, targets out and back along one line; ``comb``:
+a dead-end bay per target), drawn fresh per seed (seeds 2000 on, not those the examples were
+tuned on), with the default fish, controller and safety layer. Prints, per kind, shape and
+school size, how many runs completed without a collision, and the collisions, timeouts and
+stalls of the rest.
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ import argparse
 import dataclasses
 
 from bench_plan_quality import KINDS, random_scenario
+
+SPURS = {"spur, 2 targets": ("spur", 2), "comb of 4 bays": ("comb", 4)}
 from shoal import plan
 from shoal.scenario import FormationSettings
 from shoal.sim import simulate
@@ -28,17 +32,18 @@ def main() -> None:
     parser.add_argument("--shapes", nargs="+", default=["column", "wedge"])
     parser.add_argument("--sizes", nargs="+", type=int, default=[2, 5, 10])
     parser.add_argument("--controller", default="fuzzy")
+    parser.add_argument("--spurs", action="store_true", help="the spur and comb kinds instead")
     args = parser.parse_args()
-    print("| kind | shape | fish | clean runs | collisions | timeouts |")
-    print("|---|---|---|---|---|---|")
-    for label, (make, n_targets) in KINDS.items():
+    print("| kind | shape | fish | clean runs | collisions | timeouts | stalls |")
+    print("|---|---|---|---|---|---|---|")
+    for label, (make, n_targets) in (SPURS if args.spurs else KINDS).items():
         scenarios = []
         for seed in range(args.instances):
             scenario = random_scenario(make, n_targets, 2000 + seed, seed)
             scenarios.append((scenario, plan(scenario)))
         for shape in args.shapes:
             for n in args.sizes:
-                clean = collisions = timeouts = 0
+                clean = collisions = timeouts = stalls = 0
                 for scenario, tour in scenarios:
                     variant = dataclasses.replace(
                         scenario,
@@ -48,10 +53,11 @@ def main() -> None:
                     result = simulate(variant, tour)
                     collisions += len(result.collisions)
                     timeouts += result.status == "timeout"
+                    stalls += result.status == "stalled"
                     clean += result.status == "completed" and not result.collisions
                 print(
                     f"| {label} | {shape} | {n} | {clean}/{len(scenarios)} | {collisions} "
-                    f"| {timeouts} |",
+                    f"| {timeouts} | {stalls} |",
                     flush=True,
                 )
 

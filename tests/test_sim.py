@@ -221,3 +221,81 @@ def test_a_school_with_no_room_at_the_start_is_refused_before_any_step(tmp_path)
     )
     with pytest.raises(ScenarioError, match=r"^cramped\.toml: formation: follower \d+ has no "):
         shoal.Simulation(scenario, shoal.plan(scenario))
+
+
+# --- liveness: the trail's projection and the watchdog -----------------------------------------
+
+
+def test_the_projection_stays_in_its_window_on_a_path_that_comes_back_on_itself():
+    from shoal.planning import plan_from_waypoints
+    from shoal.sim.trail import Trail, trail_project
+
+    scenario, _ = _lone_fish(safety=True)
+    out_and_back = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 0.0]])  # the legs are one segment
+    trail = Trail.from_plan(plan_from_waypoints(scenario, out_and_back), np.array([-1.0, 0.0]))
+    # a fish 0.1 along the way out is 0.1 along the path, not 19.9 (the way back)
+    assert trail_project(trail, 0.1, 0.0, 0.0, 0.8) == pytest.approx(0.1)
+    # a point beyond the window is projected to the window's end, never past it
+    assert trail_project(trail, 5.0, 0.0, 0.0, 0.8) == pytest.approx(0.8)
+    # on the way back, the point 2 before the start is found at arc 18
+    assert trail_project(trail, 2.0, 0.0, 17.5, 0.8) == pytest.approx(18.0)
+
+
+def test_a_held_leader_stalls_the_run_naming_the_fish_nearest_its_aim():
+    scenario, tour = _lone_fish(safety=True)
+    scenario = scenario.with_changes({"simulation.stall_time": 5.0, "formation.followers": 3})
+    tour = shoal.plan(scenario)
+    simulation = shoal.Simulation(scenario, tour)
+    while not simulation.done:
+        state = simulation.step({0: (0, 0)})  # the leader told to stay where it is
+    result = simulation.result()
+    assert result.status == "stalled" and state.status == "stalled"
+    stall = result.stall
+    assert stall.since == 0.0 and stall.time == pytest.approx(5.0, abs=0.11)
+    assert stall.leader == pytest.approx(tuple(result.poses[-1, 0, :2]), abs=0.05)
+    # the aim: one lookahead (a body length by default) along the path from where it stands
+    lookahead = fish_model(scenario).length
+    start, target = np.array(tour.waypoints[0]), np.array(tour.waypoints[1])
+    aim = start + lookahead * (target - start) / np.linalg.norm(target - start)
+    followers = result.poses[-1, 1:, :2]  # where they stood when the watchdog looked
+    nearest = int(np.argmin(np.hypot(*(followers - aim).T))) + 1
+    assert stall.blocking == nearest
+    assert stall.blocking_distance == pytest.approx(
+        np.hypot(*(followers[nearest - 1] - aim)), abs=0.05
+    )
+    assert "stalled: the leader made no progress from t = 0.0 s" in stall.describe("m")
+
+
+def test_a_stall_time_of_zero_switches_the_watchdog_off():
+    scenario, _ = _lone_fish(safety=True)
+    scenario = scenario.with_changes({"simulation.stall_time": 0.0})
+    simulation = shoal.Simulation(scenario, shoal.plan(scenario))
+    for _ in range(300):
+        simulation.step({0: (0, 0)})
+    assert simulation.status == "running" and simulation.result().stall is None
+
+
+def test_a_spur_that_used_to_deadlock_completes():
+    # a leader 2 m out of its bay on a straight spur used to read its progress off the way
+    # back, so the followers' slots ran ahead to the target and parked there, and it circled
+    from shoal.studies.generate import generate
+
+    base = generate("spur", 4000)
+    scenario = base.with_changes({"formation.followers": 4, "formation.shape": "line"})
+    result = shoal.simulate(scenario, shoal.plan(base))
+    assert result.status == "completed" and not result.collisions
+    assert np.isfinite(result.target_times).all()
+
+
+def test_run_reports_a_stall_in_one_line_and_exits_1(tmp_path):
+    from conftest import MINIMAL, run_cli
+
+    path = tmp_path / "s.toml"
+    path.write_text(MINIMAL + "[simulation]\nstall_time = 1.0\n")  # less than a body length takes
+    result = run_cli("run", str(path), "--out", str(tmp_path / "out"))
+    assert result.returncode == 1
+    line = result.stderr.strip().splitlines()[-1]
+    assert line.startswith("shoal: the mission ended with status 'stalled': stalled: the leader")
+    data = __import__("json").loads((tmp_path / "out" / "result.json").read_text())
+    assert data["simulation"]["status"] == "stalled"
+    assert data["simulation"]["stall"]["since"] == 0.0

@@ -211,7 +211,8 @@ def _run(args: argparse.Namespace) -> int:
     print(describe_run(scenario, metrics))
     print("wrote " + ", ".join(str(p) for p in written))
     if result.status != "completed":
-        print(f"shoal: the mission ended with status {result.status!r}", file=sys.stderr)
+        why = f": {result.stall.describe(scenario.world.unit)}" if result.stall else ""
+        print(f"shoal: the mission ended with status {result.status!r}{why}", file=sys.stderr)
         return 1
     return 0
 

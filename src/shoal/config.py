@@ -302,6 +302,10 @@ class SimulationSettings:
         Extra distance on top of the fish radius that the path keeps from obstacles and walls,
         and that the followers' slots keep when the safety layer squeezes them; default half
         the fish radius.
+    stall_time : float
+        The watchdog (s, default 60): a run whose leader has not moved one body length further
+        along its path for this long ends with status ``"stalled"``, naming the fish in its way
+        (0 switches the watchdog off).
     safety : bool
         The safety layer (default true): followers' slots that fall too close to obstacles or
         walls are squeezed towards the leader's trail, a reactive layer turns and slows fish
@@ -316,6 +320,7 @@ class SimulationSettings:
     lookahead: float | None = None
     target_radius: float | None = None
     safety_margin: float | None = None
+    stall_time: float = 60.0
     safety: bool = True
 
 

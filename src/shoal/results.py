@@ -131,6 +131,7 @@ def result_dict(
                 for t, fish, what in result.collisions
             ],
             "target_times": [None if math.isnan(t) else float(t) for t in result.target_times],
+            "stall": None if result.stall is None else result.stall.to_dict(),
         },
     }
 

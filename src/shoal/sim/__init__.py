@@ -13,7 +13,7 @@ checks (:mod:`~shoal.sim.contacts`); the kernels take the named bundles of
 from __future__ import annotations
 
 from .loop import Simulation, simulate
-from .state import SimulationResult, SimulationState, Stage, Step
+from .state import SimulationResult, SimulationState, Stage, Stall, Step
 from .world import ObstacleArrays, obstacle_distances
 
 __all__ = [
@@ -22,6 +22,7 @@ __all__ = [
     "SimulationResult",
     "SimulationState",
     "Stage",
+    "Stall",
     "Step",
     "obstacle_distances",
     "simulate",

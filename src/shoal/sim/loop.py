@@ -16,10 +16,13 @@ the :class:`~shoal.sim.state.Step` in place:
 7. ``gears``: commands to gears and back, saturated;
 8. ``guard`` (with ``safety``): any command after which a fish could not brake to a stop clear
    of everything is replaced;
-9. ``fish``: the fish model's step.
+9. ``fish``: the fish model's step;
+10. ``watchdog``: the run ends as ``stalled`` when the leader has made no progress for
+    ``[simulation] stall_time`` (:mod:`shoal.sim.watchdog`).
 
-The status is ``completed`` (the leader is back at the end of the plan), ``timeout`` or
-``collision`` (the run goes on after a collision, so that all of it can be seen).
+The status is ``completed`` (the leader is back at the end of the plan), ``stalled``,
+``timeout`` or ``collision`` (the run goes on after a collision, so that all of it can be
+seen).
 """
 
 from __future__ import annotations
@@ -50,6 +53,7 @@ from .state import (
     empty_commands,
 )
 from .trail import Trail
+from .watchdog import WatchdogStage
 
 __all__ = ["Simulation", "simulate"]
 
@@ -102,6 +106,7 @@ class Simulation:
         self._leader = LeaderStage(setup)
         self._slots = SlotStage(setup)
         self._guard = GuardStage(setup)
+        self._watchdog = WatchdogStage(setup, self._leader)
         safety: list[Stage] = [ReactiveStage(setup)] if setup.safety else []
         self.stages: list[Stage] = [
             self._contacts,
@@ -113,6 +118,7 @@ class Simulation:
             GearStage(setup),
             *([self._guard] if setup.safety else []),
             MotionStage(setup),
+            self._watchdog,
         ]
         self.reset()
 
@@ -228,8 +234,8 @@ class Simulation:
 
     @property
     def status(self) -> str:
-        """``"running"``, ``"completed"``, ``"timeout"``, or ``"collision"`` for a run that
-        has ended with contacts."""
+        """``"running"``, ``"completed"``, ``"stalled"``, ``"timeout"``, or ``"collision"``
+        for a run that has ended with contacts."""
         if self._status != "running" and self._contacts.collisions:
             return "collision"
         return self._status
@@ -283,6 +289,7 @@ class Simulation:
             formation=self.setup.formation,
             fish=self.setup.fish,
             guarded=self._guard.replaced,
+            stall=self._watchdog.report,
         )
 
 

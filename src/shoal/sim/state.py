@@ -45,6 +45,7 @@ __all__ = [
     "SimulationResult",
     "SimulationState",
     "Stage",
+    "Stall",
     "Step",
     "empty_commands",
 ]
@@ -70,6 +71,66 @@ RECORD_FIELDS = (
 
 
 @dataclass(frozen=True)
+class Stall:
+    """Why a run stalled.
+
+    Attributes
+    ----------
+    time : float
+        When the watchdog ended the run (s).
+    since : float
+        Since when the leader had made no progress (s).
+    leader : (x, y)
+        Where the leader was.
+    progress : float
+        How far along its path it had come (world units) of ``length``.
+    length : float
+    blocking : int or None
+        The fish nearest to the point the leader was making for (None for a lone leader).
+    blocking_at : (x, y) or None
+    blocking_distance : float or None
+        That fish's distance from the leader's aim point.
+    """
+
+    time: float
+    since: float
+    leader: tuple[float, float]
+    progress: float
+    length: float
+    blocking: int | None
+    blocking_at: tuple[float, float] | None
+    blocking_distance: float | None
+
+    def describe(self, unit: str) -> str:
+        """One line for the run's summary."""
+        x, y = self.leader
+        text = (
+            f"stalled: the leader made no progress from t = {self.since:.1f} s to "
+            f"{self.time:.1f} s at ({x:.3g}, {y:.3g}), {self.progress:.3g} of "
+            f"{self.length:.3g} {unit} along its path"
+        )
+        if self.blocking is not None and self.blocking_at is not None:
+            bx, by = self.blocking_at
+            text += (
+                f"; fish {self.blocking} at ({bx:.3g}, {by:.3g}) is in its way "
+                f"({self.blocking_distance:.2g} {unit} from where it was heading)"
+            )
+        return text
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "time": self.time,
+            "since": self.since,
+            "leader": list(self.leader),
+            "progress": self.progress,
+            "length": self.length,
+            "blocking": self.blocking,
+            "blocking_at": None if self.blocking_at is None else list(self.blocking_at),
+            "blocking_distance": self.blocking_distance,
+        }
+
+
+@dataclass(frozen=True)
 class SimulationResult:
     """A whole run, recorded at every step.
 
@@ -86,7 +147,7 @@ class SimulationResult:
         The virtual leader each follower kept its slot from, at each step.
     desired_distance, desired_bearing : (T, m)
         The slot (l_d, psi_d) each follower was asked to hold from it (after the safety layer).
-    status : {"completed", "timeout", "collision"}
+    status : {"completed", "stalled", "timeout", "collision"}
     collisions : list of (time, fish, what)
         Every new contact: ``what`` is ``"obstacle k"``, ``"wall"`` or ``"fish j"``.
     target_times : (n_targets,)
@@ -95,6 +156,8 @@ class SimulationResult:
     fish : FishParams
     guarded : int
         How many commands the guard replaced (:mod:`shoal.sim.guard`), over all fish and steps.
+    stall : Stall or None
+        Why the run stalled (status ``"stalled"``, :mod:`shoal.sim.watchdog`).
     """
 
     times: FloatArray
@@ -112,6 +175,7 @@ class SimulationResult:
     formation: Formation
     fish: FishParams
     guarded: int = 0
+    stall: Stall | None = None
 
 
 @dataclass(frozen=True)
