@@ -19,11 +19,12 @@ import argparse
 import dataclasses
 
 from bench_plan_quality import KINDS, random_scenario
-
-SPURS = {"spur, 2 targets": ("spur", 2), "comb of 4 bays": ("comb", 4)}
 from shoal import plan
 from shoal.scenario import FormationSettings
 from shoal.sim import simulate
+
+#: The formation issue's kinds (``--spurs``): label -> (generator kind, targets).
+SPURS = {"spur, 2 targets": ("spur", 2), "comb of 4 bays": ("comb", 4)}
 
 
 def main() -> None:

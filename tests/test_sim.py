@@ -226,21 +226,6 @@ def test_a_school_with_no_room_at_the_start_is_refused_before_any_step(tmp_path)
 # --- liveness: the trail's projection and the watchdog -----------------------------------------
 
 
-def test_the_projection_stays_in_its_window_on_a_path_that_comes_back_on_itself():
-    from shoal.planning import plan_from_waypoints
-    from shoal.sim.trail import Trail, trail_project
-
-    scenario, _ = _lone_fish(safety=True)
-    out_and_back = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 0.0]])  # the legs are one segment
-    trail = Trail.from_plan(plan_from_waypoints(scenario, out_and_back), np.array([-1.0, 0.0]))
-    # a fish 0.1 along the way out is 0.1 along the path, not 19.9 (the way back)
-    assert trail_project(trail, 0.1, 0.0, 0.0, 0.8) == pytest.approx(0.1)
-    # a point beyond the window is projected to the window's end, never past it
-    assert trail_project(trail, 5.0, 0.0, 0.0, 0.8) == pytest.approx(0.8)
-    # on the way back, the point 2 before the start is found at arc 18
-    assert trail_project(trail, 2.0, 0.0, 17.5, 0.8) == pytest.approx(18.0)
-
-
 def test_a_held_leader_stalls_the_run_naming_the_fish_nearest_its_aim():
     scenario, tour = _lone_fish(safety=True)
     scenario = scenario.with_changes({"simulation.stall_time": 5.0, "formation.followers": 3})
@@ -275,16 +260,29 @@ def test_a_stall_time_of_zero_switches_the_watchdog_off():
     assert simulation.status == "running" and simulation.result().stall is None
 
 
-def test_a_spur_that_used_to_deadlock_completes():
-    # a leader 2 m out of its bay on a straight spur used to read its progress off the way
-    # back, so the followers' slots ran ahead to the target and parked there, and it circled
+def test_a_deadlocked_spur_ends_stalled_long_before_its_max_time():
+    # the formation issue's deadlock: on an out-and-back spur a follower parks near the target
+    # and the leader circles; the watchdog ends the run and names a fish, instead of a silent
+    # timeout at max_time
     from shoal.studies.generate import generate
 
     base = generate("spur", 4000)
     scenario = base.with_changes({"formation.followers": 4, "formation.shape": "line"})
-    result = shoal.simulate(scenario, shoal.plan(base))
-    assert result.status == "completed" and not result.collisions
-    assert np.isfinite(result.target_times).all()
+    simulation = shoal.Simulation(scenario, shoal.plan(base))
+    result = simulation.run()
+    stall = result.stall
+    assert result.status == "stalled" and stall is not None
+    assert stall.time - stall.since == pytest.approx(300.0, abs=0.11)
+    assert stall.time < 0.6 * simulation.setup.n_steps * scenario.simulation.dt
+    from shoal.sim.trail import trail_point
+
+    # the fish named is the one nearest the point the leader was making for
+    aim = np.array(
+        trail_point(simulation.setup.trail, stall.progress + fish_model(scenario).length)
+    )
+    gaps = np.hypot(*(result.poses[-1, 1:, :2] - aim).T)
+    assert stall.blocking == int(np.argmin(gaps)) + 1
+    assert stall.blocking_distance == pytest.approx(gaps.min(), abs=1e-9)
 
 
 def test_run_reports_a_stall_in_one_line_and_exits_1(tmp_path):

@@ -303,7 +303,7 @@ class SimulationSettings:
         and that the followers' slots keep when the safety layer squeezes them; default half
         the fish radius.
     stall_time : float
-        The watchdog (s, default 60): a run whose leader has not moved one body length further
+        The watchdog (s, default 300): a run whose leader has not moved one body length further
         along its path for this long ends with status ``"stalled"``, naming the fish in its way
         (0 switches the watchdog off).
     safety : bool
@@ -320,7 +320,7 @@ class SimulationSettings:
     lookahead: float | None = None
     target_radius: float | None = None
     safety_margin: float | None = None
-    stall_time: float = 60.0
+    stall_time: float = 300.0
     safety: bool = True
 
 

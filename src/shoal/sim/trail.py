@@ -60,13 +60,7 @@ def trail_frame(trail: Trail, s: float) -> tuple[float, float, float]:  # pragma
 def trail_project(
     trail: Trail, x: float, y: float, near: float, window: float
 ) -> float:  # pragma: no cover - compiled
-    """Arc length of the point of the path nearest to (x, y) within [near, near + window].
-
-    Only that stretch of the path is searched, each segment's projection clamped to it: where
-    the path comes back on itself (an out-and-back spur, whose leg in and leg out are one
-    segment), a point near the way out is never taken for the way back. Of equally near
-    points the first along the path wins.
-    """
+    """Arc length of the point of the path nearest to (x, y) within [near, near + window]."""
     points, arc = trail.points, trail.arc
     n = points.shape[0]
     if n < 2:
@@ -78,17 +72,11 @@ def trail_project(
     for k in range(lo, hi):
         dx, dy = points[k + 1, 0] - points[k, 0], points[k + 1, 1] - points[k, 1]
         length2 = max(dx * dx + dy * dy, 1e-300)
-        length = math.sqrt(length2)
-        first = max((near - arc[k]) / length, 0.0)  # the window's part of this segment
-        last = min((near + window - arc[k]) / length, 1.0)
-        if first > last:
-            continue
-        t = ((x - points[k, 0]) * dx + (y - points[k, 1]) * dy) / length2
-        t = min(max(t, first), last)
+        t = min(max(((x - points[k, 0]) * dx + (y - points[k, 1]) * dy) / length2, 0.0), 1.0)
         d = math.hypot(points[k, 0] + t * dx - x, points[k, 1] + t * dy - y)
         if d < best:
             best = d
-            found = arc[k] + t * length
+            found = arc[k] + t * math.sqrt(length2)
     return found
 
 
