@@ -554,3 +554,44 @@ def test_slot_error_is_the_distance_from_the_followers_point_to_its_slot():
     want = np.hypot(*(point - slot).transpose(2, 0, 1))
     np.testing.assert_allclose(got, want, atol=1e-9)
     assert got.shape == (len(result.times), 3) and got.max() > 0
+
+
+def test_slots_in_open_water_are_those_whose_body_keeps_clear_of_everything():
+    from shoal.metrics import open_water_slots, slot_errors
+    from shoal.scenario import safety_margin
+
+    scenario = shoal.load_scenario(EXAMPLES / "narrow_gap.toml").with_changes(
+        {"formation.followers": 2, "formation.shape": "line"}
+    )
+    result = simulate(scenario, shoal.plan(scenario))
+    mask = open_water_slots(result, scenario)
+    assert mask.any() and not mask.all()  # the line cannot keep its shape through the gap
+    # the oracle: shapely's distance from each body to the walls and obstacles
+    xmin, ymin, xmax, ymax = scenario.world.bounds
+    solids = [
+        shapely.Point(o.center).buffer(o.radius, 256)
+        if isinstance(o, Circle)
+        else shapely.Polygon(o.vertices)
+        for o in scenario.world.obstacles
+    ]
+    keep = result.fish.radius + safety_margin(scenario)
+    steps = np.random.default_rng(0).choice(len(result.times), 60, replace=False)
+    for k in steps:
+        for j in range(2):
+            ref = result.reference_poses[k, j]
+            angle = ref[2] + result.formation.bearing[j]
+            slot = ref[:2] + result.formation.distance[j] * np.array([np.cos(angle), np.sin(angle)])
+            body = slot - result.fish.control_offset * np.array([np.cos(ref[2]), np.sin(ref[2])])
+            point = shapely.Point(body)
+            walls = min(body[0] - xmin, xmax - body[0], body[1] - ymin, ymax - body[1])
+            clear = min([walls, *(point.distance(s) for s in solids)])
+            if (
+                abs(clear - keep) > 1e-3
+            ):  # away from the boundary, where the circle's polygon differs
+                assert mask[k, j] == (clear >= keep), (k, j, clear, keep)
+    metrics = evaluate(result, scenario)
+    slot = slot_errors(result)
+    for j in range(2):
+        assert metrics.slot_error_rms[j] == pytest.approx(np.sqrt(np.mean(slot[:, j] ** 2)))
+        open_rms = np.sqrt(np.mean(slot[mask[:, j], j] ** 2))
+        assert metrics.slot_error_rms_open[j] == pytest.approx(open_rms)

@@ -22,7 +22,7 @@ from .overrides import parse_settings
 from .planning import Plan, plan
 from .plotting.animation import MAX_FRAMES
 from .results import FIGURE_FORMATS, MAX_DPI, MIN_DPI, Views
-from .scenario import Scenario, leader_clearance, load_scenario
+from .scenario import Scenario, fish_model, leader_clearance, load_scenario
 from .version import __version__
 
 __all__ = ["main"]
@@ -178,6 +178,16 @@ def describe_run(scenario: Scenario, metrics: Metrics) -> str:
         f"{scenario.formation.followers + 1} fish ({scenario.formation.shape}, "
         f"{scenario.controller.kind} controller), {metrics.collisions} collisions",
     ]
+    if metrics.slot_error_rms:
+        length = fish_model(scenario).length
+        open_water = [v for v in metrics.slot_error_rms_open if v is not None]
+        in_open = (
+            f", {max(open_water) / length:.2f} L with its slot in open water" if open_water else ""
+        )
+        lines.append(
+            f"slot error (RMS, worst follower): {max(metrics.slot_error_rms) / length:.2f} L "
+            f"overall{in_open} (L = body length, {length:g} {unit})"
+        )
     if metrics.distance_error_rms:
         lines.append(
             f"formation error (RMS, worst follower): distance "

@@ -1,25 +1,32 @@
 """How well the school did: formation errors, clearances, collisions, effort.
 
-:func:`evaluate` turns a :class:`~shoal.sim.SimulationResult` into plain numbers. The
-formation errors are those the controllers saw: the distance error l - l_d and the bearing error
-psi - psi_d (wrapped) of each follower's controlled point from the reference it kept its slot
-from (Desai et al.'s l and psi). A follower has *settled* once both errors stay within 10% of
-l_d and 10 degrees for at least 5 s.
+:func:`evaluate` turns a :class:`~shoal.sim.SimulationResult` into plain numbers.
+
+The headline is each follower's *slot error*: the distance from its controlled point to the
+point its slot asks for (the point at l_d, psi_d from the reference it keeps its slot from,
+after the safety layer's squeeze), RMS over the run (``slot_error_rms``) and over the steps
+when its slot is in open water (``slot_error_rms_open``: the formation's own slot, unsqueezed,
+puts the fish's body at least its radius plus the safety margin from every obstacle and wall,
+so that the formation could be held there as designed). The distance error l - l_d and the
+bearing error psi - psi_d (wrapped) of the same point from the same reference (Desai et al.'s
+l and psi) are secondary: the bearing error is large whenever the follower is near its
+reference, and near 180 deg when it is on the wrong side of it. A follower has *settled* once
+both stay within 10% of l_d and 10 degrees for at least 5 s.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .controllers import relative_state
 from .fish import wrap_angle
-from .scenario import Scenario
+from .scenario import Scenario, safety_margin
 from .sim import SimulationResult, obstacle_distances
 
-__all__ = ["Metrics", "evaluate", "formation_errors", "slot_errors"]
+__all__ = ["Metrics", "evaluate", "formation_errors", "open_water_slots", "slot_errors"]
 
 FloatArray = NDArray[np.float64]
 
@@ -31,6 +38,9 @@ SETTLE_HOLD = 5.0  # s
 @dataclass(frozen=True)
 class Metrics:
     """The numbers of one run; lengths in world units, angles in degrees, times in seconds.
+
+    ``slot_error_rms`` and ``slot_error_rms_open`` (None for a follower whose slot is never in
+    open water) are the headline: see the module's notes for how they are measured.
 
     Per-follower lists are in follower order (follower 1 first); per-fish lists start with the
     leader.
@@ -59,6 +69,9 @@ class Metrics:
     gear_changes: list[int]
     gear_jumps: list[int]
     guard_interventions: int
+    slot_error_rms: list[float] = field(default_factory=list)
+    slot_error_rms_open: list[float | None] = field(default_factory=list)
+    slot_error_max: list[float] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, object]:
         return asdict(self)
@@ -95,6 +108,25 @@ def slot_errors(result: SimulationResult) -> FloatArray:
     wanted = result.desired_distance
     cross = 2.0 * length * wanted * np.cos(bearing.reshape(steps, m) - result.desired_bearing)
     return np.asarray(np.sqrt(np.maximum(length**2 + wanted**2 - cross, 0.0)), dtype=float)
+
+
+def open_water_slots(result: SimulationResult, scenario: Scenario) -> NDArray[np.bool_]:
+    """Whether each follower's own slot is in open water at each step, (T, m): the formation's
+    slot (l_d, psi_d as designed, before any squeeze) from the reference the follower keeps it
+    from puts the fish's body (``control_offset`` behind the slot point, with the reference's
+    heading) at least its radius plus the safety margin from every obstacle and wall."""
+    steps, m = result.desired_distance.shape
+    if m == 0:
+        return np.zeros((steps, 0), dtype=bool)
+    reference = result.reference_poses  # (T, m, 3)
+    heading = reference[..., 2]
+    angle = heading + result.formation.bearing[None, :]
+    slot = reference[..., :2] + result.formation.distance[None, :, None] * np.stack(
+        [np.cos(angle), np.sin(angle)], axis=-1
+    )
+    body = slot - result.fish.control_offset * np.stack([np.cos(heading), np.sin(heading)], -1)
+    clearance = obstacle_distances(scenario, body.reshape(-1, 2)).reshape(steps, m)
+    return np.asarray(clearance >= result.fish.radius + safety_margin(scenario))
 
 
 def _settling(
@@ -143,6 +175,8 @@ def evaluate(result: SimulationResult, scenario: Scenario) -> Metrics:
     jumps = (np.abs(np.diff(result.speed_gears, axis=0)) >= 2).sum(axis=0) + (
         np.abs(np.diff(result.direction_gears, axis=0)) >= 2
     ).sum(axis=0)
+    slot = slot_errors(result)
+    open_water = open_water_slots(result, scenario)
     return Metrics(
         status=result.status,
         mission_time=float(times[-1]),
@@ -160,4 +194,9 @@ def evaluate(result: SimulationResult, scenario: Scenario) -> Metrics:
         gear_changes=[int(v) for v in changes],
         gear_jumps=[int(v) for v in jumps],
         guard_interventions=result.guarded,
+        slot_error_rms=[_rms(slot[:, k]) for k in range(m)],
+        slot_error_rms_open=[
+            _rms(slot[open_water[:, k], k]) if open_water[:, k].any() else None for k in range(m)
+        ],
+        slot_error_max=[float(slot[:, k].max()) for k in range(m)],
     )

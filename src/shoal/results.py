@@ -81,6 +81,9 @@ METRIC_UNITS = {
     "gear_jumps": "count",
     "guard_interventions": "count",
     "collisions": "count",
+    "slot_error_rms": "{length}",
+    "slot_error_rms_open": "{length}",
+    "slot_error_max": "{length}",
 }
 
 #: The unit of the plan's quantities.

@@ -237,28 +237,31 @@ def plot_history(plan: Plan, which: str = "both", ax: Axes | None = None, unit: 
     return figure
 
 
-def plot_errors(result: SimulationResult, unit: str = "", ax: Axes | None = None) -> Figure:
-    """Each follower's distance and bearing error over time."""
+def plot_errors(result: SimulationResult, unit: str = "") -> Figure:
+    """Each follower's slot error (the headline), distance error and bearing error over time,
+    in its own colour."""
     import matplotlib.pyplot as plt
 
+    from ..metrics import slot_errors
+
     e_distance, e_bearing = formation_errors(result)
-    if ax is None:
-        figure, (top, bottom) = plt.subplots(
-            2, 1, sharex=True, figsize=(7.0, 4.8), layout="constrained"
-        )
-    else:
-        figure, top, bottom = ax.figure, ax, ax.twinx()  # type: ignore[assignment]
+    slot = slot_errors(result)
+    figure, (top, middle, bottom) = plt.subplots(
+        3, 1, sharex=True, figsize=(7.0, 6.4), layout="constrained"
+    )
     colours = fish_colours(e_distance.shape[1] + 1)
     for k in range(e_distance.shape[1]):
         label = f"follower {k + 1}" if e_distance.shape[1] < LEGEND_FISH else None
         colour = colours[k + 1]
-        top.plot(result.times, e_distance[:, k], linewidth=1.0, color=colour, label=label)
+        top.plot(result.times, slot[:, k], linewidth=1.0, color=colour, label=label)
+        middle.plot(result.times, e_distance[:, k], linewidth=1.0, color=colour)
         bottom.plot(result.times, np.degrees(e_bearing[:, k]), linewidth=1.0, color=colour)
-    top.set_ylabel(f"l - l_d ({unit})" if unit else "l - l_d")
+    top.set_ylabel(f"slot error ({unit})" if unit else "slot error")
+    middle.set_ylabel(f"l - l_d ({unit})" if unit else "l - l_d")
     bottom.set_ylabel("psi - psi_d (deg)")
     bottom.set_xlabel("time (s)")
-    top.set_title("formation errors")
-    for a in (top, bottom):
+    top.set_title("formation errors: distance to the slot, and Desai's l and psi")
+    for a in (top, middle, bottom):
         a.grid(alpha=0.3)
     if 0 < e_distance.shape[1] < LEGEND_FISH:
         legend_outside(top)

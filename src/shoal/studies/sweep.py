@@ -59,6 +59,8 @@ SUMMARY_METRICS = (
     "gap_percent",
     "mission_time",
     "collisions",
+    "slot_error_rms",
+    "slot_error_rms_open",
     "min_obstacle_clearance",
     "min_fish_separation",
     "distance_error_rms",
@@ -251,7 +253,7 @@ def _result_row(
     gap = result["plan"]["gap_percent"]
     row["gap_percent"] = math.nan if gap is None else float(gap)
     for name in SUMMARY_METRICS[2:]:
-        value = metrics[name]
+        value = metrics.get(name)
         row[name] = (
             _worst(value)
             if isinstance(value, list)
@@ -441,6 +443,7 @@ def write_summary(out: Path, rows: list[dict[str, Any]], swept: Sequence[str]) -
 
 #: The metrics the summary figure draws, with their axis labels.
 FIGURE_METRICS = {
+    "slot_error_rms": "slot error RMS,\nworst follower",
     "mission_time": "mission time (s)",
     "distance_error_rms": "distance error RMS,\nworst follower",
     "bearing_error_rms": "bearing error RMS,\nworst follower (deg)",
