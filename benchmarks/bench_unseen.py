@@ -3,6 +3,7 @@
 Run by hand::
 
     python benchmarks/bench_unseen.py [--instances 5] [--shapes column wedge] [--sizes 2 5 10]
+        [--controller fuzzy] [--spurs] [--first-seed 2000]
 
 The five kinds of random scenario of ``bench_plan_quality.py`` (open water; a wall with a
 narrow gap; a concave U; a field of 30 circles; polygons) and, with ``--spurs``, the formation
@@ -24,7 +25,11 @@ from shoal.scenario import FormationSettings
 from shoal.sim import simulate
 
 #: The formation issue's kinds (``--spurs``): label -> (generator kind, targets).
-SPURS = {"spur, 2 targets": ("spur", 2), "comb of 4 bays": ("comb", 4)}
+SPURS = {
+    "spur, 1 target": ("spur", 1),
+    "spur, 2 targets": ("spur", 2),
+    "comb of 4 bays": ("comb", 4),
+}
 
 
 def main() -> None:
@@ -34,13 +39,14 @@ def main() -> None:
     parser.add_argument("--sizes", nargs="+", type=int, default=[2, 5, 10])
     parser.add_argument("--controller", default="fuzzy")
     parser.add_argument("--spurs", action="store_true", help="the spur and comb kinds instead")
+    parser.add_argument("--first-seed", type=int, default=2000, help="seed of the first draw")
     args = parser.parse_args()
     print("| kind | shape | fish | clean runs | collisions | timeouts | stalls |")
     print("|---|---|---|---|---|---|---|")
     for label, (make, n_targets) in (SPURS if args.spurs else KINDS).items():
         scenarios = []
         for seed in range(args.instances):
-            scenario = random_scenario(make, n_targets, 2000 + seed, seed)
+            scenario = random_scenario(make, n_targets, args.first_seed + seed, seed)
             scenarios.append((scenario, plan(scenario)))
         for shape in args.shapes:
             for n in args.sizes:
