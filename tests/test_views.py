@@ -78,9 +78,8 @@ def test_snapshots_are_taken_at_round_times_and_drawn_for_every_fish(school_run)
     interval = result.times[steps[1]] - result.times[steps[0]]
     mantissa = interval / 10 ** np.floor(np.log10(interval))
     assert min(abs(mantissa - m) for m in (1, 2, 5, 10)) < 1e-6
-    assert np.allclose(result.times[steps] % interval, 0, atol=1e-6) or np.allclose(
-        (result.times[steps] + 1e-6) % interval, 1e-6, atol=1e-5
-    )
+    multiples = result.times[steps] / interval  # every snapshot at a whole multiple
+    assert np.allclose(multiples, np.round(multiples), atol=1e-6)
     figure = plot_trajectories(scenario, tour, result, snapshots=8)
     patches = [p for p in figure.axes[0].patches if p.get_gid() == "snapshot"]
     assert len(patches) == len(steps) * 5

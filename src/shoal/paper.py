@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from .io import write_json, write_text
 from .metrics import Metrics, evaluate
-from .planning import Plan, plan
+from .planning import Plan, plan, settled_iteration
 from .replay import write_replay
 from .results import load_run, result_dict, save_animation, save_figure, write_trajectory
 from .scenario import FormationSettings, PlannerSettings, Scenario, scenario_from_dict
@@ -55,11 +55,6 @@ def tour_history(tour: Plan) -> tuple[FloatArray, FloatArray]:
     ants and the best tour so far (eq. 1 moves an ant "from target point i to target point j"),
     lengths along the legs the plan uses."""
     return tour.tour.mean_history, tour.tour.best_history
-
-
-def _first_settled(best: FloatArray) -> int:
-    """The iteration (from 1) where a best-so-far curve first reaches its final value."""
-    return int(np.argmax(best <= best[-1] + 1e-9)) + 1
 
 
 @dataclass(frozen=True)
@@ -160,24 +155,16 @@ def bearing_episodes(result: SimulationResult, tour: Plan, scenario: Scenario) -
 
 
 def _errors_figure(result: SimulationResult, scenario: Scenario, tour: Plan) -> Any:
-    """The follower's distance, bearing and slot errors over time, with the times the leader
-    reached each mission point and the stretches where it was on the wrong side."""
-    import matplotlib.pyplot as plt
+    """The follower's slot, distance and bearing errors over time (:func:`plot_errors`), with
+    the times the leader reached each mission point and, shaded, the stretches where the
+    follower was on the wrong side of its reference."""
+    from .metrics import formation_errors
+    from .plotting import plot_errors
 
-    from .metrics import formation_errors, slot_errors
-
-    e_distance, e_bearing = formation_errors(result)
-    slot = slot_errors(result)
-    unit = scenario.world.unit
-    figure, axes = plt.subplots(3, 1, sharex=True, figsize=(7.5, 6.2), layout="constrained")
-    series = [
-        (e_distance[:, 0], f"l - l_d ({unit})"),
-        (np.degrees(e_bearing[:, 0]), "psi - psi_d (deg)"),
-        (slot[:, 0], f"slot error ({unit})"),
-    ]
-    wrong = np.abs(e_bearing[:, 0]) > WRONG_SIDE
-    for ax, (values, label) in zip(axes, series, strict=True):
-        ax.plot(result.times, values, color="#ff7f0e", linewidth=1.0)
+    figure = plot_errors(result, scenario.world.unit)
+    axes = figure.axes
+    wrong = np.abs(formation_errors(result)[1][:, 0]) > WRONG_SIDE
+    for ax in axes:
         ax.fill_between(
             result.times, 0, 1, where=wrong, transform=ax.get_xaxis_transform(),
             color="#d62728", alpha=0.12, linewidth=0,
@@ -195,14 +182,11 @@ def _errors_figure(result: SimulationResult, scenario: Scenario, tour: Plan) -> 
                         textcoords="offset points",
                         fontsize=7,
                     )
-        ax.set_ylabel(label)
-        ax.grid(alpha=0.3)
     axes[0].set_title(
         "The follower's errors (shaded: bearing error beyond 90 deg, the wrong side of its "
         "reference)",
         fontsize=9,
     )
-    axes[-1].set_xlabel("time (s)")
     return figure
 
 
@@ -355,7 +339,7 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
             "tour_mean_last": float(mean[-1]),
             "tour_best": float(best[-1]),
             "tour_best_iteration": int(paper_plan.tour.best_iteration),
-            "grid_best_iteration": _first_settled(walk_best),
+            "grid_best_iteration": settled_iteration(walk_best),
             "grid_best_first": float(walk_best[0]),
             "grid_best_last": float(walk_best[-1]),
             "grid_mean_first": float(walk_mean[0]),

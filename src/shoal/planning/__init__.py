@@ -38,6 +38,7 @@ __all__ = [
     "plan",
     "plan_from_waypoints",
     "planner_rng",
+    "settled_iteration",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -227,6 +228,11 @@ class Plan:
             leg_result=LegResult(Legs(lengths=lengths, path=path)),
             seconds={str(k): float(v) for k, v in data.get("seconds", {}).items()},
         )
+
+
+def settled_iteration(best: FloatArray) -> int:
+    """The iteration (from 1) where a best-so-far history first reaches its final value."""
+    return int(np.argmax(best <= best[-1] + 1e-9)) + 1
 
 
 def _finite(value: float) -> float | None:

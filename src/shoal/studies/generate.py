@@ -32,9 +32,9 @@ from shapely.geometry import Point
 
 from ..config import Circle, Obstacle, Polygon
 from ..errors import ScenarioError
-from ..geometry import build_free_space, inflate_obstacle
-from ..planning.legs import visibility_legs
-from ..scenario import Scenario, leader_clearance, scenario_from_dict
+from ..geometry import inflate_obstacle
+from ..planning import find_legs
+from ..scenario import Scenario, scenario_from_dict, scenario_to_dict
 
 __all__ = [
     "KINDS",
@@ -42,6 +42,7 @@ __all__ = [
     "Kind",
     "check_request",
     "draw_scenario",
+    "file_data",
     "generate",
     "scenario_data",
 ]
@@ -212,14 +213,23 @@ def scenario_data(
 
 
 def _reachable(scenario: Scenario) -> bool:
-    free = build_free_space(
-        scenario.world.bounds,
-        scenario.world.obstacles,
-        leader_clearance(scenario),
-        scenario.planner.circle_segments,
-    )
-    legs = visibility_legs(free, np.asarray(scenario.mission.points, dtype=float))
-    return bool(np.isfinite(legs.lengths[0]).all())
+    """Whether the planner's legs reach every target from the start."""
+    _, legs = find_legs(scenario)
+    return bool(np.isfinite(legs.legs.lengths[0]).all())
+
+
+#: What a generated scenario's file holds (the rest is every setting's default).
+FILE_KEYS = ("name", "seed", "world", "mission")
+
+
+def file_data(scenario: Scenario) -> dict[str, Any]:
+    """The plain data ``shoal generate`` writes for a generated scenario: its name, seed,
+    world, mission and planner clearance; reading it gives ``scenario`` back."""
+    data = scenario_to_dict(scenario)
+    return {
+        **{key: data[key] for key in FILE_KEYS},
+        "planner": {"clearance": data["planner"]["clearance"]},
+    }
 
 
 def draw_scenario(kind: str, rng: np.random.Generator, targets: int, seed: int) -> Scenario:

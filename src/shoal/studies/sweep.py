@@ -40,6 +40,7 @@ __all__ = [
     "MAX_RUNS",
     "MAX_WORKERS",
     "RunSpec",
+    "check_workers",
     "expand_sweep",
     "parse_grid",
     "parse_seeds",
@@ -53,10 +54,10 @@ __all__ = [
 MAX_RUNS = 100_000
 #: The most worker processes a local cluster may start.
 MAX_WORKERS = 256
-#: The metrics each row of the summary carries (the worst follower for per-follower ones).
-SUMMARY_METRICS = (
-    "plan_length",
-    "gap_percent",
+#: The plan's numbers each row of the summary carries.
+PLAN_COLUMNS = ("plan_length", "gap_percent")
+#: The run's metrics each row carries (the worst follower's, for per-follower ones).
+RUN_METRICS = (
     "mission_time",
     "collisions",
     "slot_error_rms",
@@ -70,6 +71,7 @@ SUMMARY_METRICS = (
     "settling_time",
     "guard_interventions",
 )
+SUMMARY_METRICS = PLAN_COLUMNS + RUN_METRICS
 
 
 @dataclass(frozen=True)
@@ -226,6 +228,29 @@ def expand_sweep(
     return list(specs.values())
 
 
+def check_workers(workers: int | None) -> None:
+    """Refuse a number of local worker processes outside 1..:data:`MAX_WORKERS` (one line)."""
+    if workers is not None and not 1 <= workers <= MAX_WORKERS:
+        raise ShoalError(f"--workers must be 1..{MAX_WORKERS}, got {workers}")
+
+
+def _finished(folder: Path) -> Path | None:
+    """The file that marks the run in ``folder`` done (``result.json``, else
+    ``failure.json``), or None."""
+    for name in ("result.json", "failure.json"):
+        if (folder / name).exists():
+            return folder / name
+    return None
+
+
+def _one_line(error: BaseException) -> str:
+    """An error as one line: a shoal error's own words, anything else with its type."""
+    text = str(error).splitlines()[0] if str(error) else ""
+    if isinstance(error, ShoalError):
+        return text or type(error).__name__
+    return f"{type(error).__name__}: {text}" if text else type(error).__name__
+
+
 def _worst(values: list[Any]) -> float:
     finite = [float(v) for v in values if v is not None]
     return max(finite) if finite else math.nan
@@ -252,7 +277,7 @@ def _result_row(
     row["plan_length"] = float(result["plan"]["length"])
     gap = result["plan"]["gap_percent"]
     row["gap_percent"] = math.nan if gap is None else float(gap)
-    for name in SUMMARY_METRICS[2:]:
+    for name in RUN_METRICS:
         value = metrics.get(name)
         row[name] = (
             _worst(value)
@@ -280,11 +305,12 @@ def run_one(spec: RunSpec, runs: str, figures: bool = False) -> dict[str, Any]:
     from ..sim import simulate
 
     folder = Path(runs) / spec.key
-    for name, reader in (("result.json", _result_row), ("failure.json", None)):
-        path = folder / name
-        if path.exists():
-            data = json.loads(path.read_text(encoding="utf-8"))
-            return reader(spec, data, True, math.nan) if reader else _failure_row(spec, data, True)
+    done = _finished(folder)
+    if done is not None:
+        data = json.loads(done.read_text(encoding="utf-8"))
+        if done.name == "result.json":
+            return _result_row(spec, data, True, math.nan)
+        return _failure_row(spec, data, True)
     started = time.perf_counter()
     try:
         scenario = scenario_from_dict(spec.scenario, source=f"{spec.source} [{spec.key}]")
@@ -293,11 +319,7 @@ def run_one(spec: RunSpec, runs: str, figures: bool = False) -> dict[str, Any]:
         metrics = evaluate(result, scenario)
         write_run(folder, scenario, tour, result, metrics, Views(figures=figures))
     except Exception as error:  # a failed run is a row, not a crashed sweep
-        line = str(error).splitlines()[0] if str(error) else type(error).__name__
-        failure = {
-            "error": line if isinstance(error, ShoalError) else f"{type(error).__name__}: {line}",
-            "seconds": time.perf_counter() - started,
-        }
+        failure = {"error": _one_line(error), "seconds": time.perf_counter() - started}
         write_json(folder / "failure.json", failure)
         return _failure_row(spec, failure, False)
     data = json.loads((folder / "result.json").read_text(encoding="utf-8"))
@@ -353,18 +375,14 @@ def run_sweep(
     progress : callable, optional
         Called as ``progress(done, total)`` as runs finish.
     """
-    if workers is not None and not 1 <= workers <= MAX_WORKERS:
-        raise ShoalError(f"--workers must be 1..{MAX_WORKERS}, got {workers}")
+    check_workers(workers)
     out = Path(out)
     runs = out / "runs"
     runs.mkdir(parents=True, exist_ok=True)
     rows: dict[str, dict[str, Any]] = {}
     todo = []
     for spec in specs:  # what is on disk already needs no cluster
-        done = (runs / spec.key / "result.json").exists() or (
-            runs / spec.key / "failure.json"
-        ).exists()
-        if done:
+        if _finished(runs / spec.key) is not None:
             rows[spec.key] = run_one(spec, str(runs))
         else:
             todo.append(spec)
@@ -406,9 +424,7 @@ def _run_on_dask(
                 rows[spec.key] = future.result()
             except Exception as error:  # the worker died under the run, more than Dask retries
                 row = _row(spec, "failed", False, math.nan)
-                row["error"] = (
-                    f"{type(error).__name__}: {str(error).splitlines()[0] if str(error) else ''}"
-                )
+                row["error"] = _one_line(error)
                 rows[spec.key] = row
             done += 1
             if progress:
