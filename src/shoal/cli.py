@@ -7,6 +7,7 @@ Errors meant for the user print one line on stderr and set the exit code: 2 for 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -17,7 +18,7 @@ from .errors import ShoalError
 from .io import prepare_output, write_json
 from .metrics import Metrics
 from .overrides import parse_settings
-from .planning import Plan, plan, settled_iteration
+from .planning import Plan, cruise_speed, plan, settled_iteration
 from .plotting.animation import MAX_FRAMES
 from .results import FIGURE_FORMATS, MAX_DPI, MIN_DPI, Views
 from .scenario import Scenario, fish_model, leader_clearance, load_scenario
@@ -98,9 +99,23 @@ def describe_plan(scenario: Scenario, tour: Plan) -> str:
     order = " -> ".join(str(int(i)) for i in tour.order)
     lines = [
         f"order: {order}   (0 = start, 1..{len(scenario.mission.targets)} = targets in file order)",
-        f"length: {tour.length:.4g} {unit}   ({tour.leg_method} legs, {tour.order_method} order)",
+        f"length: {tour.length:.4g} {unit}   ({tour.leg_method} legs, {tour.order_method} order"
+        + (", legs priced in time)" if tour.cost == "time" else ")"),
     ]
-    if tour.optimum is not None and tour.gap_percent is not None:
+    speed = cruise_speed(scenario)
+    water = (
+        "still water" if scenario.current.kind == "none" else f"a {scenario.current.kind} current"
+    )
+    lines.append(
+        f"planned time: {tour.planned_time:.4g} s at cruise speed {speed:g} {unit}/s through "
+        f"the water, in {water}"
+    )
+    if tour.optimum is not None and tour.gap_percent is not None and tour.cost == "time":
+        lines.append(
+            f"exact optimum: {tour.optimum:.4g} s (Held-Karp on these legs' times)   gap "
+            f"{tour.gap_percent:.2f}%"
+        )
+    elif tour.optimum is not None and tour.gap_percent is not None:
         lines.append(f"exact optimum: {tour.optimum:.4g} {unit}   gap {tour.gap_percent:.2f}%")
     else:
         lines.append("exact optimum: not computed (more than 12 mission points)")
@@ -166,14 +181,21 @@ class _Progress:
                 print(file=sys.stderr)
 
 
-def describe_run(scenario: Scenario, metrics: Metrics) -> str:
-    """A few lines on a run: status, time, formation errors, clearances, collisions."""
+def describe_run(scenario: Scenario, metrics: Metrics, tour: Plan | None = None) -> str:
+    """A few lines on a run: status, time (against the plan's), formation errors,
+    clearances, collisions."""
     unit = scenario.world.unit
     lines = [
         f"simulation: {metrics.status} in {metrics.mission_time:.1f} s, "
         f"{scenario.formation.followers + 1} fish ({scenario.formation.shape}, "
         f"{scenario.controller.kind} controller), {metrics.collisions} collisions",
     ]
+    if tour is not None and math.isfinite(tour.planned_time) and tour.planned_time > 0:
+        over = 100 * (metrics.mission_time / tour.planned_time - 1)
+        lines.append(
+            f"mission time: simulated {metrics.mission_time:.1f} s, planned time "
+            f"{tour.planned_time:.1f} s ({over:+.1f}%)"
+        )
     if metrics.slot_error_rms:
         length = fish_model(scenario).length
         open_water = [v for v in metrics.slot_error_rms_open if v is not None]
@@ -214,10 +236,11 @@ def _run(args: argparse.Namespace) -> int:
     result = simulate(scenario, tour, progress=_Progress("simulating"))
     metrics = evaluate(result, scenario)
     written = write_run(out, scenario, tour, result, metrics, views)
-    print(describe_run(scenario, metrics))
+    print(describe_run(scenario, metrics, tour))
     print("wrote " + ", ".join(str(p) for p in written))
     if result.status != "completed":
-        why = f": {result.stall.describe(scenario.world.unit)}" if result.stall else ""
+        ending = result.ending(scenario.world.unit)
+        why = f": {ending}" if ending else ""
         print(f"shoal: the mission ended with status {result.status!r}{why}", file=sys.stderr)
         return 1
     return 0

@@ -17,6 +17,7 @@ __all__ = [
     "Circle",
     "ColonySettings",
     "ControllerSettings",
+    "CurrentSettings",
     "FishSettings",
     "FormationSettings",
     "GridSettings",
@@ -40,6 +41,9 @@ FishDrive = Literal["gears", "continuous"]
 FormationShape = Literal["column", "line", "wedge", "diamond", "custom"]
 ControllerKind = Literal["fuzzy", "l-psi"]
 DefuzzificationName = Literal["mom", "centroid", "bisector", "som", "lom"]
+LegCost = Literal["distance", "time"]
+CurrentKind = Literal["none", "uniform", "vortex", "shear", "grid"]
+FlowAxis = Literal["x", "y"]
 
 #: The most mission points (start and targets) the exact order (Held-Karp) takes.
 EXACT_MAX_POINTS = 16
@@ -168,6 +172,10 @@ class PlannerSettings:
         How each leg between two mission points is found (default ``"visibility"``, exact).
     order : {"mmas", "acs", "ant-system", "exact", "nearest"}
         How the targets are ordered (default ``"mmas"`` with 2-opt).
+    cost : {"distance", "time"}
+        What a leg costs: its length (default), or the time the leader takes to swim it at its
+        cruise speed through the scenario's current (legs on a 16-neighbour grid, asymmetric:
+        ``legs`` must then be ``"grid-astar"``, which is what it becomes if left out).
     circle_segments : int
         Chords per full turn used to approximate circles and rounded corners from outside.
     colony : ColonySettings
@@ -177,6 +185,7 @@ class PlannerSettings:
     clearance: float = 0.0
     legs: LegMethod = "visibility"
     order: OrderMethod = "mmas"
+    cost: LegCost = "distance"
     circle_segments: int = 32
     colony: ColonySettings = field(default_factory=ColonySettings)
     grid: GridSettings = field(default_factory=GridSettings)
@@ -325,6 +334,46 @@ class SimulationSettings:
 
 
 @dataclass(frozen=True)
+class CurrentSettings:
+    """The water's own motion (``[current]``); velocities in world units per second.
+
+    Only the keys of the chosen ``kind`` are given (the others stay ``None``).
+
+    Attributes
+    ----------
+    kind : {"none", "uniform", "vortex", "shear", "grid"}
+        ``"none"`` (default): still water.
+    velocity : (vx, vy)
+        ``uniform``: the same everywhere.
+    center, circulation, core_radius
+        ``vortex``: a Lamb-Oseen vortex (:class:`shoal.currents.Vortex`); circulation in
+        units^2/s, positive counter-clockwise.
+    axis, speed, centre_line, half_width
+        ``shear``: a river along ``axis`` ("x" or "y") with a parabolic profile of peak
+        ``speed`` (signed) on the line ``centre_line`` across it, still beyond ``half_width``.
+    file : str
+        ``grid``: an ``.npz`` (arrays ``x``, ``y``, ``u``, ``v``) or NetCDF ``.nc`` file
+        (variables ``u``, ``v`` on coordinates ``y``, ``x``; needs the ``currents`` extra),
+        bilinear between nodes; relative to the scenario file. It must cover the water.
+    tide_amplitude, tide_period : float
+        A tidal cycle scaling the whole field by ``1 + a sin(2 pi t / T)`` (default a = 0).
+    """
+
+    kind: CurrentKind = "none"
+    velocity: Point2 | None = None
+    center: Point2 | None = None
+    circulation: float | None = None
+    core_radius: float | None = None
+    axis: FlowAxis | None = None
+    speed: float | None = None
+    centre_line: float | None = None
+    half_width: float | None = None
+    file: str | None = None
+    tide_amplitude: float = 0.0
+    tide_period: float | None = None
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A whole mission as read from a scenario file."""
 
@@ -335,6 +384,7 @@ class Scenario:
     formation: FormationSettings = field(default_factory=FormationSettings)
     controller: ControllerSettings = field(default_factory=ControllerSettings)
     simulation: SimulationSettings = field(default_factory=SimulationSettings)
+    current: CurrentSettings = field(default_factory=CurrentSettings)
     name: str = ""
     seed: int = 0
     source: str = field(default="<dict>", compare=False)

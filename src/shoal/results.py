@@ -135,6 +135,7 @@ def result_dict(
             ],
             "target_times": [None if math.isnan(t) else float(t) for t in result.target_times],
             "stall": None if result.stall is None else result.stall.to_dict(),
+            "overpowered": None if result.overpowered is None else result.overpowered.to_dict(),
         },
     }
 

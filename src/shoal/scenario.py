@@ -44,6 +44,8 @@ from .config import (
     ColonySettings,
     ControllerKind,
     ControllerSettings,
+    CurrentKind,
+    CurrentSettings,
     DefuzzificationName,
     FishDrive,
     FishSettings,
@@ -51,6 +53,7 @@ from .config import (
     FormationShape,
     GridRule,
     GridSettings,
+    LegCost,
     LegMethod,
     LengthUnit,
     LocalSearch,
@@ -65,6 +68,7 @@ from .config import (
     Slot,
     World,
 )
+from .currents import read_current_grid
 from .errors import ScenarioError
 from .fish import FishParams, pku_fish
 from .formation import Formation, build_formation, check_formation
@@ -115,6 +119,7 @@ MAX_WORLD_METRES = 100_000.0  # the water's width and height
 MAX_SPEED_METRES = 10.0  # per second: any robotic fish is far slower
 MAX_TURN_RATE = 100.0  # rad/s
 MAX_TIME = 1e7  # s of simulated time (four months)
+MAX_TIDE_AMPLITUDE = 10.0  # beyond 1 the tide reverses the flow; 10 is a nearly pure reversal
 
 
 def safety_margin(scenario: Scenario) -> float:
@@ -489,10 +494,21 @@ def _check_walks(table: _Table, ants: int | None, iterations: int) -> None:
 
 def _read_planner(table: _Table) -> PlannerSettings:
     default = PlannerSettings()
+    cost = cast(LegCost, table.choice("cost", get_args(LegCost), default.cost))
+    legs = cast(LegMethod, table.choice("legs", get_args(LegMethod), default.legs))
+    if cost == "time":
+        if table.has("legs") and legs != "grid-astar":
+            table.fail(
+                f"legs priced in time are searched on a grid: with cost = 'time' legs must be "
+                f"'grid-astar', got {legs!r}",
+                "legs",
+            )
+        legs = "grid-astar"
     planner = PlannerSettings(
         clearance=table.number("clearance", default.clearance, minimum=0.0),
-        legs=cast(LegMethod, table.choice("legs", get_args(LegMethod), default.legs)),
+        legs=legs,
         order=cast(OrderMethod, table.choice("order", get_args(OrderMethod), default.order)),
+        cost=cost,
         circle_segments=table.integer(
             "circle_segments", default.circle_segments, minimum=4, maximum=MAX_CIRCLE_SEGMENTS
         ),
@@ -635,6 +651,84 @@ def _read_simulation(table: _Table) -> SimulationSettings:
     return simulation
 
 
+#: The keys of each kind of current (beside the tide's, which every kind takes).
+CURRENT_KEYS: dict[str, tuple[str, ...]] = {
+    "none": (),
+    "uniform": ("velocity",),
+    "vortex": ("center", "circulation", "core_radius"),
+    "shear": ("axis", "speed", "centre_line", "half_width"),
+    "grid": ("file",),
+}
+
+#: The peak of (1 - exp(-x^2)) / x, at x = 1.1209: a Lamb-Oseen vortex's fastest water is this
+#: times Gamma / (2 pi r_c).
+LAMB_OSEEN_PEAK = 0.63817
+
+
+def _read_current(table: _Table, world: World, base: Path) -> CurrentSettings:
+    kind = cast(CurrentKind, table.choice("kind", tuple(CURRENT_KEYS), "none"))
+    for name in table.data:
+        owner = next((k for k, keys in CURRENT_KEYS.items() if name in keys), None)
+        if owner is not None and owner != kind:
+            takes = ", ".join(CURRENT_KEYS[kind]) or "nothing but the tide's keys"
+            table.fail(
+                f"belongs to a {owner!r} current, not a {kind!r} one (it takes {takes})", name
+            )
+    side = max(world.bounds[2] - world.bounds[0], world.bounds[3] - world.bounds[1])
+    values: dict[str, Any] = {}
+    peak = 0.0
+    if kind == "uniform":
+        values["velocity"] = table.point("velocity")
+        peak = math.hypot(*values["velocity"])
+    elif kind == "vortex":
+        values["center"] = table.point("center")
+        values["circulation"] = table.number("circulation")
+        values["core_radius"] = table.number("core_radius", above=0.0, maximum=side)
+        peak = LAMB_OSEEN_PEAK * abs(values["circulation"]) / (2 * math.pi * values["core_radius"])
+    elif kind == "shear":
+        values["axis"] = table.choice("axis", ("x", "y"), "")
+        values["speed"] = table.number("speed")
+        values["centre_line"] = table.number("centre_line")
+        values["half_width"] = table.number("half_width", above=0.0, maximum=side)
+        peak = abs(values["speed"])
+    elif kind == "grid":
+        values["file"] = _current_file(table, world, base)
+        grid = read_current_grid(values["file"], f"{table.source}: {table.key('file')}")
+        peak = float(np.hypot(grid.u, grid.v).max())
+    amplitude = table.number("tide_amplitude", 0.0, minimum=0.0, maximum=MAX_TIDE_AMPLITUDE)
+    period = _optional_limited(table, "tide_period", MAX_TIME)
+    if amplitude > 0.0 and period is None:
+        table.fail("a tide needs its period (s) as well as its amplitude", "tide_period")
+    fastest = MAX_SPEED_METRES / world.metres_per_unit
+    if peak * (1.0 + amplitude) > fastest:
+        table.fail(
+            f"the water reaches {peak * (1.0 + amplitude):g} {world.unit}/s; at most {fastest:g} "
+            f"{world.unit}/s" + (f" ({MAX_SPEED_METRES:g} m/s)" if world.unit != "m" else ""),
+            "kind",
+        )
+    table.finish()
+    return CurrentSettings(kind=kind, tide_amplitude=amplitude, tide_period=period, **values)
+
+
+def _current_file(table: _Table, world: World, base: Path) -> str:
+    """The gridded current's file, resolved against ``base`` and checked to cover the water."""
+    name = table.string("file", "")
+    if not name:
+        table.fail("a 'grid' current needs the file it is read from", "file")
+    path = (base / name).resolve()
+    if path.suffix not in (".npz", ".nc"):
+        table.fail(f"{name!r} must be an .npz or a NetCDF .nc file", "file")
+    grid = read_current_grid(path, f"{table.source}: {table.key('file')}")
+    xmin, ymin, xmax, ymax = world.bounds
+    if grid.x[0] > xmin or grid.x[-1] < xmax or grid.y[0] > ymin or grid.y[-1] < ymax:
+        table.fail(
+            f"{path} covers x {grid.x[0]:g}..{grid.x[-1]:g}, y {grid.y[0]:g}..{grid.y[-1]:g}; "
+            f"the water is x {xmin:g}..{xmax:g}, y {ymin:g}..{ymax:g}",
+            "file",
+        )
+    return str(path)
+
+
 def record_bytes(scenario: Scenario, max_time: float) -> int:
     """What the simulation's record of a run of ``max_time`` seconds takes, in bytes."""
     steps = math.ceil(max_time / scenario.simulation.dt) + 1
@@ -767,8 +861,11 @@ def _check_points(scenario: Scenario, table: _Table) -> None:
                 )
 
 
-def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scenario:
-    """Build and validate a :class:`Scenario` from plain data (as parsed from TOML).
+def scenario_from_dict(
+    data: Mapping[str, Any], source: str = "<dict>", base: str | os.PathLike[str] = "."
+) -> Scenario:
+    """Build and validate a :class:`Scenario` from plain data (as parsed from TOML); files it
+    names (a gridded current) are found relative to ``base``.
 
     Raises
     ------
@@ -794,6 +891,7 @@ def scenario_from_dict(data: Mapping[str, Any], source: str = "<dict>") -> Scena
         formation=_read_formation(root.table("formation")),
         controller=_read_controller(root.table("controller")),
         simulation=_read_simulation(root.table("simulation")),
+        current=_read_current(root.table("current"), world, Path(base)),
         name=root.string("name", ""),
         seed=root.integer("seed", 0, minimum=0),
         source=source,
@@ -847,7 +945,7 @@ def load_scenario(
     if changes:
         source += " (with --set)"
         data = apply_changes(data, changes, source)
-    scenario = scenario_from_dict(data, source=source)
+    scenario = scenario_from_dict(data, source=source, base=path.parent)
     if not scenario.name:
         scenario = replace(scenario, name=path.stem)
     return scenario

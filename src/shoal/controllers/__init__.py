@@ -67,7 +67,13 @@ class Command:
 
 
 class Controller(Protocol):
-    """A formation controller built for one fish type."""
+    """A formation controller built for one fish type.
+
+    A controller may also have ``current_feedforward = True``: its commands are then made
+    good for a current by the engine (:mod:`shoal.sim.drift`); without it (the fuzzy
+    controller) it corrects for the current through its own feedback on the errors, which are
+    measured over the ground.
+    """
 
     def initial_memory(self, followers: int) -> FloatArray: ...
 

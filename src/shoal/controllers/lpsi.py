@@ -106,6 +106,10 @@ class LPsiController:
     distance_gain: float
     bearing_gain: float
     fish: FishParams
+    #: Its command is a velocity for the controlled point, so in a current the engine's
+    #: ``current`` stage turns it into the one that gives that point the same velocity over
+    #: the ground (:mod:`shoal.sim.drift`).
+    current_feedforward = True
 
     def initial_memory(self, followers: int) -> FloatArray:
         return np.zeros((followers, 0))

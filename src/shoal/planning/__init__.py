@@ -14,6 +14,7 @@ Legs come from ``LEG_METHODS`` (``visibility``, ``grid-aco``, ``grid-astar``), t
 from __future__ import annotations
 
 import itertools
+import math
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -23,20 +24,24 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..config import EXACT_MAX_POINTS
+from ..currents import current_field, path_time
 from ..errors import InfeasibleMissionError
 from ..geometry import FreeSpace, build_free_space, path_clearance
-from ..scenario import Scenario, check_scenario, grid_spacing, leader_clearance
+from ..scenario import Scenario, check_scenario, fish_model, grid_spacing, leader_clearance
 from .grid import GridWalk, build_grid, grid_aco_legs, grid_astar_legs
 from .legs import Legs, visibility_legs
 from .order import ORDER_METHODS, TourOrder, exact_order, order_tour
+from .timelegs import time_legs
 
 __all__ = [
     "LEG_METHODS",
     "ORDER_METHODS",
     "Plan",
+    "cruise_speed",
     "find_legs",
     "plan",
     "plan_from_waypoints",
+    "planned_time",
     "planner_rng",
     "settled_iteration",
 ]
@@ -54,12 +59,20 @@ class LegResult:
     """Legs as a leg method found them, with what the method knows beyond the lengths.
 
     ``grid_lengths`` are the lengths on the grid before smoothing (grid methods only);
-    ``colonies`` each grid leg colony's best walk and history (``grid-aco`` only).
+    ``colonies`` each grid leg colony's best walk and history (``grid-aco`` only). With legs
+    priced in time (``cost = "time"``), ``legs.lengths`` are the legs' times (s, from row to
+    column) and ``lengths`` their polylines' lengths; ``grid_lengths`` the grid paths' times.
     """
 
     legs: Legs
     grid_lengths: FloatArray | None = None
     colonies: dict[tuple[int, int], GridWalk] = field(default_factory=dict)
+    lengths: FloatArray | None = None
+
+    @property
+    def leg_lengths(self) -> FloatArray:
+        """The length of every leg (its polyline's, for legs priced in time)."""
+        return self.legs.lengths if self.lengths is None else self.lengths
 
 
 def _visibility(
@@ -82,6 +95,33 @@ def _grid_aco(
     grid = build_grid(free, points, grid_spacing(scenario))
     legs, grid_lengths, colonies = grid_aco_legs(grid, free, scenario.planner.grid, rng)
     return LegResult(legs, grid_lengths, colonies)
+
+
+def _time_grid(scenario: Scenario, free: FreeSpace, points: FloatArray) -> LegResult:
+    """Legs priced in time through the scenario's current (:mod:`shoal.planning.timelegs`)."""
+    found = time_legs(
+        free,
+        points,
+        grid_spacing(scenario),
+        current_field(scenario.current),
+        cruise_speed(scenario),
+    )
+    return LegResult(found.legs, found.grid_times, lengths=found.lengths)
+
+
+def cruise_speed(scenario: Scenario) -> float:
+    """The leader's speed through the water at its cruise gear, units/s."""
+    return float(fish_model(scenario).speed_gears[scenario.simulation.leader_gear])
+
+
+def planned_time(scenario: Scenario, waypoints: FloatArray) -> float:
+    """The time (s) the leader takes to swim ``waypoints`` at its cruise speed through the
+    scenario's current at t = 0 (:func:`shoal.currents.path_time`)."""
+    field = current_field(scenario.current)
+    speed = cruise_speed(scenario)
+    if field is None:
+        return float(np.hypot(*np.diff(waypoints, axis=0).T).sum()) / speed
+    return path_time(field, waypoints, speed, 0.5 * grid_spacing(scenario))
 
 
 #: The leg methods by name, all called as ``method(scenario, free, points, rng)``.
@@ -107,14 +147,23 @@ class Plan:
     min_clearance : float
         Least distance from the path to any obstacle or wall (checked on the exact shapes).
     leg_lengths : (n+1, n+1) ndarray
-        Shortest leg length between every pair of mission points found by the leg method.
+        Shortest leg length between every pair of mission points found by the leg method (for
+        legs priced in time, the length of the fastest leg, from row to column).
     tour : TourOrder
         The order method's result, with the colony's best and mean length per iteration.
     optimum : float or None
-        The exact optimum (visibility legs + Held-Karp order) when it was computed.
+        The exact optimum when it was computed: visibility legs + Held-Karp order (a length);
+        with legs priced in time, Held-Karp on the same legs' times (s).
     leg_result : LegResult
     seconds : dict
         Wall-clock time of each stage.
+    cost : {"distance", "time"}
+        What the order minimised: ``length`` or ``planned_time``.
+    planned_time : float
+        The time (s) the leader needs to swim ``waypoints`` at its cruise speed through the
+        water, in the scenario's current at t = 0 (still water: ``length`` / cruise speed).
+    leg_times : (n+1, n+1) ndarray or None
+        With legs priced in time, each leg's time (s, from row to column).
     """
 
     order: IntArray
@@ -129,15 +178,24 @@ class Plan:
     order_method: str
     leg_result: LegResult
     seconds: dict[str, float]
+    cost: str = "distance"
+    planned_time: float = math.nan
+    leg_times: FloatArray | None = None
+
+    @property
+    def objective(self) -> float:
+        """What the order minimised: ``planned_time`` (cost "time") or ``length``."""
+        return self.planned_time if self.cost == "time" else self.length
 
     @property
     def gap_percent(self) -> float | None:
-        """How far ``length`` is above the exact optimum, in percent (None if not computed)."""
+        """How far the objective is above the exact optimum, in percent (None if not
+        computed)."""
         if self.optimum is None:
             return None
         if self.optimum <= 0.0:  # every point in one place: any tour is as short
             return 0.0
-        gap = 100.0 * (self.length / self.optimum - 1.0)
+        gap = 100.0 * (self.objective / self.optimum - 1.0)
         return 0.0 if abs(gap) < 1e-9 else gap  # the same tour summed in another order
 
     def walk_history(self) -> tuple[FloatArray, FloatArray] | None:
@@ -166,9 +224,16 @@ class Plan:
             "min_clearance": float(self.min_clearance),
             "optimum": None if self.optimum is None else float(self.optimum),
             "gap_percent": None if gap is None else float(gap),
+            "cost": self.cost,
+            "planned_time": _finite(self.planned_time),
             "legs": {
                 "method": self.leg_method,
                 "lengths": [[_finite(v) for v in row] for row in self.leg_lengths],
+                **(
+                    {}
+                    if self.leg_times is None
+                    else {"times": [[_finite(v) for v in row] for row in self.leg_times]}
+                ),
             },
             "order_method": self.order_method,
             "history": {
@@ -190,10 +255,8 @@ class Plan:
         order = np.asarray(data["order"], dtype=np.int64)
         waypoints = np.asarray(data["waypoints"], dtype=float).reshape(-1, 2)
         visits = np.asarray(data["visits"], dtype=np.int64)
-        lengths = np.array(
-            [[np.inf if v is None else v for v in row] for row in data["legs"]["lengths"]],
-            dtype=float,
-        )
+        lengths = _matrix(data["legs"]["lengths"])
+        times = _matrix(data["legs"]["times"]) if "times" in data["legs"] else None
         history = data["history"]
         pieces = {
             (int(a), int(b)): waypoints[start : stop + 1]
@@ -208,6 +271,7 @@ class Plan:
             return pieces[j, i][::-1]
 
         length = float(data["length"])
+        planned = data.get("planned_time")
         return cls(
             order=order,
             waypoints=waypoints,
@@ -225,9 +289,19 @@ class Plan:
             optimum=None if data["optimum"] is None else float(data["optimum"]),
             leg_method=str(data["legs"]["method"]),
             order_method=str(data["order_method"]),
-            leg_result=LegResult(Legs(lengths=lengths, path=path)),
+            leg_result=LegResult(
+                Legs(lengths=lengths if times is None else times, path=path),
+                lengths=None if times is None else lengths,
+            ),
             seconds={str(k): float(v) for k, v in data.get("seconds", {}).items()},
+            cost=str(data.get("cost", "distance")),
+            planned_time=math.nan if planned is None else float(planned),
+            leg_times=times,
         )
+
+
+def _matrix(rows: list[list[float | None]]) -> FloatArray:
+    return np.array([[np.inf if v is None else v for v in row] for row in rows], dtype=float)
 
 
 def settled_iteration(best: FloatArray) -> int:
@@ -245,16 +319,19 @@ def planner_rng(scenario: Scenario) -> tuple[np.random.Generator, np.random.Gene
     return np.random.default_rng(legs_seed), np.random.default_rng(order_seed)
 
 
-def _check_reachable(scenario: Scenario, lengths: FloatArray) -> None:
-    unreachable = np.flatnonzero(~np.isfinite(lengths[0]))
-    if unreachable.size:
-        j = int(unreachable[0])
+def _check_reachable(scenario: Scenario, costs: FloatArray) -> None:
+    """Every target reachable from the start (and, for a closed tour, the start from it)."""
+    why = f"no collision-free path keeps the clearance {leader_clearance(scenario):g}"
+    if scenario.planner.cost == "time":
+        why += " and makes headway against the current at the leader's cruise speed"
+    closed = scenario.mission.return_to_start
+    for j in range(1, len(costs)):
         x, y = scenario.mission.points[j]
-        raise InfeasibleMissionError(
-            f"{scenario.source}: mission.targets[{j - 1}]: target {j} ({x:g}, {y:g}) cannot "
-            f"be reached from the start: no collision-free path keeps the clearance "
-            f"{leader_clearance(scenario):g}"
-        )
+        where = f"{scenario.source}: mission.targets[{j - 1}]: target {j} ({x:g}, {y:g})"
+        if not np.isfinite(costs[0, j]):
+            raise InfeasibleMissionError(f"{where} cannot be reached from the start: {why}")
+        if closed and not np.isfinite(costs[j, 0]):
+            raise InfeasibleMissionError(f"{where}: the start cannot be reached from it: {why}")
 
 
 def find_legs(
@@ -270,6 +347,8 @@ def find_legs(
         planner.circle_segments,
     )
     points = np.asarray(scenario.mission.points, dtype=float)
+    if planner.cost == "time":
+        return free, _time_grid(scenario, free, points)
     legs_rng = rng if rng is not None else planner_rng(scenario)[0]
     return free, LEG_METHODS[planner.legs](scenario, free, points, legs_rng)
 
@@ -320,19 +399,23 @@ def plan(scenario: Scenario, rng: np.random.Generator | int | None = None) -> Pl
     started = time.perf_counter()
     optimum = _optimum(scenario, free, leg_result, closed)
     seconds["optimum"] = time.perf_counter() - started
+    by_time = scenario.planner.cost == "time"
     return Plan(
         order=tour.order,
         waypoints=waypoints,
         visits=visits,
         length=length,
         min_clearance=path_clearance(waypoints, scenario.world.bounds, scenario.world.obstacles),
-        leg_lengths=lengths,
+        leg_lengths=leg_result.leg_lengths,
         tour=tour,
         optimum=optimum,
         leg_method=scenario.planner.legs,
         order_method=scenario.planner.order,
         leg_result=leg_result,
         seconds=seconds,
+        cost=scenario.planner.cost,
+        planned_time=planned_time(scenario, waypoints),
+        leg_times=lengths if by_time else None,
     )
 
 
@@ -360,6 +443,7 @@ def plan_from_waypoints(scenario: Scenario, waypoints: FloatArray) -> Plan:
         order_method="given",
         leg_result=LegResult(legs),
         seconds={},
+        planned_time=planned_time(scenario, waypoints),
     )
 
 
@@ -368,6 +452,8 @@ def _optimum(scenario: Scenario, free: FreeSpace, legs: LegResult, closed: bool)
     n_points = len(scenario.mission.points)
     if n_points > min(OPTIMUM_MAX_POINTS, EXACT_MAX_POINTS):
         return None
+    if scenario.planner.cost == "time":  # Held-Karp on the same legs' times
+        return exact_order(legs.legs.lengths, closed).length
     exact_legs = (
         legs.legs
         if scenario.planner.legs == "visibility"

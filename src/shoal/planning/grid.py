@@ -22,7 +22,16 @@ from ..config import GridSettings
 from ..geometry import FreeSpace
 from .legs import JOINED, Legs, graph_legs
 
-__all__ = ["Grid", "GridWalk", "build_grid", "grid_aco_legs", "grid_astar_legs", "smooth_path"]
+__all__ = [
+    "EIGHT_NEIGHBOURS",
+    "SIXTEEN_NEIGHBOURS",
+    "Grid",
+    "GridWalk",
+    "build_grid",
+    "grid_aco_legs",
+    "grid_astar_legs",
+    "smooth_path",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -54,12 +63,24 @@ class Grid:
         return rows[keep], self.indices[keep], self.weights[keep]
 
 
-def build_grid(free: FreeSpace, points: FloatArray, spacing: float) -> Grid:
-    """Discretise the free water into an 8-connected grid with node spacing ``spacing``.
+#: Lattice steps (di, dj) of an 8-connected grid, each edge once; a 16-connected grid adds the
+#: knight's moves, whose headings fill the gaps between the 45-degree ones.
+EIGHT_NEIGHBOURS = ((1, 0), (0, 1), (1, 1), (1, -1))
+SIXTEEN_NEIGHBOURS = (*EIGHT_NEIGHBOURS, (2, 1), (1, 2), (2, -1), (1, -2))
 
-    A node exists where the free water is; an edge joins two neighbouring nodes (diagonals
-    included) when the segment between them lies in the free water. Each mission point is
-    joined to the grid nodes within 1.5 spacings that it sees.
+
+def build_grid(
+    free: FreeSpace,
+    points: FloatArray,
+    spacing: float,
+    steps: tuple[tuple[int, int], ...] = EIGHT_NEIGHBOURS,
+) -> Grid:
+    """Discretise the free water into a grid with node spacing ``spacing``.
+
+    A node exists where the free water is; an edge joins two nodes one lattice step of
+    ``steps`` apart (by default the 8 neighbours, diagonals included) when the segment between
+    them lies in the free water. Each mission point is joined to the grid nodes within 1.5
+    spacings that it sees.
     """
     points = np.asarray(points, dtype=float).reshape(-1, 2)
     x0, y0, x1, y1 = free.box
@@ -77,7 +98,7 @@ def build_grid(free: FreeSpace, points: FloatArray, spacing: float) -> Grid:
     cell = np.arange(nx * ny).reshape(nx, ny)
 
     rows, cols = [], []
-    for di, dj in ((1, 0), (0, 1), (1, 1), (1, -1)):
+    for di, dj in steps:
         a = cell[max(0, -di) : nx - max(0, di), max(0, -dj) : ny - max(0, dj)].ravel()
         b = cell[max(0, di) : nx + min(0, di) or None, max(0, dj) : ny + min(0, dj) or None].ravel()
         both = free_mask[a] & free_mask[b]

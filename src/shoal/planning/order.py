@@ -2,9 +2,12 @@
 
 Three ant colonies (the paper's Ant System, Ant Colony System and MAX-MIN Ant System), each with
 optional 2-opt local search, and two baselines: Held-Karp dynamic programming (exact) and nearest
-neighbour. All work on a symmetric matrix ``lengths`` of shortest leg lengths; point 0 is the
-start. An open path (no return to the start) is solved as a closed tour through one extra point
-that is at distance 0 from every other.
+neighbour. All work on a matrix ``lengths`` of leg costs, ``lengths[i, j]`` from point i to
+point j; point 0 is the start. An open path (no return to the start) is solved as a closed tour
+through one extra point. On an asymmetric matrix (legs priced in time through a current) the
+colonies lay pheromone on directed edges and improve tours by Or-opt, which moves segments
+without reversing them (2-opt reverses a stretch of the tour, which changes its cost when the
+two directions differ); Held-Karp is directed as it stands.
 
 The colonies' inner loops are compiled with numba; every random number comes from the caller's
 ``numpy.random.Generator``, drawn in blocks and handed to the compiled code, so a seed gives the
@@ -38,7 +41,9 @@ __all__ = [
     "ORDER_METHODS",
     "TourOrder",
     "exact_order",
+    "is_symmetric",
     "nearest_order",
+    "or_opt",
     "order_tour",
     "tour_length",
     "two_opt",
@@ -92,31 +97,45 @@ def tour_length(tour: IntArray, lengths: FloatArray) -> float:
     return float(lengths[tour, np.roll(tour, -1)].sum())
 
 
-def _open_to_closed(lengths: FloatArray, closed: bool) -> FloatArray:
+def is_symmetric(lengths: FloatArray) -> bool:
+    """Whether ``lengths`` is the same both ways (to 1e-12 of its largest finite entry)."""
+    finite = np.isfinite(lengths)
+    if not np.array_equal(finite, finite.T):
+        return False
+    scale = float(np.max(np.abs(lengths[finite]), initial=0.0))
+    return bool(np.all(np.abs(np.where(finite, lengths - lengths.T, 0.0)) <= 1e-12 * scale))
+
+
+def _open_to_closed(lengths: FloatArray, closed: bool, symmetric: bool = True) -> FloatArray:
     """An open path from point 0 as a closed tour through one extra, dummy point.
 
-    The dummy is at distance 0 from point 0 and at a large distance M from every other point:
-    every tour pays M at least once, and exactly once only if it uses the edge (dummy, 0), so the
-    best tour is the best open path from 0 plus M.
+    Symmetric: the dummy is at distance 0 from point 0 and at a large distance M from every
+    other point: every tour pays M at least once, and exactly once only if it uses the edge
+    (dummy, 0), so the best tour is the best open path from 0 plus M. Asymmetric: the same, but
+    point 0 goes to the dummy for M too and only the dummy -> 0 direction is free: every tour
+    enters the dummy once for M, and leaves it for 0 only towards point 0, so the best tour is
+    the best open path from 0, closed by last -> dummy -> 0, plus M.
     """
     if closed:
         return lengths
     n = len(lengths)
-    big = float(n * np.max(lengths, initial=0.0) + 1.0)
+    big = float(n * np.max(lengths, initial=0.0, where=np.isfinite(lengths)) + 1.0)
     augmented = np.zeros((n + 1, n + 1))
     augmented[:n, :n] = lengths
     augmented[n, 1:n] = augmented[1:n, n] = big
+    if not symmetric:
+        augmented[0, n] = big
     return augmented
 
 
-def _as_order(tour: IntArray, n_points: int, closed: bool) -> IntArray:
-    """Rotate a closed tour to start at 0; for an open path drop the dummy point after it."""
+def _as_order(tour: IntArray, n_points: int, closed: bool, symmetric: bool = True) -> IntArray:
+    """Rotate a closed tour to start at 0; for an open path drop the dummy point."""
     tour = np.asarray(tour, dtype=np.int64)
     start = int(np.flatnonzero(tour == 0)[0])
     tour = np.roll(tour, -start)
     if closed:
         return np.append(tour, 0).astype(np.int64)
-    if tour[1] == n_points:  # the dummy follows 0: walk the tour the other way
+    if symmetric and tour[1] == n_points:  # the dummy follows 0: walk the tour the other way
         tour = np.append(tour[:1], tour[1:][::-1])
     return np.asarray(tour[tour != n_points], dtype=np.int64)
 
@@ -209,9 +228,10 @@ def exact_order(lengths: FloatArray, closed: bool = True) -> TourOrder:
     if n <= 2:
         order = np.array(list(range(n)) + [0] * closed, dtype=np.int64)
         return TourOrder(order, order_length(order, lengths), empty, empty, 0)
-    matrix = _open_to_closed(np.ascontiguousarray(lengths, dtype=float), closed)
+    symmetric = is_symmetric(lengths)
+    matrix = _open_to_closed(np.ascontiguousarray(lengths, dtype=float), closed, symmetric)
     _, tour = _held_karp(matrix)
-    order = _as_order(tour[:-1], n, closed)
+    order = _as_order(tour[:-1], n, closed, symmetric)
     return TourOrder(order, order_length(order, lengths), empty, empty, 0)
 
 
@@ -298,6 +318,77 @@ def _two_opt(tour: IntArray, lengths: FloatArray, neighbours: IntArray) -> None:
                 break
         if not improved:
             dont_look[a] = True
+
+
+@numba.njit(cache=True)
+def _move_segment(
+    tour: IntArray, start: int, size: int, after: int, buffer: IntArray
+) -> None:  # pragma: no cover - compiled
+    """Move the circular stretch tour[start .. start+size-1], unreversed, to just after
+    position ``after`` (outside the stretch), in place."""
+    n = tour.shape[0]
+    k = 0
+    p = (start + size) % n
+    while True:  # from the stretch's successor to the insertion point
+        buffer[k] = tour[p]
+        k += 1
+        if p == after:
+            break
+        p = (p + 1) % n
+    for t in range(size):
+        buffer[k] = tour[(start + t) % n]
+        k += 1
+    p = (after + 1) % n
+    while k < n:  # and on round to the stretch's predecessor
+        buffer[k] = tour[p]
+        k += 1
+        p = (p + 1) % n
+    tour[:] = buffer
+
+
+@numba.njit(cache=True)
+def _or_opt(tour: IntArray, lengths: FloatArray) -> None:  # pragma: no cover - compiled
+    """Or-opt on a directed matrix, in place: move a stretch of 1, 2 or 3 points, in its own
+    direction, to the place elsewhere in the tour where it costs least, while that gains.
+
+    Taking out the stretch s..e between p and q saves d(p, s) + d(e, q) - d(p, q); putting it
+    between a and b costs d(a, s) + d(e, b) - d(a, b) (Or, 1976; the segment insertion of
+    3-opt that needs no reversal, so it is exact for asymmetric costs).
+    """
+    n = tour.shape[0]
+    if n < 4:
+        return
+    buffer = np.empty(n, dtype=np.int64)
+    improved = True
+    while improved:
+        improved = False
+        for size in range(1, 4):
+            if size > n - 3:
+                break
+            for i in range(n):
+                first, last = tour[i], tour[(i + size - 1) % n]
+                before, after = tour[(i - 1) % n], tour[(i + size) % n]
+                saving = lengths[before, first] + lengths[last, after] - lengths[before, after]
+                if not saving > 1e-10:
+                    continue
+                best, best_delta = -1, -1e-10
+                for offset in range(n - size - 1):  # every edge not touching the stretch
+                    j = (i + size + offset) % n
+                    a, b = tour[j], tour[(j + 1) % n]
+                    delta = lengths[a, first] + lengths[last, b] - lengths[a, b] - saving
+                    if delta < best_delta:
+                        best, best_delta = j, delta
+                if best >= 0:
+                    _move_segment(tour, i, size, best, buffer)
+                    improved = True
+
+
+def or_opt(tour: IntArray, lengths: FloatArray) -> IntArray:
+    """An Or-opt local optimum reached from the closed tour ``tour`` (a new array); for
+    asymmetric costs."""
+    improved = np.array(tour, dtype=np.int64)
+    _or_opt(improved, np.ascontiguousarray(lengths, dtype=float))
+    return improved
 
 
 def _neighbour_lists(lengths: FloatArray, size: int) -> IntArray:
@@ -397,9 +488,24 @@ def _deposit(pheromone: FloatArray, tour: IntArray, amount: float) -> None:  # p
 
 
 @numba.njit(cache=True)
+def _deposit_directed(
+    pheromone: FloatArray, tour: IntArray, amount: float
+) -> None:  # pragma: no cover - compiled
+    n = tour.shape[0]
+    for i in range(n):
+        pheromone[tour[i], tour[(i + 1) % n]] += amount
+
+
+@numba.njit(cache=True)
 def _local_search_all(tours: IntArray, lengths: FloatArray, neighbours: IntArray) -> None:
     for k in range(tours.shape[0]):  # pragma: no cover - compiled
         _two_opt(tours[k], lengths, neighbours)
+
+
+@numba.njit(cache=True)
+def _or_opt_all(tours: IntArray, lengths: FloatArray) -> None:
+    for k in range(tours.shape[0]):  # pragma: no cover - compiled
+        _or_opt(tours[k], lengths)
 
 
 @dataclass
@@ -421,6 +527,7 @@ class _Colony:
         visibility[(self.lengths <= 0)] = 10.0 * positive.max() if positive.size else 1.0
         np.fill_diagonal(visibility, 0.0)
         self.heuristic = visibility**self.settings.heuristic_weight
+        self.symmetric = is_symmetric(self.lengths)
         self.neighbours = _neighbour_lists(self.lengths, 20)
         self.tours = np.empty((self.n_ants, n), dtype=np.int64)
         self.best_tour = np.arange(n, dtype=np.int64)
@@ -440,8 +547,10 @@ class _Colony:
         if q0 <= 0:
             exploit = np.ones((self.n_ants, self.n))
         _construct(self.choice(pheromone), starts, uniforms, exploit, q0, self.tours)
-        if self.settings.local_search == "2-opt":
+        if self.settings.local_search == "2-opt" and self.symmetric:
             _local_search_all(self.tours, self.lengths, self.neighbours)
+        elif self.settings.local_search == "2-opt":  # 2-opt would reverse stretches: Or-opt
+            _or_opt_all(self.tours, self.lengths)
         lengths = _tour_lengths(self.tours, self.lengths)
         best = int(np.argmin(lengths))
         if lengths[best] < self.best_length - 1e-12:
@@ -452,8 +561,15 @@ class _Colony:
         self.mean_history.append(float(lengths.mean()))
         return lengths
 
+    def deposit(self, pheromone: FloatArray, tour: IntArray, amount: float) -> None:
+        """Lay ``amount`` on the tour's edges: both ways on a symmetric matrix."""
+        if self.symmetric:
+            _deposit(pheromone, tour, amount)
+        else:
+            _deposit_directed(pheromone, tour, amount)
+
     def result(self, n_points: int, closed: bool, original: FloatArray) -> TourOrder:
-        order = _as_order(self.best_tour, n_points, closed)
+        order = _as_order(self.best_tour, n_points, closed, self.symmetric)
         return TourOrder(
             order,
             order_length(order, original),
@@ -475,7 +591,7 @@ def _ant_system(colony: _Colony) -> None:
         lengths = colony.walk(pheromone)
         pheromone *= 1.0 - s.evaporation_rate
         for k in range(colony.n_ants):
-            _deposit(pheromone, colony.tours[k], s.deposit / lengths[k])
+            colony.deposit(pheromone, colony.tours[k], s.deposit / lengths[k])
 
 
 def _acs(colony: _Colony) -> None:
@@ -494,13 +610,15 @@ def _acs(colony: _Colony) -> None:
         used = np.zeros((colony.n, colony.n), dtype=bool)
         tours = colony.tours
         used[tours, np.roll(tours, -1, axis=1)] = True
-        used |= used.T
+        if colony.symmetric:
+            used |= used.T
         pheromone[used] = (1 - local) * pheromone[used] + local * tau0
         best = colony.best_tour
         a, b = best, np.roll(best, -1)
         rho = s.evaporation_rate
         pheromone[a, b] = (1 - rho) * pheromone[a, b] + rho * s.deposit / colony.best_length
-        pheromone[b, a] = pheromone[a, b]
+        if colony.symmetric:
+            pheromone[b, a] = pheromone[a, b]
 
 
 def _mmas(colony: _Colony) -> None:
@@ -531,10 +649,10 @@ def _mmas(colony: _Colony) -> None:
         tau_max, tau_min = bounds(colony.best_length)
         pheromone *= 1.0 - rho
         if iteration % 5 == 0:
-            _deposit(pheromone, colony.best_tour, s.deposit / colony.best_length)
+            colony.deposit(pheromone, colony.best_tour, s.deposit / colony.best_length)
         else:
             k = int(np.argmin(lengths))
-            _deposit(pheromone, colony.tours[k], s.deposit / lengths[k])
+            colony.deposit(pheromone, colony.tours[k], s.deposit / lengths[k])
         np.clip(pheromone, tau_min, tau_max, out=pheromone)
         if since_improvement >= patience:
             pheromone.fill(tau_max)
@@ -557,8 +675,8 @@ def _colony_method(name: str) -> OrderMethod:
         n_points = len(lengths)
         if n_points <= 3:  # every order is optimal (up to direction); no colony needed
             return exact_order(lengths, closed)
-        matrix = np.ascontiguousarray(_open_to_closed(lengths, closed), dtype=float)
-        colony = _Colony(matrix, settings, rng)
+        matrix = _open_to_closed(lengths, closed, is_symmetric(lengths))
+        colony = _Colony(np.ascontiguousarray(matrix, dtype=float), settings, rng)
         run(colony)
         return colony.result(n_points, closed, lengths)
 
@@ -592,7 +710,8 @@ def order_tour(
     rng: np.random.Generator | int | None = None,
     closed: bool = True,
 ) -> TourOrder:
-    """Order the mission points on the symmetric leg-length matrix ``lengths``.
+    """Order the mission points on the matrix of leg costs ``lengths`` (from row to column;
+    symmetric or not).
 
     Parameters
     ----------

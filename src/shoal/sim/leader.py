@@ -11,7 +11,7 @@ import numpy as np
 from ..compiling import FastKernel
 from ..fish import wrap
 from .bundles import FloatArray
-from .state import Setup, Step
+from .state import Overpowered, Setup, Step
 from .trail import Trail, trail_point, trail_project
 
 __all__ = ["LeaderStage", "Pursuit", "lead"]
@@ -29,9 +29,12 @@ class Pursuit(NamedTuple):
     lookahead : float
         How far along the path ahead of its progress the leader aims.
     cruise : float
-        Its speed on a straight course.
+        Its speed through the water on a straight course.
     max_turn : float
         Its yaw rate at full rudder.
+    top_speed : float
+        Its speed at gear 15, which it swims at where cruise speed makes no headway against
+        the current.
     """
 
     targets: FloatArray
@@ -39,13 +42,48 @@ class Pursuit(NamedTuple):
     lookahead: float
     cruise: float
     max_turn: float
+    top_speed: float
+
+
+@numba.njit(cache=True)
+def _ground_speed(
+    cx: float, cy: float, dx: float, dy: float, speed: float
+) -> float:  # pragma: no cover - compiled
+    """c . d + sqrt(V^2 - |c x d|^2) for a unit course d; 0 if it cannot be held
+    (:func:`shoal.currents.ground_speed`)."""
+    across = cx * dy - cy * dx
+    room = speed * speed - across * across
+    if room < 0.0:
+        return 0.0
+    return max(cx * dx + cy * dy + math.sqrt(room), 0.0)
+
+
+@numba.njit(cache=True)
+def crab(
+    current: FloatArray, dx: float, dy: float, cruise: float, top_speed: float
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """The heading through the water and the water speed that take the leader along the unit
+    course (dx, dy) over the ground in the current: at cruise speed if that makes headway,
+    else at top speed; speed 0 where neither does (the current overpowers it)."""
+    cx, cy = current[0], current[1]
+    for speed in (cruise, top_speed):
+        ground = _ground_speed(cx, cy, dx, dy, speed)
+        if ground > 0.0:
+            return math.atan2(ground * dy - cy, ground * dx - cx), speed
+    return math.atan2(dy, dx), 0.0
 
 
 @numba.njit(cache=True)
 def lead(
-    pose: FloatArray, trail: Trail, pursuit: Pursuit, next_target: int, progress_arc: float
+    pose: FloatArray,
+    trail: Trail,
+    pursuit: Pursuit,
+    next_target: int,
+    progress_arc: float,
+    current: FloatArray,
 ) -> tuple[int, float, float, float]:  # pragma: no cover - compiled
-    """The leader's next target, its progress along the path and its command (v, w).
+    """The leader's next target, its progress along the path and its command (v, w); a
+    command speed below 0 means that the current overpowers it.
 
     Targets count in order once the leader is within ``target_radius`` of them. Its progress is
     the arc length of the nearest point of the path within ``2 lookahead`` of the last, never
@@ -53,7 +91,9 @@ def lead(
     pure pursuit: along the arc through the aim tangent to its heading, at ``cruise`` speed,
     slowing to turn when the aim is far off the bow (``w = 2 v sin(alpha) / distance``; beyond
     90 degrees it turns at ``max_turn`` at a fifth of cruise). Once every target is reached
-    the command is (0, 0).
+    the command is (0, 0). In a ``current`` (the water's velocity at the leader, (2,)) it
+    steers for the crab heading that holds its course to the aim over the ground
+    (:func:`crab`); if even its top speed makes no headway there, the speed is -1.
     """
     x, y, heading = pose[0], pose[1], pose[2]
     targets, lookahead, cruise = pursuit.targets, pursuit.lookahead, pursuit.cruise
@@ -71,7 +111,13 @@ def lead(
     distance = math.hypot(dx, dy)
     if distance < 1e-12:
         return next_target, progress_arc, 0.0, 0.0
-    alpha = math.atan2(dy, dx) - heading
+    if current[0] != 0.0 or current[1] != 0.0:
+        course, cruise = crab(current, dx / distance, dy / distance, cruise, pursuit.top_speed)
+        if cruise <= 0.0:
+            return next_target, progress_arc, -1.0, 0.0
+        alpha = course - heading
+    else:  # still water: the course is the heading (kept apart to keep its arithmetic)
+        alpha = math.atan2(dy, dx) - heading
     alpha = wrap(alpha)
     if abs(alpha) >= 0.5 * math.pi:
         max_turn = pursuit.max_turn
@@ -100,17 +146,33 @@ class LeaderStage:
             lookahead=settings.lookahead or fish.length,
             cruise=fish.speed_gears[settings.leader_gear],
             max_turn=fish.max_turn_rate,
+            top_speed=fish.max_speed,
         )
+        self._still = np.zeros(2)
         self.reset(setup)
 
     def reset(self, setup: Setup) -> None:
         self.next_target = 0
         self.progress = 0.0
         self.target_times = np.full(len(setup.trail.visit_arc), np.nan)
+        self.overpowered: Overpowered | None = None
+
+    def _current(self, step: Step) -> FloatArray:
+        """The water's velocity at the leader now (zeros in still water)."""
+        field = self.setup.current
+        if field is None:
+            return self._still
+        return np.ascontiguousarray(field(step.now.pose[:1, :2], step.time)[0])
 
     def __call__(self, step: Step) -> None:
+        current = self._current(step)
         reached, self.progress, v, w = self._lead(
-            step.now.pose[0], self.setup.trail, self.pursuit, self.next_target, self.progress
+            step.now.pose[0],
+            self.setup.trail,
+            self.pursuit,
+            self.next_target,
+            self.progress,
+            current,
         )
         self.target_times[self.next_target : reached] = step.time
         self.next_target = reached
@@ -118,7 +180,25 @@ class LeaderStage:
         if reached == len(self.target_times):
             step.ended = "completed"
             return
+        if v < 0.0:
+            self._overpowered(step, current)
+            return
         commands = step.commands
         commands.v[0] = commands.requested_v[0] = v
         commands.w[0] = commands.requested_w[0] = w
         commands.gears_chosen[0] = False
+
+    def _overpowered(self, step: Step, current: FloatArray) -> None:
+        """End the run: the current is too strong for the leader where it must go."""
+        pursuit, trail = self.pursuit, self.setup.trail
+        limit = trail.visit_arc[self.next_target]
+        aim = trail_point(trail, min(self.progress + pursuit.lookahead, limit))
+        x, y = step.now.pose[0, :2]
+        self.overpowered = Overpowered(
+            time=step.time,
+            leader=(float(x), float(y)),
+            aim=(float(aim[0]), float(aim[1])),
+            current=float(np.hypot(*current)),
+            top_speed=float(pursuit.top_speed),
+        )
+        step.ended = "overpowered"

@@ -6,23 +6,29 @@ the :class:`~shoal.sim.state.Step` in place:
 1. ``contacts``: exact collision checks where the school is now (fish are discs; touching an
    obstacle, a wall or another fish is a collision, each new contact counted once);
 2. ``leader``: the leader's command by pure pursuit along the plan (targets in order); once
-   every target is reached the run ends;
+   every target is reached the run ends
+   (in a current it crabs; where even its top speed makes no headway the run ends as
+   ``overpowered``);
 3. ``slots``: each follower's slot from its virtual leader on the leader's trail, squeezed
    towards single file where the water is narrow;
 4. ``controller``: the formation controller's commands for all followers at once;
-5. ``given``: commands given for this step through :meth:`Simulation.step`;
-6. ``reactive`` (with ``[simulation] safety``): the reactive layer turns and slows fish about
+5. ``current`` (with a ``[current]``, for a controller whose ``current_feedforward`` is
+   true: the l-psi law's): the followers' commands made good for the current
+   (:mod:`shoal.sim.drift`);
+6. ``given``: commands given for this step through :meth:`Simulation.step`;
+7. ``reactive`` (with ``[simulation] safety``): the reactive layer turns and slows fish about
    to come too close to anything;
-7. ``gears``: commands to gears and back, saturated;
-8. ``guard`` (with ``safety``): any command after which a fish could not brake to a stop clear
+8. ``gears``: commands to gears and back, saturated;
+9. ``guard`` (with ``safety``): any command after which a fish could not brake to a stop clear
    of everything is replaced;
-9. ``fish``: the fish model's step;
-10. ``watchdog``: the run ends as ``stalled`` when the leader has made no progress for
+10. ``fish``: the fish model's step;
+11. ``drift`` (with a ``[current]``): the water carries every fish;
+12. ``watchdog``: the run ends as ``stalled`` when the leader has made no progress for
     ``[simulation] stall_time`` (:mod:`shoal.sim.watchdog`).
 
 The status is ``completed`` (the leader is back at the end of the plan), ``stalled``,
-``timeout`` or ``collision`` (the run goes on after a collision, so that all of it can be
-seen).
+``overpowered``, ``timeout`` or ``collision`` (the run goes on after a collision, so that all
+of it can be seen).
 """
 
 from __future__ import annotations
@@ -39,6 +45,7 @@ from .avoid import ReactiveStage
 from .bundles import Commands, FloatArray, SlotOutput, SweepIndex
 from .contacts import ContactStage
 from .control import ControllerStage, GivenCommands, check_commands
+from .drift import CompensationStage, DriftStage
 from .guard import GuardStage
 from .leader import LeaderStage
 from .motion import GearStage, MotionStage
@@ -108,16 +115,23 @@ class Simulation:
         self._guard = GuardStage(setup)
         self._watchdog = WatchdogStage(setup, self._leader)
         safety: list[Stage] = [ReactiveStage(setup)] if setup.safety else []
+        control = ControllerStage(setup, controller)
+        field = setup.current
+        feedforward = field is not None and getattr(
+            control.controller, "current_feedforward", False
+        )
         self.stages: list[Stage] = [
             self._contacts,
             self._leader,
             self._slots,
-            ControllerStage(setup, controller),
+            control,
+            *([CompensationStage(setup, field)] if field is not None and feedforward else []),
             GivenCommands(setup),
             *safety,
             GearStage(setup),
             *([self._guard] if setup.safety else []),
             MotionStage(setup),
+            *([DriftStage(setup, field)] if field is not None else []),
             self._watchdog,
         ]
         self.reset()
@@ -290,6 +304,7 @@ class Simulation:
             fish=self.setup.fish,
             guarded=self._guard.replaced,
             stall=self._watchdog.report,
+            overpowered=self._leader.overpowered,
         )
 
 

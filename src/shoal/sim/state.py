@@ -19,6 +19,7 @@ from typing import Protocol
 import numpy as np
 
 from ..controllers import relative_state
+from ..currents import CurrentField, current_field
 from ..errors import ScenarioError
 from ..fish import FishParams, wrap_angle
 from ..formation import Formation
@@ -40,6 +41,7 @@ from .world import ObstacleArrays
 __all__ = [
     "RECORD_FIELDS",
     "CommandMap",
+    "Overpowered",
     "Record",
     "Setup",
     "SimulationResult",
@@ -131,6 +133,51 @@ class Stall:
 
 
 @dataclass(frozen=True)
+class Overpowered:
+    """Why a run ended in a current too strong for the leader (status ``"overpowered"``).
+
+    Attributes
+    ----------
+    time : float
+        When (s).
+    leader : (x, y)
+        Where the leader was.
+    aim : (x, y)
+        The point on its path it was making for.
+    current : float
+        The water's speed there (units/s).
+    top_speed : float
+        The leader's speed through the water at gear 15 (units/s): too little to make headway
+        towards the aim against that current.
+    """
+
+    time: float
+    leader: tuple[float, float]
+    aim: tuple[float, float]
+    current: float
+    top_speed: float
+
+    def describe(self, unit: str) -> str:
+        """One line for the run's summary."""
+        x, y = self.leader
+        ax, ay = self.aim
+        return (
+            f"overpowered: at t = {self.time:.1f} s the leader at ({x:.3g}, {y:.3g}) could not "
+            f"make headway towards ({ax:.3g}, {ay:.3g}): the current there is "
+            f"{self.current:.3g} {unit}/s, its top speed {self.top_speed:.3g} {unit}/s"
+        )
+
+    def to_dict(self) -> dict[str, object]:
+        return {
+            "time": self.time,
+            "leader": list(self.leader),
+            "aim": list(self.aim),
+            "current": self.current,
+            "top_speed": self.top_speed,
+        }
+
+
+@dataclass(frozen=True)
 class SimulationResult:
     """A whole run, recorded at every step.
 
@@ -147,7 +194,7 @@ class SimulationResult:
         The virtual leader each follower kept its slot from, at each step.
     desired_distance, desired_bearing : (T, m)
         The slot (l_d, psi_d) each follower was asked to hold from it (after the safety layer).
-    status : {"completed", "stalled", "timeout", "collision"}
+    status : {"completed", "stalled", "overpowered", "timeout", "collision"}
     collisions : list of (time, fish, what)
         Every new contact: ``what`` is ``"obstacle k"``, ``"wall"`` or ``"fish j"``.
     target_times : (n_targets,)
@@ -158,6 +205,8 @@ class SimulationResult:
         How many commands the guard replaced (:mod:`shoal.sim.guard`), over all fish and steps.
     stall : Stall or None
         Why the run stalled (status ``"stalled"``, :mod:`shoal.sim.watchdog`).
+    overpowered : Overpowered or None
+        Why the current ended the run (status ``"overpowered"``).
     """
 
     times: FloatArray
@@ -176,6 +225,13 @@ class SimulationResult:
     fish: FishParams
     guarded: int = 0
     stall: Stall | None = None
+    overpowered: Overpowered | None = None
+
+    def ending(self, unit: str) -> str | None:
+        """Why a run that did not complete ended, in one line with lengths in ``unit`` (None
+        when nothing more than the status is known)."""
+        reason = self.stall or self.overpowered
+        return None if reason is None else reason.describe(unit)
 
 
 @dataclass(frozen=True)
@@ -199,6 +255,8 @@ class Setup:
         Each fish's priority (0 the leader, followers by their place in single file).
     n_steps : int
         The most steps of the run (``max_time / dt``, rounded up, plus one).
+    current : CurrentField or None
+        The water's motion (None: still water).
     """
 
     scenario: Scenario
@@ -211,6 +269,7 @@ class Setup:
     keep: float
     rank: IntArray
     n_steps: int
+    current: CurrentField | None = None
 
     @classmethod
     def build(cls, scenario: Scenario, plan: Plan) -> Setup:
@@ -224,7 +283,9 @@ class Setup:
         if formation.followers:
             trail = Trail.from_plan(plan, line_up(trail, formation, fish, world, keep))
         cruise = fish.speed_gears[settings.leader_gear]
-        max_time = settings.max_time or 3.0 * trail.length / cruise + 60.0
+        # in a current the plan's time at cruise speed (nan for a plan made without it)
+        planned = plan.planned_time if math.isfinite(plan.planned_time) else 0.0
+        max_time = settings.max_time or 3.0 * max(trail.length / cruise, planned) + 60.0
         needed = record_bytes(scenario, max_time)
         if needed > MAX_RECORD_BYTES:  # a long path, a big school
             raise ScenarioError(
@@ -246,6 +307,7 @@ class Setup:
             keep=keep,
             rank=rank.astype(np.int64),
             n_steps=math.ceil(max_time / settings.dt) + 1,
+            current=current_field(scenario.current),
         )
 
     @property

@@ -1,0 +1,471 @@
+"""Currents: the fields against their closed forms, travel times, the ``[current]`` table, legs
+priced in time, tours on asymmetric costs, and fish that drift."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import quad
+
+import shoal
+from conftest import EXAMPLES, run_cli
+from shoal.currents import (
+    GriddedCurrent,
+    ShearCurrent,
+    Tide,
+    UniformCurrent,
+    Vortex,
+    crab_heading,
+    current_field,
+    ground_speed,
+    path_time,
+    segment_times,
+)
+from shoal.errors import InfeasibleMissionError, ScenarioError
+from shoal.planning import cruise_speed
+from shoal.planning.order import exact_order, or_opt, order_tour, tour_length
+from shoal.scenario import scenario_from_dict, scenario_to_dict
+
+OPEN_WATER = EXAMPLES / "open_water.toml"
+RNG = np.random.default_rng(20261216)
+
+# ---------------------------------------------------------------------------------------------
+# Fields
+
+
+def test_a_vortex_is_lamb_oseen_counter_clockwise():
+    vortex = Vortex(center=(1.0, -2.0), circulation=3.0, core_radius=0.7)
+    r = np.array([1e-3, 0.3, 0.7, 0.7 * 1.12091, 2.0, 9.0])
+    angle = RNG.uniform(-math.pi, math.pi, len(r))
+    xy = np.column_stack([1.0 + r * np.cos(angle), -2.0 + r * np.sin(angle)])
+    velocity = vortex(xy)
+    expected = 3.0 / (2 * math.pi * r) * (1 - np.exp(-(r**2) / 0.7**2))
+    np.testing.assert_allclose(np.hypot(*velocity.T), expected, rtol=1e-9)  # 1 - exp cancels
+    # tangential and counter-clockwise: r x v > 0, r . v = 0
+    radial = xy - (1.0, -2.0)
+    np.testing.assert_allclose((radial * velocity).sum(axis=1), 0.0, atol=1e-12)
+    assert np.all(radial[:, 0] * velocity[:, 1] - radial[:, 1] * velocity[:, 0] > 0)
+    np.testing.assert_array_equal(vortex(np.array([[1.0, -2.0]])), [[0.0, 0.0]])
+    peak = expected[3]  # the fastest water, at 1.12091 core radii
+    assert peak == pytest.approx(0.63817 * 3.0 / (2 * math.pi * 0.7), rel=1e-5)
+
+
+def test_a_shear_is_a_parabola_across_the_flow_and_still_beyond():
+    river = ShearCurrent(axis="y", speed=-0.4, centre_line=2.0, half_width=1.5)
+    x = np.array([2.0, 2.75, 0.5, 3.5, 5.0, -1.0])
+    velocity = river(np.column_stack([x, RNG.uniform(-9, 9, len(x))]))
+    np.testing.assert_allclose(velocity[:, 0], 0.0)
+    np.testing.assert_allclose(velocity[:, 1], -0.4 * np.maximum(0, 1 - ((x - 2.0) / 1.5) ** 2))
+    assert velocity[0, 1] == -0.4 and velocity[1, 1] == pytest.approx(-0.3)
+
+
+def test_a_gridded_field_is_bilinear_so_it_reproduces_a_linear_field_exactly():
+    x, y = np.linspace(-1.0, 3.0, 5), np.linspace(0.0, 2.0, 4)
+    gx, gy = np.meshgrid(x, y)  # (ny, nx)
+    u, v = 0.1 + 0.02 * gx - 0.03 * gy, -0.05 * gx
+    field = GriddedCurrent(x=x, y=y, u=u, v=v, source="test")
+    points = np.column_stack([RNG.uniform(-1, 3, 50), RNG.uniform(0, 2, 50)])
+    velocity = field(points)
+    np.testing.assert_allclose(velocity[:, 0], 0.1 + 0.02 * points[:, 0] - 0.03 * points[:, 1])
+    np.testing.assert_allclose(velocity[:, 1], -0.05 * points[:, 0])
+    # beyond the grid: the nearest edge's value
+    np.testing.assert_allclose(field(np.array([[9.0, 1.0]])), field(np.array([[3.0, 1.0]])))
+
+
+def test_a_tide_scales_the_field_by_one_plus_a_sine():
+    tide = Tide(UniformCurrent((0.2, -0.1)), amplitude=0.5, period=100.0)
+    xy = np.zeros((1, 2))
+    for t, factor in [(0.0, 1.0), (25.0, 1.5), (50.0, 1.0), (75.0, 0.5)]:
+        np.testing.assert_allclose(tide(xy, t), [[0.2 * factor, -0.1 * factor]], atol=1e-15)
+
+
+# ---------------------------------------------------------------------------------------------
+# Travel
+
+
+def test_ground_speed_is_the_positive_root_and_the_crab_heading_holds_the_course():
+    current = RNG.uniform(-0.3, 0.3, (200, 2))
+    angle = RNG.uniform(-math.pi, math.pi, 200)
+    course = np.column_stack([np.cos(angle), np.sin(angle)])
+    speed = ground_speed(current, course, 0.35)
+    held = speed > 0
+    assert held.sum() > 150
+    heading = crab_heading(current, course, 0.35)
+    through_water = 0.35 * np.column_stack([np.cos(heading), np.sin(heading)])
+    # the water velocity plus the current is the ground velocity g d
+    np.testing.assert_allclose(
+        (through_water + current)[held], speed[held, None] * course[held], atol=1e-12
+    )
+    # still water: V; a current along the course adds, against it subtracts
+    d = np.array([[1.0, 0.0]])
+    assert ground_speed(np.zeros((1, 2)), d, 0.3)[0] == 0.3
+    assert ground_speed(np.array([[0.1, 0.0]]), d, 0.3)[0] == pytest.approx(0.4)
+    assert ground_speed(np.array([[-0.1, 0.0]]), d, 0.3)[0] == pytest.approx(0.2)
+    # too strong across or against: the course cannot be held
+    assert ground_speed(np.array([[0.0, 0.31]]), d, 0.3)[0] == 0.0
+    assert ground_speed(np.array([[-0.3, 0.0]]), d, 0.3)[0] == 0.0
+
+
+def test_segment_time_is_exact_in_a_uniform_current_and_converges_in_a_vortex():
+    c = np.array([0.05, -0.02])
+    start, end = RNG.uniform(0, 10, (20, 2)), RNG.uniform(0, 10, (20, 2))
+    length = np.hypot(*(end - start).T)
+    d = (end - start) / length[:, None]
+    cross = c[0] * d[:, 1] - c[1] * d[:, 0]
+    closed_form = length / (d @ c + np.sqrt(0.16**2 - cross**2))
+    np.testing.assert_allclose(
+        segment_times(UniformCurrent(tuple(c)), start, end, 0.16, 0.5), closed_form, rtol=1e-12
+    )
+    vortex = Vortex((5.0, 5.0), 1.0, 1.5)
+    a, b = np.array([1.0, 2.0]), np.array([9.0, 7.0])
+    u = (b - a) / np.hypot(*(b - a))
+
+    def rate(s: float) -> float:
+        g = ground_speed(vortex((a + s * u)[None]), u[None], 0.3)[0]
+        return 1.0 / g
+
+    exact, _ = quad(rate, 0.0, float(np.hypot(*(b - a))), epsabs=1e-12)
+    assert segment_times(vortex, a[None], b[None], 0.3, 0.05)[0] == pytest.approx(exact, rel=1e-4)
+    assert path_time(vortex, np.array([a, b]), 0.3, 0.05) == pytest.approx(exact, rel=1e-4)
+    # a course the current makes impossible takes forever
+    ahead = a + np.array([1.0, 0.0])
+    against = segment_times(UniformCurrent((-0.5, 0.0)), a[None], ahead[None], 0.3, 0.1)
+    assert against[0] == math.inf
+
+
+# ---------------------------------------------------------------------------------------------
+# The [current] table
+
+
+def _with(changes: dict[str, object], path=OPEN_WATER) -> shoal.Scenario:
+    return shoal.load_scenario(path, changes)
+
+
+KINDS = {
+    "uniform": {"current.kind": "uniform", "current.velocity": [0.05, 0.02]},
+    "vortex": {
+        "current.kind": "vortex",
+        "current.center": [6.0, 4.0],
+        "current.circulation": 1.0,
+        "current.core_radius": 1.5,
+    },
+    "shear": {
+        "current.kind": "shear",
+        "current.axis": "x",
+        "current.speed": 0.08,
+        "current.centre_line": 4.0,
+        "current.half_width": 4.0,
+    },
+    "tide": {
+        "current.kind": "uniform",
+        "current.velocity": [0.04, 0.0],
+        "current.tide_amplitude": 0.5,
+        "current.tide_period": 600.0,
+    },
+}
+
+
+@pytest.mark.parametrize("kind", sorted(KINDS))
+def test_every_kind_reads_and_round_trips(kind):
+    scenario = _with(KINDS[kind])
+    again = scenario_from_dict(scenario_to_dict(scenario), source="again")
+    assert again.current == scenario.current
+    field = current_field(scenario.current)
+    assert field is not None and field(np.array([[3.0, 3.0]])).shape == (1, 2)
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        (
+            {"current.kind": "vortex", "current.velocity": [1, 0]},
+            "current.velocity: belongs to a 'uniform' current, not a 'vortex' one",
+        ),
+        ({"current.kind": "uniform"}, "current.velocity: is required"),
+        ({"current.kind": "whirl"}, "current.kind: must be one of"),
+        ({"current.kind": "uniform", "current.velocity": [20.0, 0.0]}, "the water reaches 20"),
+        (
+            {"current.kind": "uniform", "current.velocity": [0.1, 0], "current.tide_amplitude": 1},
+            "current.tide_period: a tide needs its period",
+        ),
+        (
+            {
+                "current.kind": "vortex",
+                "current.center": [1, 1],
+                "current.circulation": 1.0,
+                "current.core_radius": 0.0,
+            },
+            "current.core_radius: must be > 0",
+        ),
+        ({"current.kind": "shear", "current.axis": "z"}, "current.axis: must be one of"),
+        ({"current.kind": "grid"}, "current.file: a 'grid' current needs the file"),
+        ({"current.kind": "grid", "current.file": "nowhere.npz"}, "cannot read"),
+        ({"current.kind": "grid", "current.file": "open_water.toml"}, "must be an .npz or"),
+        ({"planner.cost": "time", "planner.legs": "visibility"}, "planner.legs: legs priced in"),
+        ({"planner.cost": "money"}, "planner.cost: must be one of"),
+    ],
+)
+def test_bad_currents_are_one_line_errors_naming_the_key(changes, message):
+    with pytest.raises(ScenarioError, match=message) as error:
+        _with(changes)
+    assert "\n" not in str(error.value) and "open_water.toml" in str(error.value)
+
+
+def _write_grid(path, x, y, u, v):
+    np.savez(path, x=x, y=y, u=u, v=v)
+    return path
+
+
+def test_a_gridded_current_is_read_from_npz_and_netcdf_beside_the_scenario(tmp_path):
+    x, y = np.linspace(-1.0, 13.0, 15), np.linspace(-1.0, 9.0, 11)
+    gx, gy = np.meshgrid(x, y)
+    u, v = 0.01 * gy, -0.005 * gx
+    _write_grid(tmp_path / "field.npz", x, y, u, v)
+    xarray = pytest.importorskip("xarray")
+    xarray.Dataset({"u": (("y", "x"), u), "v": (("y", "x"), v)}, coords={"x": x, "y": y}).to_netcdf(
+        tmp_path / "field.nc", engine="scipy"
+    )
+    scenario_text = OPEN_WATER.read_text() + '\n[current]\nkind = "grid"\nfile = "FILE"\n'
+    probes = np.array([[2.5, 3.5], [11.0, 7.2]])
+    for name in ("field.npz", "field.nc"):
+        path = tmp_path / f"{name}.toml"
+        path.write_text(scenario_text.replace("FILE", name))
+        scenario = shoal.load_scenario(path)
+        assert scenario.current.file == str((tmp_path / name).resolve())
+        field = current_field(scenario.current)
+        assert field is not None
+        np.testing.assert_allclose(
+            field(probes),
+            np.column_stack([0.01 * probes[:, 1], -0.005 * probes[:, 0]]),
+            atol=1e-15,
+        )
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ("short", "covers x -1..5, y -1..9; the water is x 0..12, y 0..8"),
+        ("nan", "u has 1 values that are not finite"),
+        ("shape", "v has shape (10, 15); it must be (len(y), len(x)) = (11, 15)"),
+        ("decreasing", "x must be finite and strictly increasing"),
+        ("missing", "has no array 'v'"),
+    ],
+)
+def test_a_bad_grid_file_is_a_one_line_error_naming_the_file(tmp_path, change, message):
+    x, y = np.linspace(-1.0, 13.0, 15), np.linspace(-1.0, 9.0, 11)
+    u, v = np.zeros((11, 15)), np.zeros((11, 15))
+    arrays = {"x": x, "y": y, "u": u, "v": v}
+    if change == "short":
+        arrays["x"] = np.linspace(-1.0, 5.0, 15)
+    elif change == "nan":
+        u[3, 4] = np.nan
+    elif change == "shape":
+        arrays["v"] = np.zeros((10, 15))
+    elif change == "decreasing":
+        arrays["x"] = x[::-1].copy()
+    else:
+        del arrays["v"]
+    np.savez(tmp_path / "bad.npz", **arrays)
+    with pytest.raises(ScenarioError, match=message.replace("(", r"\(").replace(")", r"\)")) as e:
+        _with({"current.kind": "grid", "current.file": str(tmp_path / "bad.npz")})
+    assert "bad.npz" in str(e.value) and "current.file" in str(e.value)
+    assert "\n" not in str(e.value)
+
+
+# ---------------------------------------------------------------------------------------------
+# Legs priced in time
+
+
+def _uniform_time_plan(velocity=(0.08, 0.03)):
+    scenario = _with(
+        {"current.kind": "uniform", "current.velocity": list(velocity), "planner.cost": "time"}
+    )
+    return scenario, shoal.plan(scenario)
+
+
+def test_in_a_uniform_current_planned_legs_take_the_closed_form_time():
+    """Open water, uniform current: the fastest leg is the straight one, taking L / g."""
+    scenario, tour = _uniform_time_plan()
+    speed, c = cruise_speed(scenario), np.array([0.08, 0.03])
+    points = np.array(scenario.mission.points)
+    for i, j in itertools.permutations(range(len(points)), 2):
+        delta = points[j] - points[i]
+        length = math.hypot(*delta)
+        d = delta / length
+        g = d @ c + math.sqrt(speed**2 - (c[0] * d[1] - c[1] * d[0]) ** 2)
+        assert tour.leg_times[i, j] == pytest.approx(length / g, rel=5e-3)
+        assert tour.leg_lengths[i, j] == pytest.approx(length, rel=1e-9)  # straight
+    assert not np.allclose(tour.leg_times, tour.leg_times.T)  # asymmetric
+    # the order is Held-Karp's on those times, and the planned time is the tour's
+    best = exact_order(tour.leg_times, closed=True)
+    assert tour.planned_time == pytest.approx(best.length, rel=1e-9)
+    assert tour.optimum == pytest.approx(best.length, rel=1e-12) and tour.gap_percent == 0.0
+
+
+@pytest.mark.parametrize("example", ["river", "vortex"])
+def test_time_legs_are_never_slower_than_their_grid_paths_and_stay_clear(example):
+    scenario = shoal.load_scenario(EXAMPLES / f"{example}.toml")
+    tour = shoal.plan(scenario)
+    times, grid_times = tour.leg_times, tour.leg_result.grid_lengths
+    assert times is not None and grid_times is not None
+    off = ~np.eye(len(times), dtype=bool)
+    assert np.all(times[off] <= grid_times[off] * (1 + 1e-12))
+    assert tour.min_clearance >= scenario.planner.clearance - 1e-9
+    # the tour is the best on those times, and its time is what the order minimised
+    assert tour.tour.length == pytest.approx(tour.planned_time, rel=1e-9)
+    assert tour.gap_percent == pytest.approx(0.0, abs=1e-9)
+    # distance-priced, the same scenario's tour is slower through the current
+    by_distance = shoal.plan(scenario.with_changes({"planner.cost": "distance"}))
+    assert by_distance.planned_time > tour.planned_time
+    assert by_distance.length <= tour.length + 1e-9
+
+
+def test_a_target_the_current_keeps_the_leader_from_is_unreachable():
+    with pytest.raises(InfeasibleMissionError, match="makes headway against the current"):
+        shoal.plan(
+            _with(
+                {"current.kind": "uniform", "current.velocity": [-0.2, 0.0], "planner.cost": "time"}
+            )
+        )
+
+
+# ---------------------------------------------------------------------------------------------
+# Tours on asymmetric costs
+
+
+def _brute_force(costs: np.ndarray, closed: bool) -> float:
+    n = len(costs)
+    best = math.inf
+    for rest in itertools.permutations(range(1, n)):
+        order = (0, *rest, *((0,) if closed else ()))
+        best = min(best, sum(costs[a, b] for a, b in itertools.pairwise(order)))
+    return best
+
+
+@pytest.mark.parametrize("closed", [True, False])
+def test_held_karp_and_the_colonies_are_exact_on_asymmetric_costs(closed):
+    for trial in range(12):
+        n = int(RNG.integers(4, 8))
+        costs = RNG.uniform(1.0, 10.0, (n, n))
+        np.fill_diagonal(costs, 0.0)
+        exact = _brute_force(costs, closed)
+        assert exact_order(costs, closed).length == pytest.approx(exact, rel=1e-12)
+        for method in ("mmas", "acs", "ant-system"):
+            found = order_tour(costs, method, rng=trial, closed=closed)
+            assert found.length == pytest.approx(exact, rel=1e-12), (trial, method)
+            assert sorted(found.order[:n]) == list(range(n))
+
+
+def test_or_opt_keeps_a_permutation_and_never_lengthens_a_tour():
+    for _ in range(30):
+        n = int(RNG.integers(5, 40))
+        costs = RNG.uniform(0.0, 1.0, (n, n))
+        tour = RNG.permutation(n)
+        better = or_opt(tour, costs)
+        assert sorted(better) == list(range(n))
+        assert tour_length(better, costs) <= tour_length(tour, costs) + 1e-12
+        # a local optimum: a second pass finds nothing
+        np.testing.assert_array_equal(or_opt(better, costs), better)
+
+
+# ---------------------------------------------------------------------------------------------
+# Fish that drift
+
+
+def _drifting(changes: dict[str, object]) -> shoal.Simulation:
+    scenario = _with({**changes, "simulation.safety": False, "formation.followers": 2})
+    return shoal.Simulation(
+        scenario, shoal.plan(scenario.with_changes({"planner.cost": "distance"}))
+    )
+
+
+def test_a_fish_with_no_command_moves_exactly_with_a_uniform_current():
+    simulation = _drifting(KINDS["uniform"])
+    start = np.array(simulation.state.poses)
+    stop = {i: (0, 0) for i in range(3)}
+    for k in range(1, 201):
+        state = simulation.step(stop)
+        np.testing.assert_allclose(
+            state.poses[:, :2], start[:, :2] + k * 0.1 * np.array([0.05, 0.02]), atol=1e-12
+        )
+        np.testing.assert_array_equal(state.poses[:, 2], start[:, 2])  # the water only carries
+
+
+def test_a_fish_with_no_command_circles_a_vortex_at_the_closed_form_rate():
+    """A particle in a Lamb-Oseen vortex keeps its radius r and turns at v(r) / r."""
+    changes = dict(KINDS["vortex"])
+    simulation = _drifting(changes)
+    vortex = current_field(simulation.setup.scenario.current)
+    assert isinstance(vortex, Vortex)
+    start = np.array(simulation.state.poses[:, :2]) - vortex.center
+    stop = {i: (0, 0) for i in range(3)}
+    steps = 600
+    for _ in range(steps):
+        state = simulation.step(stop)
+    end = np.array(state.poses[:, :2]) - vortex.center
+    r = np.hypot(*start.T)
+    rate = np.hypot(*vortex(start + vortex.center).T) / r
+    turned = np.arctan2(end[:, 1], end[:, 0]) - np.arctan2(start[:, 1], start[:, 0])
+    np.testing.assert_allclose(np.hypot(*end.T), r, rtol=1e-3)
+    np.testing.assert_allclose(np.angle(np.exp(1j * (turned - rate * steps * 0.1))), 0, atol=1e-3)
+
+
+@pytest.mark.parametrize("kind", sorted(KINDS))
+@pytest.mark.parametrize("controller", ["fuzzy", "l-psi"])
+def test_a_school_completes_its_mission_in_every_kind_of_current(kind, controller):
+    scenario = _with({**KINDS[kind], "formation.followers": 2, "controller.kind": controller})
+    result = shoal.simulate(scenario, shoal.plan(scenario))
+    assert result.status == "completed", result.ending(scenario.world.unit)
+    metrics = shoal.evaluate(result, scenario)
+    assert max(metrics.slot_error_rms) < 1.5 * scenario_fish_length(scenario)
+
+
+def scenario_fish_length(scenario: shoal.Scenario) -> float:
+    from shoal.scenario import fish_model
+
+    return fish_model(scenario).length
+
+
+def test_a_current_too_strong_for_the_leader_ends_the_run_overpowered():
+    # the plan is made for still water; the run meets 0.4 m/s against the first leg's course
+    still = _with({"formation.followers": 0})
+    tour = shoal.plan(still)
+    first = tour.waypoints[1] - tour.waypoints[0]
+    against = -0.4 * first / np.hypot(*first)
+    scenario = still.with_changes(
+        {"current.kind": "uniform", "current.velocity": [float(v) for v in against]}
+    )
+    result = shoal.simulate(scenario, tour)
+    assert result.status == "overpowered"
+    assert result.overpowered is not None and result.overpowered.time == 0.0
+    assert result.overpowered.current == pytest.approx(0.4)
+    line = result.ending("m")
+    assert line is not None and "could not make headway" in line and "top speed 0.3" in line
+
+
+def test_cli_plans_and_runs_in_a_current_and_reports_the_times(tmp_path):
+    plan = run_cli("plan", str(EXAMPLES / "river.toml"), "--out", str(tmp_path / "plan"))
+    assert plan.returncode == 0, plan.stderr
+    assert "planned time" in plan.stdout
+    run = run_cli(
+        "run",
+        str(OPEN_WATER),
+        "--out",
+        str(tmp_path / "run"),
+        "--set",
+        "current.kind='uniform'",
+        "--set",
+        "current.velocity=[0.03, 0.01]",
+    )
+    assert run.returncode == 0, run.stderr
+    assert "planned time" in run.stdout and "simulated" in run.stdout
+    bad = run_cli("validate", str(OPEN_WATER), "--set", "current.kind='vortex'")
+    assert bad.returncode == 2 and "current.center: is required" in bad.stderr
+    loaded = shoal.load_run(tmp_path / "run")
+    assert loaded.scenario.current.kind == "uniform"
+    assert loaded.plan.planned_time == pytest.approx(
+        shoal.plan(loaded.scenario).planned_time, rel=1e-12
+    )
