@@ -944,7 +944,7 @@ def load_scenario(
     source = str(path)
     if changes:
         source += " (with --set)"
-        data = apply_changes(data, changes, source)
+        data = apply_changes(_current_kind_switched(data, changes), changes, source)
     scenario = scenario_from_dict(data, source=source, base=path.parent)
     if not scenario.name:
         scenario = replace(scenario, name=path.stem)
@@ -969,8 +969,27 @@ def with_changes(
     if source is None:
         mark = " (with changes)"
         source = scenario.source + ("" if scenario.source.endswith(mark) else mark)
-    data = apply_changes(scenario_to_dict(scenario), changes, source)
+    data = _current_kind_switched(scenario_to_dict(scenario), changes)
+    data = apply_changes(data, changes, source)
     return scenario_from_dict(data, source=source)
+
+
+def _current_kind_switched(data: dict[str, Any], changes: Mapping[str, Any]) -> dict[str, Any]:
+    """``data`` without the keys of its current's kind when ``changes`` switch to another kind
+    (``--set current.kind='none'`` on a file with a vortex), unless the changes set them too."""
+    kind = changes.get("current.kind")
+    current = data.get("current")
+    if not isinstance(kind, str) or not isinstance(current, Mapping):
+        return data
+    if current.get("kind", "none") == kind:
+        return data
+    keep = set(CURRENT_KEYS.get(kind, ())) | {"kind", "tide_amplitude", "tide_period"}
+    kept = {
+        key: value
+        for key, value in current.items()
+        if key in keep or f"current.{key}" in changes
+    }
+    return {**data, "current": kept}
 
 
 def check_scenario(scenario: Scenario) -> Scenario:
