@@ -469,3 +469,70 @@ def test_cli_plans_and_runs_in_a_current_and_reports_the_times(tmp_path):
     assert loaded.plan.planned_time == pytest.approx(
         shoal.plan(loaded.scenario).planned_time, rel=1e-12
     )
+
+
+def test_switching_cost_or_current_kind_drops_what_hung_on_the_old_choice():
+    vortex = shoal.load_scenario(EXAMPLES / "vortex.toml")
+    assert (vortex.planner.cost, vortex.planner.legs) == ("time", "grid-astar")
+    by_distance = vortex.with_changes({"planner.cost": "distance"})
+    assert by_distance.planner.legs == "visibility"  # the default legs again
+    assert by_distance.with_changes({"planner.cost": "time"}).planner.legs == "grid-astar"
+    still = shoal.load_scenario(EXAMPLES / "vortex.toml", {"current.kind": "none"})
+    assert still.current == shoal.scenario.CurrentSettings()
+    # what the changes set themselves stays, and is checked
+    with pytest.raises(ScenarioError, match=r"current\.center: belongs to a 'vortex' current"):
+        vortex.with_changes(
+            {
+                "current.kind": "uniform",
+                "current.velocity": [0.1, 0.0],
+                "current.center": [1.0, 1.0],
+            }
+        )
+
+
+def test_a_command_made_good_gives_the_controlled_point_its_still_water_velocity():
+    from shoal.sim.drift import made_good
+
+    n, offset = 50, 0.1
+    v, w = RNG.uniform(0, 0.3, n), RNG.uniform(-0.7, 0.7, n)
+    heading, c = RNG.uniform(-math.pi, math.pi, n), RNG.uniform(-0.1, 0.1, (n, 2))
+    e = np.column_stack([np.cos(heading), np.sin(heading)])
+    normal = np.column_stack([-e[:, 1], e[:, 0]])
+    v2, w2 = made_good(v, w, heading, c, offset)
+    np.testing.assert_allclose(
+        v2[:, None] * e + offset * w2[:, None] * normal + c,
+        v[:, None] * e + offset * w[:, None] * normal,
+        atol=1e-15,
+    )
+
+
+def test_a_stop_made_good_turns_a_fish_upstream_and_holds_it_there():
+    """A stop made good (v' = max(0, -c . e), w' = -(c . n) / d), stepped with the fish model
+    and the drift: facing upstream is where it settles, and there it stays put."""
+    from shoal.fish import pku_fish, step
+    from shoal.sim.drift import made_good
+
+    fish = pku_fish()  # shoal.fish.step: continuous commands, clipped to the fish's limits
+    c = np.array([[0.05, 0.02]])
+    pose, speed, turn = np.array([[0.0, 0.0, 0.3]]), np.zeros(1), np.zeros(1)  # downstream
+    for _ in range(1200):
+        v, w = made_good(np.zeros(1), np.zeros(1), pose[:, 2], c, fish.control_offset)
+        before = pose.copy()
+        pose, speed, turn = step(pose, speed, turn, v, w, fish, 0.1)
+        pose[:, :2] += 0.1 * c  # a uniform current's drift, exactly
+    ground = np.hypot(*(pose[0, :2] - before[0, :2])) / 0.1
+    assert ground < 1e-6
+    upstream = math.atan2(-0.02, -0.05)
+    assert abs(np.angle(np.exp(1j * (pose[0, 2] - upstream)))) < 1e-6
+
+
+def test_the_guards_braking_samples_carry_their_times():
+    from shoal.sim.guard import BRAKING_SAMPLES, braking_profile
+
+    profile = braking_profile(1.5, 0.5)
+    # e^(-t_k / tau_v) = 1 - k (1 - e^-4) / K: the last sample at 4 tau_v, times increasing
+    k = np.arange(1, BRAKING_SAMPLES + 1)
+    np.testing.assert_allclose(
+        profile[3], -1.5 * np.log(1 - k * (1 - math.exp(-4.0)) / BRAKING_SAMPLES), rtol=1e-12
+    )
+    assert profile[3, -1] == pytest.approx(6.0)

@@ -117,6 +117,13 @@ def describe_plan(scenario: Scenario, tour: Plan) -> str:
         )
     elif tour.optimum is not None and tour.gap_percent is not None:
         lines.append(f"exact optimum: {tour.optimum:.4g} {unit}   gap {tour.gap_percent:.2f}%")
+    elif tour.lower_bound is not None:
+        units = "s" if tour.cost == "time" else unit
+        lines.append(
+            f"exact optimum: not computed (more than 12 mission points); lower bound "
+            f"{tour.lower_bound:.6g} {units} ({tour.bound_name}): the tour is at most "
+            f"{tour.bound_gap_percent or 0.0:.2f}% above the optimum on these legs"
+        )
     else:
         lines.append("exact optimum: not computed (more than 12 mission points)")
     if tour.tour.best_iteration:

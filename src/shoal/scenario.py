@@ -944,7 +944,7 @@ def load_scenario(
     source = str(path)
     if changes:
         source += " (with --set)"
-        data = apply_changes(_current_kind_switched(data, changes), changes, source)
+        data = apply_changes(_switched(data, changes), changes, source)
     scenario = scenario_from_dict(data, source=source, base=path.parent)
     if not scenario.name:
         scenario = replace(scenario, name=path.stem)
@@ -969,14 +969,30 @@ def with_changes(
     if source is None:
         mark = " (with changes)"
         source = scenario.source + ("" if scenario.source.endswith(mark) else mark)
-    data = _current_kind_switched(scenario_to_dict(scenario), changes)
+    data = _switched(scenario_to_dict(scenario), changes)
     data = apply_changes(data, changes, source)
     return scenario_from_dict(data, source=source)
 
 
+def _switched(data: dict[str, Any], changes: Mapping[str, Any]) -> dict[str, Any]:
+    """``data`` without the keys that ``changes`` make wrong by switching a choice they hang
+    on, unless the changes set them too: a current's keys when ``current.kind`` changes
+    (``--set current.kind='none'`` on a file with a vortex), the leg method when
+    ``planner.cost`` does (time legs are grid legs; back to distance, the default legs)."""
+    return _current_kind_switched(_cost_switched(data, changes), changes)
+
+
+def _cost_switched(data: dict[str, Any], changes: Mapping[str, Any]) -> dict[str, Any]:
+    cost = changes.get("planner.cost")
+    planner = data.get("planner")
+    if not isinstance(cost, str) or not isinstance(planner, Mapping) or "planner.legs" in changes:
+        return data
+    if planner.get("cost", "distance") == cost:
+        return data
+    return {**data, "planner": {k: v for k, v in planner.items() if k != "legs"}}
+
+
 def _current_kind_switched(data: dict[str, Any], changes: Mapping[str, Any]) -> dict[str, Any]:
-    """``data`` without the keys of its current's kind when ``changes`` switch to another kind
-    (``--set current.kind='none'`` on a file with a vortex), unless the changes set them too."""
     kind = changes.get("current.kind")
     current = data.get("current")
     if not isinstance(kind, str) or not isinstance(current, Mapping):
@@ -985,9 +1001,7 @@ def _current_kind_switched(data: dict[str, Any], changes: Mapping[str, Any]) -> 
         return data
     keep = set(CURRENT_KEYS.get(kind, ())) | {"kind", "tide_amplitude", "tide_period"}
     kept = {
-        key: value
-        for key, value in current.items()
-        if key in keep or f"current.{key}" in changes
+        key: value for key, value in current.items() if key in keep or f"current.{key}" in changes
     }
     return {**data, "current": kept}
 

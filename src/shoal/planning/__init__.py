@@ -28,9 +28,10 @@ from ..currents import current_field, path_time
 from ..errors import InfeasibleMissionError
 from ..geometry import FreeSpace, build_free_space, path_clearance
 from ..scenario import Scenario, check_scenario, fish_model, grid_spacing, leader_clearance
+from .bounds import tour_lower_bound
 from .grid import GridWalk, build_grid, grid_aco_legs, grid_astar_legs
 from .legs import Legs, visibility_legs
-from .order import ORDER_METHODS, TourOrder, exact_order, order_tour
+from .order import ORDER_METHODS, TourOrder, exact_order, is_symmetric, order_tour
 from .timelegs import time_legs
 
 __all__ = [
@@ -164,6 +165,10 @@ class Plan:
         water, in the scenario's current at t = 0 (still water: ``length`` / cruise speed).
     leg_times : (n+1, n+1) ndarray or None
         With legs priced in time, each leg's time (s, from row to column).
+    lower_bound : float or None
+        For missions too large for the exact optimum: a lower bound on the best tour on the
+        same legs, in the objective's units (:mod:`shoal.planning.bounds`), named by
+        ``bound_name`` ("Held-Karp 1-tree" or "assignment").
     """
 
     order: IntArray
@@ -181,6 +186,16 @@ class Plan:
     cost: str = "distance"
     planned_time: float = math.nan
     leg_times: FloatArray | None = None
+    lower_bound: float | None = None
+    bound_name: str | None = None
+
+    @property
+    def bound_gap_percent(self) -> float | None:
+        """How far the objective is above ``lower_bound`` at most, in percent (the order's
+        true gap to the optimum is no larger)."""
+        if self.lower_bound is None or self.lower_bound <= 0.0:
+            return None
+        return max(0.0, 100.0 * (self.tour.length / self.lower_bound - 1.0))
 
     @property
     def objective(self) -> float:
@@ -236,6 +251,8 @@ class Plan:
                 ),
             },
             "order_method": self.order_method,
+            "lower_bound": None if self.lower_bound is None else float(self.lower_bound),
+            "bound_name": self.bound_name,
             "history": {
                 "best": self.tour.best_history.tolist(),
                 "mean": self.tour.mean_history.tolist(),
@@ -297,6 +314,8 @@ class Plan:
             cost=str(data.get("cost", "distance")),
             planned_time=math.nan if planned is None else float(planned),
             leg_times=times,
+            lower_bound=None if data.get("lower_bound") is None else float(data["lower_bound"]),
+            bound_name=data.get("bound_name"),
         )
 
 
@@ -399,6 +418,11 @@ def plan(scenario: Scenario, rng: np.random.Generator | int | None = None) -> Pl
     started = time.perf_counter()
     optimum = _optimum(scenario, free, leg_result, closed)
     seconds["optimum"] = time.perf_counter() - started
+    bound: tuple[float | None, str | None] = (None, None)
+    if optimum is None:
+        started = time.perf_counter()
+        bound = tour_lower_bound(lengths, closed, tour.length, is_symmetric(lengths))
+        seconds["bound"] = time.perf_counter() - started
     by_time = scenario.planner.cost == "time"
     return Plan(
         order=tour.order,
@@ -416,6 +440,8 @@ def plan(scenario: Scenario, rng: np.random.Generator | int | None = None) -> Pl
         cost=scenario.planner.cost,
         planned_time=planned_time(scenario, waypoints),
         leg_times=lengths if by_time else None,
+        lower_bound=bound[0],
+        bound_name=bound[1],
     )
 
 

@@ -43,6 +43,8 @@ __all__ = [
     "exact_order",
     "is_symmetric",
     "nearest_order",
+    "open_path_penalty",
+    "open_to_closed",
     "or_opt",
     "order_tour",
     "tour_length",
@@ -106,7 +108,13 @@ def is_symmetric(lengths: FloatArray) -> bool:
     return bool(np.all(np.abs(np.where(finite, lengths - lengths.T, 0.0)) <= 1e-12 * scale))
 
 
-def _open_to_closed(lengths: FloatArray, closed: bool, symmetric: bool = True) -> FloatArray:
+def open_path_penalty(lengths: FloatArray) -> float:
+    """M of :func:`open_to_closed`: more than any open path's cost."""
+    n = len(lengths)
+    return float(n * np.max(lengths, initial=0.0, where=np.isfinite(lengths)) + 1.0)
+
+
+def open_to_closed(lengths: FloatArray, closed: bool, symmetric: bool = True) -> FloatArray:
     """An open path from point 0 as a closed tour through one extra, dummy point.
 
     Symmetric: the dummy is at distance 0 from point 0 and at a large distance M from every
@@ -119,7 +127,7 @@ def _open_to_closed(lengths: FloatArray, closed: bool, symmetric: bool = True) -
     if closed:
         return lengths
     n = len(lengths)
-    big = float(n * np.max(lengths, initial=0.0, where=np.isfinite(lengths)) + 1.0)
+    big = open_path_penalty(lengths)
     augmented = np.zeros((n + 1, n + 1))
     augmented[:n, :n] = lengths
     augmented[n, 1:n] = augmented[1:n, n] = big
@@ -229,7 +237,7 @@ def exact_order(lengths: FloatArray, closed: bool = True) -> TourOrder:
         order = np.array(list(range(n)) + [0] * closed, dtype=np.int64)
         return TourOrder(order, order_length(order, lengths), empty, empty, 0)
     symmetric = is_symmetric(lengths)
-    matrix = _open_to_closed(np.ascontiguousarray(lengths, dtype=float), closed, symmetric)
+    matrix = open_to_closed(np.ascontiguousarray(lengths, dtype=float), closed, symmetric)
     _, tour = _held_karp(matrix)
     order = _as_order(tour[:-1], n, closed, symmetric)
     return TourOrder(order, order_length(order, lengths), empty, empty, 0)
@@ -675,7 +683,7 @@ def _colony_method(name: str) -> OrderMethod:
         n_points = len(lengths)
         if n_points <= 3:  # every order is optimal (up to direction); no colony needed
             return exact_order(lengths, closed)
-        matrix = _open_to_closed(lengths, closed, is_symmetric(lengths))
+        matrix = open_to_closed(lengths, closed, is_symmetric(lengths))
         colony = _Colony(np.ascontiguousarray(matrix, dtype=float), settings, rng)
         run(colony)
         return colony.result(n_points, closed, lengths)

@@ -22,9 +22,24 @@ from __future__ import annotations
 import numpy as np
 
 from ..currents import CurrentField
+from .bundles import FloatArray
+from .guard import GuardStage
 from .state import Setup, Step
 
-__all__ = ["CompensationStage", "DriftStage"]
+__all__ = ["CompensationStage", "DriftStage", "FallbackStage", "made_good"]
+
+
+def made_good(
+    v: FloatArray, w: FloatArray, heading: FloatArray, current: FloatArray, offset: float
+) -> tuple[FloatArray, FloatArray]:
+    """The command (v', w') that gives the controlled point, ``offset`` d ahead, the ground
+    velocity ``v e + d w n`` that (v, w) gives it in still water: ``v' = v - c . e``,
+    ``w' = w - (c . n) / d`` (e the heading, n its left normal, c the current (n, 2)).
+    Unsaturated: the fish model clips it."""
+    cos, sin = np.cos(heading), np.sin(heading)
+    along = current[:, 0] * cos + current[:, 1] * sin
+    across = current[:, 1] * cos - current[:, 0] * sin
+    return v - along, w - across / offset
 
 
 class CompensationStage:
@@ -40,11 +55,9 @@ class CompensationStage:
         pose = step.now.pose[1:]
         if not len(pose):
             return
-        c = self.field(pose[:, :2], step.time)
-        cos, sin = np.cos(pose[:, 2]), np.sin(pose[:, 2])
         commands = step.commands
-        v = commands.v[1:] - (c[:, 0] * cos + c[:, 1] * sin)
-        w = commands.w[1:] - (c[:, 1] * cos - c[:, 0] * sin) / self.offset
+        c = self.field(pose[:, :2], step.time)
+        v, w = made_good(commands.v[1:], commands.w[1:], pose[:, 2], c, self.offset)
         commands.v[1:] = commands.requested_v[1:] = v
         commands.w[1:] = commands.requested_w[1:] = w
         commands.gears_chosen[1:] = False  # the gears are rounded from the new command
@@ -65,3 +78,45 @@ class DriftStage:
         dt, t = self.dt, step.time
         middle = start + 0.5 * (swum - start) + 0.5 * dt * self.field(start, t)
         swum += dt * self.field(middle, t + 0.5 * dt)
+
+
+class FallbackStage:
+    """Stage (after ``guard``): the safety layer's fallbacks made good for the current.
+
+    The reactive layer and the guard stop, slow or turn a fish in still-water terms; in
+    moving water a stopped fish would be handed to the current (a river at 0.1 m/s carries a
+    fish the guard keeps creeping at 0.02 m/s into the bank downstream). So each fish whose
+    command a safety stage replaced (the guard's ``changed``: replaced, or kept only as the
+    least bad when no option was clear; the reactive layer's ``held``) gets the command that
+    gives its controlled point the ground velocity of that fallback (:func:`made_good`),
+    rounded to its gears and saturated. A stop becomes holding its place: the offset point's
+    lateral drift is turned away, which brings the fish round to face upstream (the only stable
+    heading for ``w' = -(c . n) / d``), where ``v' = |c|`` holds it still.
+    """
+
+    name = "fallback"
+
+    def __init__(self, setup: Setup, field: CurrentField, guard: GuardStage) -> None:
+        self.field = field
+        self.guard = guard
+        self.offset = setup.fish.control_offset
+        self.model = setup.model
+
+    def __call__(self, step: Step) -> None:
+        commands, model = step.commands, self.model
+        fish = np.flatnonzero(self.guard.changed | commands.held)
+        if not len(fish):
+            return
+        pose = step.now.pose[fish]
+        c = self.field(pose[:, :2], step.time)
+        v, w = made_good(commands.v[fish], commands.w[fish], pose[:, 2], c, self.offset)
+        v = np.clip(v, 0.0, model.max_speed)
+        w = np.clip(w, -model.max_turn, model.max_turn)
+        if model.gear_drive:
+            speed_gear = np.abs(v[:, None] - model.speed_table[None, :]).argmin(axis=1)
+            turn_gear = np.abs(w[:, None] - model.turn_table[None, :]).argmin(axis=1)
+            commands.speed_gear[fish] = speed_gear
+            commands.direction_gear[fish] = turn_gear - 7
+            v, w = model.speed_table[speed_gear], model.turn_table[turn_gear]
+        commands.v[fish] = v
+        commands.w[fish] = w

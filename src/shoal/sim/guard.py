@@ -81,18 +81,41 @@ _LEAST_BUFFER = 0.02  # of the radius: the samples' own error is far below it
 def braking_profile(speed_time_constant: float, turn_time_constant: float) -> FloatArray:
     """Per braking interval k = 1..K: the fraction of ``v tau_v`` swum in it, and the fraction
     of ``w tau_w`` turned from the end of the step to the middle of its distance (rows 0, 1);
-    row 2, column 0: the fraction of ``v tau_v`` left after the last sample."""
+    row 2, column 0: the fraction of ``v tau_v`` left after the last sample; row 3: the time
+    of the interval's end after the step, ``-tau_v ln(e^(-t_k / tau_v))`` (for the drift)."""
     left = math.exp(-_BRAKING_SPAN)
     fraction = (1.0 - left) / BRAKING_SAMPLES
     speed_left = 1.0 - fraction * np.arange(BRAKING_SAMPLES + 1)  # e^(-t_k / tau_v)
     middle = 0.5 * (speed_left[:-1] + speed_left[1:])
-    profile = np.zeros((3, BRAKING_SAMPLES))
+    profile = np.zeros((4, BRAKING_SAMPLES))
     profile[0] = fraction
     # w decays as (e^(-t / tau_v)) ** (tau_v / tau_w); at once if tau_w = 0
     ratio = speed_time_constant / turn_time_constant if turn_time_constant > 0 else np.inf
     profile[1] = 1.0 - middle**ratio
     profile[2, 0] = left
+    profile[3] = -speed_time_constant * np.log(speed_left[1:])
     return profile
+
+
+@numba.njit(cache=True, inline="always")
+def _drift(
+    points: FloatArray, travel: FloatArray, drift: FloatArray, profile: FloatArray, dt: float
+) -> None:  # pragma: no cover - compiled
+    """A braking plan carried by the water: each sample moved by ``drift`` (the current at the
+    fish now) times its time, and the distance between samples grown by what the water adds.
+    Nothing in still water. (In moving water the fish never stops: the plan is followed for
+    its ``4 tau_v``; a stopped follower then holds its place, :mod:`shoal.sim.drift`.)"""
+    cx, cy = drift[0], drift[1]
+    if cx == 0.0 and cy == 0.0:
+        return
+    speed = math.hypot(cx, cy)
+    before = 0.0
+    for q in range(1, points.shape[0]):
+        t = dt if q == 1 else dt + profile[3, q - 2]
+        points[q, 0] += cx * t
+        points[q, 1] += cy * t
+        travel[q] += speed * (t - before)
+        before = t
 
 
 @numba.njit(cache=True)
@@ -473,6 +496,7 @@ def _sampled_margin(
         candidate,
         swum_here,
     )
+    _drift(candidate, swum_here, work.drift[i], rules.profile, fish.dt)
     if near_obstacle:
         clear_of = step.limits[_CLEAR_OF]
         gap = _obstacle_margin(candidate, swum_here, left_here, clear_of, fish.radius, world, gaps)
@@ -497,6 +521,7 @@ def _sampled_margin(
                 plans[j],
                 travel[j],
             )
+            _drift(plans[j], travel[j], work.drift[j], rules.profile, fish.dt)
             planned[j] = True
         pair = _pair_margin(
             candidate,
@@ -582,7 +607,8 @@ def guard(
     replaced = 0
     for i in rules.by_rank:
         gap = point_gap(pose[i, 0], pose[i, 1], world)[0]
-        near_obstacle = gap - brief[_REACH, i] <= limits[_CLEAR_OF]
+        carried = math.hypot(work.drift[i, 0], work.drift[i, 1]) * (fish.dt + rules.profile[3, -1])
+        near_obstacle = gap - brief[_REACH, i] - carried <= limits[_CLEAR_OF]
         best_margin, best, first_threat = -np.inf, _COMMAND, -2  # -2: no option tried yet
         wants_to_stop, held, making_way, turn_away, find_way_out = _mode(
             i, v[i] <= 0.0 and not commands.held[i], commands.held[i], memory, escape_steps
@@ -629,6 +655,7 @@ def guard(
                 break
         # decided: later fish compare against this plan (its samples now, or when needed)
         brief[_PLAN_V, i], brief[_PLAN_W, i] = best_v, best_w
+        work.margin[i] = best_margin
         work.planned[i] = best_sampled
         if best >= _CREEP:
             _make_way(i, first_threat, making_way, turn_away, pose, escape_steps, memory, step)
@@ -668,10 +695,17 @@ class GuardStage:
             travel=np.zeros((n, BRAKING_SAMPLES + 2)),
             left=np.zeros(n),
             planned=np.zeros(n, dtype=bool),
+            drift=np.zeros((n, 2)),
+            margin=np.zeros(n),
         )
         self.replaced = 0
+        self.changed = np.zeros(n, dtype=bool)
 
     def __call__(self, step: Step) -> None:
+        field = self.setup.current
+        if field is not None:  # the water's drift, and which commands the guard replaces
+            self.work.drift[:] = field(step.now.pose[:, :2], step.time)
+            before_v, before_w = step.commands.v.copy(), step.commands.w.copy()
         self.replaced += self._guard(
             step.now,
             step.commands,
@@ -682,3 +716,7 @@ class GuardStage:
             self.work,
             step.sweep,
         )
+        if field is not None:  # replaced, or kept as the least bad of options none clear
+            np.not_equal(before_v, step.commands.v, out=self.changed)
+            self.changed |= before_w != step.commands.w
+            self.changed |= self.work.margin <= 0.0

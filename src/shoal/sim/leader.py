@@ -93,7 +93,10 @@ def lead(
     90 degrees it turns at ``max_turn`` at a fifth of cruise). Once every target is reached
     the command is (0, 0). In a ``current`` (the water's velocity at the leader, (2,)) it
     steers for the crab heading that holds its course to the aim over the ground
-    (:func:`crab`); if even its top speed makes no headway there, the speed is -1.
+    (:func:`crab`) and keeps its water speed through turns: slowing down in moving water does
+    not slow the fish over the ground, it hands it to the current (measured: on the vortex
+    example the slowed turns took the run 19% over its planned time, at full speed 4%). If even
+    its top speed makes no headway there, the speed is -1.
     """
     x, y, heading = pose[0], pose[1], pose[2]
     targets, lookahead, cruise = pursuit.targets, pursuit.lookahead, pursuit.cruise
@@ -119,10 +122,12 @@ def lead(
     else:  # still water: the course is the heading (kept apart to keep its arithmetic)
         alpha = math.atan2(dy, dx) - heading
     alpha = wrap(alpha)
+    moving_water = current[0] != 0.0 or current[1] != 0.0  # (see the docstring)
     if abs(alpha) >= 0.5 * math.pi:
         max_turn = pursuit.max_turn
-        return next_target, progress_arc, 0.2 * cruise, max_turn if alpha > 0 else -max_turn
-    speed = cruise * max(0.2, math.cos(alpha))
+        turn_speed = cruise if moving_water else 0.2 * cruise
+        return next_target, progress_arc, turn_speed, max_turn if alpha > 0 else -max_turn
+    speed = cruise if moving_water else cruise * max(0.2, math.cos(alpha))
     return next_target, progress_arc, speed, 2.0 * speed * math.sin(alpha) / distance
 
 

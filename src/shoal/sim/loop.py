@@ -45,7 +45,7 @@ from .avoid import ReactiveStage
 from .bundles import Commands, FloatArray, SlotOutput, SweepIndex
 from .contacts import ContactStage
 from .control import ControllerStage, GivenCommands, check_commands
-from .drift import CompensationStage, DriftStage
+from .drift import CompensationStage, DriftStage, FallbackStage
 from .guard import GuardStage
 from .leader import LeaderStage
 from .motion import GearStage, MotionStage
@@ -130,6 +130,11 @@ class Simulation:
             *safety,
             GearStage(setup),
             *([self._guard] if setup.safety else []),
+            *(
+                [FallbackStage(setup, field, self._guard)]
+                if field is not None and setup.safety
+                else []
+            ),
             MotionStage(setup),
             *([DriftStage(setup, field)] if field is not None else []),
             self._watchdog,
