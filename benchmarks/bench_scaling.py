@@ -58,9 +58,9 @@ def main() -> None:
     plan(field(5, 3, 0))  # warm-up: numba compiles (or loads its cache)
     print(
         "| targets | obstacles | legs | order | optimum | total (median of "
-        f"{args.repeats}) | gap to exact |"
+        f"{args.repeats}) | gap to exact | lower bound | at most above it |"
     )
-    print("|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     cases = [(t, 20) for t in (5, 10, 20, 50, 100, 200)] + [(50, o) for o in (0, 10, 50, 100)]
     cases.append((200, 100))
     for n_targets, n_obstacles in cases:
@@ -69,9 +69,15 @@ def main() -> None:
         total = statistics.median(sum(r.seconds.values()) for r in runs)
         gaps = [r.gap_percent for r in runs if r.gap_percent is not None]
         gap = f"{statistics.median(gaps):.2f}%" if gaps else "n/a (> 12 points)"
+        bounds = [r.bound_gap_percent for r in runs if r.bound_gap_percent is not None]
+        bound = (
+            f"{stage['bound']:.3f} s | {statistics.median(bounds):.2f}%"
+            if bounds
+            else "(the optimum instead) | -"
+        )
         print(
             f"| {n_targets} | {n_obstacles} | {stage['legs']:.3f} s | {stage['order']:.3f} s | "
-            f"{stage['optimum']:.3f} s | {total:.3f} s | {gap} |",
+            f"{stage['optimum']:.3f} s | {total:.3f} s | {gap} | {bound} |",
             flush=True,
         )
 

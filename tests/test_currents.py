@@ -536,3 +536,17 @@ def test_the_guards_braking_samples_carry_their_times():
         profile[3], -1.5 * np.log(1 - k * (1 - math.exp(-4.0)) / BRAKING_SAMPLES), rtol=1e-12
     )
     assert profile[3, -1] == pytest.approx(6.0)
+
+
+def test_two_and_or_opt_keeps_a_permutation_and_never_lengthens_a_symmetric_tour():
+    from shoal.planning.order import two_and_or_opt, two_opt
+
+    for _ in range(30):
+        n = int(RNG.integers(6, 80))
+        points = RNG.uniform(0, 100, (n, 2))
+        costs = np.hypot(*(points[:, None] - points[None]).transpose(2, 0, 1))
+        tour = RNG.permutation(n)
+        better = two_and_or_opt(tour, costs)
+        assert sorted(better) == list(range(n))
+        assert tour_length(better, costs) <= tour_length(two_opt(tour, costs), costs) + 1e-9
+        assert tour_length(better, costs) <= tour_length(tour, costs) + 1e-9

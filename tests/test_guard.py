@@ -48,6 +48,8 @@ def _guard(pose, speed, turn, held, v, w, gear_v, gear_p, world, fish, dt, buffe
         np.zeros((n, BRAKING_SAMPLES + 2)),
         np.zeros(n),
         np.zeros(n, bool),
+        np.zeros((n, 2)),  # still water
+        np.zeros(n),
     )
     commands = Commands(v, w, gear_v, gear_p, v.copy(), w.copy(), np.ones(n, bool), held)
     school = School(pose, speed, turn)

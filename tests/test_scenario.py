@@ -184,7 +184,7 @@ def test_minimal_file_gets_every_documented_default(write_scenario):
         heuristic_weight=2.0,
         evaporation_rate=0.5,
         deposit=0.5,
-        local_search="2-opt",
+        local_search="auto",
     )
     assert scenario.seed == 0
     assert scenario.world.unit == "m"

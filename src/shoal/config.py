@@ -35,7 +35,7 @@ Point2 = tuple[float, float]
 LengthUnit = Literal["m", "dm", "cm"]
 LegMethod = Literal["visibility", "grid-aco", "grid-astar"]
 OrderMethod = Literal["mmas", "acs", "ant-system", "exact", "nearest"]
-LocalSearch = Literal["2-opt", "none"]
+LocalSearch = Literal["auto", "2-opt", "2-opt+or-opt", "or-opt", "none"]
 GridRule = Literal["bounded", "paper"]
 FishDrive = Literal["gears", "continuous"]
 FormationShape = Literal["column", "line", "wedge", "diamond", "custom"]
@@ -109,7 +109,9 @@ class ColonySettings:
     ----------
     ants : int or None
         Colony size m; ``None`` (the default) is three ants per mission point, as the paper
-        recommends.
+        recommends; with 2-opt and Or-opt (``"auto"`` beyond 12 points, or
+        ``"2-opt+or-opt"``) one ant per four points, at least 12, which find the optimum of
+        TSPLIB's 51-100 city instances in every seed several times sooner.
     iterations : int
         NC_max, the number of colony iterations (paper: 50).
     pheromone_weight : float
@@ -120,8 +122,10 @@ class ColonySettings:
         rho in (0, 1], the share of pheromone that evaporates each iteration (paper eq. 2: 0.5).
     deposit : float
         Q, the pheromone an ant lays is Q / L_k (paper eq. 2: 0.5).
-    local_search : {"2-opt", "none"}
-        Improvement applied to every ant's tour before the pheromone update.
+    local_search : {"auto", "2-opt", "2-opt+or-opt", "or-opt", "none"}
+        Improvement applied to every ant's tour before the pheromone update. ``"auto"``
+        (default): 2-opt up to 12 points, 2-opt then Or-opt beyond. On asymmetric costs (legs
+        priced in time) every choice but "none" is Or-opt (2-opt reverses stretches).
     """
 
     ants: int | None = None
@@ -130,7 +134,7 @@ class ColonySettings:
     heuristic_weight: float = 2.0
     evaporation_rate: float = 0.5
     deposit: float = 0.5
-    local_search: LocalSearch = "2-opt"
+    local_search: LocalSearch = "auto"
 
 
 @dataclass(frozen=True)

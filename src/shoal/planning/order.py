@@ -48,6 +48,7 @@ __all__ = [
     "or_opt",
     "order_tour",
     "tour_length",
+    "two_and_or_opt",
     "two_opt",
 ]
 
@@ -391,6 +392,85 @@ def _or_opt(tour: IntArray, lengths: FloatArray) -> None:  # pragma: no cover - 
                     improved = True
 
 
+@numba.njit(cache=True)
+def _or_opt_near(
+    tour: IntArray, lengths: FloatArray, neighbours: IntArray
+) -> None:  # pragma: no cover - compiled
+    """Or-opt on a symmetric matrix with neighbour lists, in place: a stretch of 1-3 points
+    s..e is tried only between a near neighbour a of s and a's successor (kept in its
+    direction) or its predecessor (reversed), the first move that gains is made."""
+    n = tour.shape[0]
+    if n < 6:
+        return
+    position = np.empty(n, dtype=np.int64)
+    buffer = np.empty(n, dtype=np.int64)
+    improved = True
+    while improved:
+        improved = False
+        for i in range(n):
+            position[tour[i]] = i
+        for size in range(1, 4):
+            for i in range(n):
+                first, last = tour[i], tour[(i + size - 1) % n]
+                before, after = tour[(i - 1) % n], tour[(i + size) % n]
+                saving = lengths[before, first] + lengths[last, after] - lengths[before, after]
+                if not saving > 1e-10:
+                    continue
+                moved = False
+                for k in range(neighbours.shape[1]):
+                    a = neighbours[first, k]
+                    if lengths[a, first] >= saving:
+                        break
+                    pa = position[a]
+                    if (pa - i) % n < size:  # inside the stretch
+                        continue
+                    b = tour[(pa + 1) % n]  # a -> s..e -> b
+                    if b != first and (pa + 1) % n != i:
+                        gain = lengths[a, b] - lengths[a, first] - lengths[last, b] + saving
+                        if gain > 1e-10:
+                            _move_segment(tour, i, size, pa, buffer)
+                            moved = True
+                            break
+                    c = tour[(pa - 1) % n]  # c -> e..s -> a (reversed)
+                    if c != last and (pa - 1) % n != (i + size - 1) % n:
+                        gain = lengths[c, a] - lengths[c, last] - lengths[first, a] + saving
+                        if gain > 1e-10:
+                            _move_segment(tour, i, size, (pa - 1) % n, buffer)
+                            _reverse_stretch(tour, first, size, buffer)
+                            moved = True
+                            break
+                if moved:
+                    improved = True
+                    for j in range(n):
+                        position[tour[j]] = j
+
+
+@numba.njit(cache=True)
+def _reverse_stretch(
+    tour: IntArray, first: int, size: int, buffer: IntArray
+) -> None:  # pragma: no cover - compiled
+    """Reverse the stretch of ``size`` points that begins with point ``first``."""
+    n = tour.shape[0]
+    start = 0
+    for j in range(n):
+        if tour[j] == first:
+            start = j
+            break
+    for t in range(size):
+        buffer[t] = tour[(start + t) % n]
+    for t in range(size):
+        tour[(start + t) % n] = buffer[size - 1 - t]
+
+
+def two_and_or_opt(tour: IntArray, lengths: FloatArray, neighbours: int = 20) -> IntArray:
+    """2-opt, then Or-opt with neighbour lists, then 2-opt again, from the closed tour
+    ``tour`` on the symmetric ``lengths`` (a new array)."""
+    improved = np.array(tour, dtype=np.int64)[None, :].copy()
+    matrix = np.ascontiguousarray(lengths, dtype=float)
+    _two_and_or_opt_all(improved, matrix, _neighbour_lists(matrix, neighbours))
+    return np.asarray(improved[0], dtype=np.int64)
+
+
 def or_opt(tour: IntArray, lengths: FloatArray) -> IntArray:
     """An Or-opt local optimum reached from the closed tour ``tour`` (a new array); for
     asymmetric costs."""
@@ -511,23 +591,60 @@ def _local_search_all(tours: IntArray, lengths: FloatArray, neighbours: IntArray
 
 
 @numba.njit(cache=True)
+def _two_and_or_opt_all(tours: IntArray, lengths: FloatArray, neighbours: IntArray) -> None:
+    for k in range(tours.shape[0]):  # pragma: no cover - compiled
+        _two_opt(tours[k], lengths, neighbours)
+        _or_opt_near(tours[k], lengths, neighbours)
+        _two_opt(tours[k], lengths, neighbours)
+
+
+@numba.njit(cache=True)
 def _or_opt_all(tours: IntArray, lengths: FloatArray) -> None:
     for k in range(tours.shape[0]):  # pragma: no cover - compiled
         _or_opt(tours[k], lengths)
 
 
+#: Up to this many mission points a colony has three ants per point (the paper's rule) and
+#: 2-opt; beyond, 2-opt and Or-opt, and then an ant per four points, at least
+#: :data:`LARGE_TOUR_ANTS`: on TSPLIB's eil51, berlin52 and kroA100 they find the optimum in
+#: 5 of 5 seeds several times sooner (docs/benchmarks.md, "The colony at scale").
+SMALL_TOUR = 12
+LARGE_TOUR_ANTS = 12
+
+
+def local_search(name: str, symmetric: bool, large: bool) -> str:
+    """The local search a colony runs for ``ColonySettings.local_search`` = ``name``: "auto"
+    is 2-opt, with Or-opt after it beyond :data:`SMALL_TOUR` points; on asymmetric costs
+    every choice but "none" is Or-opt, which keeps each stretch's direction (2-opt reverses
+    stretches)."""
+    if name == "none":
+        return "none"
+    if not symmetric:
+        return "or-opt"
+    if name == "auto":
+        return "2-opt+or-opt" if large else "2-opt"
+    return name
+
+
 @dataclass
 class _Colony:
-    """What the three colonies share: the matrix, the heuristic, and the bookkeeping."""
+    """What the three colonies share: the matrix, the heuristic, and the bookkeeping.
+    ``points`` is the mission's size (the matrix may have one more, an open path's dummy)."""
 
     lengths: FloatArray
     settings: ColonySettings
     rng: np.random.Generator
+    points: int
 
     def __post_init__(self) -> None:
         n = len(self.lengths)
         self.n = n
-        self.n_ants = self.settings.ants or 3 * n
+        self.symmetric = is_symmetric(self.lengths)
+        self.local_search = local_search(
+            self.settings.local_search, self.symmetric, self.points > SMALL_TOUR
+        )
+        strong = self.local_search == "2-opt+or-opt"
+        self.n_ants = self.settings.ants or (max(LARGE_TOUR_ANTS, n // 4) if strong else 3 * n)
         with np.errstate(divide="ignore"):
             visibility = np.where(self.lengths > 0, 1.0 / self.lengths, 0.0)
         # Two distinct points at distance 0 (the open path's dummy) must still attract.
@@ -535,7 +652,6 @@ class _Colony:
         visibility[(self.lengths <= 0)] = 10.0 * positive.max() if positive.size else 1.0
         np.fill_diagonal(visibility, 0.0)
         self.heuristic = visibility**self.settings.heuristic_weight
-        self.symmetric = is_symmetric(self.lengths)
         self.neighbours = _neighbour_lists(self.lengths, 20)
         self.tours = np.empty((self.n_ants, n), dtype=np.int64)
         self.best_tour = np.arange(n, dtype=np.int64)
@@ -555,9 +671,11 @@ class _Colony:
         if q0 <= 0:
             exploit = np.ones((self.n_ants, self.n))
         _construct(self.choice(pheromone), starts, uniforms, exploit, q0, self.tours)
-        if self.settings.local_search == "2-opt" and self.symmetric:
+        if self.local_search == "2-opt+or-opt":
+            _two_and_or_opt_all(self.tours, self.lengths, self.neighbours)
+        elif self.local_search == "2-opt":
             _local_search_all(self.tours, self.lengths, self.neighbours)
-        elif self.settings.local_search == "2-opt":  # 2-opt would reverse stretches: Or-opt
+        elif self.local_search == "or-opt":
             _or_opt_all(self.tours, self.lengths)
         lengths = _tour_lengths(self.tours, self.lengths)
         best = int(np.argmin(lengths))
@@ -684,7 +802,7 @@ def _colony_method(name: str) -> OrderMethod:
         if n_points <= 3:  # every order is optimal (up to direction); no colony needed
             return exact_order(lengths, closed)
         matrix = open_to_closed(lengths, closed, is_symmetric(lengths))
-        colony = _Colony(np.ascontiguousarray(matrix, dtype=float), settings, rng)
+        colony = _Colony(np.ascontiguousarray(matrix, dtype=float), settings, rng, n_points)
         run(colony)
         return colony.result(n_points, closed, lengths)
 

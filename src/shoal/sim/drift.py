@@ -86,8 +86,9 @@ class FallbackStage:
     The reactive layer and the guard stop, slow or turn a fish in still-water terms; in
     moving water a stopped fish would be handed to the current (a river at 0.1 m/s carries a
     fish the guard keeps creeping at 0.02 m/s into the bank downstream). So each fish whose
-    command a safety stage replaced (the guard's ``changed``: replaced, or kept only as the
-    least bad when no option was clear; the reactive layer's ``held``) gets the command that
+    command a safety stage replaced (the guard's ``changed``; the reactive layer's ``held``;
+    the guard's ``least_bad``: kept only as the least bad when no option was clear) gets the
+    command that
     gives its controlled point the ground velocity of that fallback (:func:`made_good`),
     rounded to its gears and saturated. A stop becomes holding its place: the offset point's
     lateral drift is turned away, which brings the fish round to face upstream (the only stable
@@ -104,7 +105,8 @@ class FallbackStage:
 
     def __call__(self, step: Step) -> None:
         commands, model = step.commands, self.model
-        fish = np.flatnonzero(self.guard.changed | commands.held)
+        trouble = self.guard.changed | commands.held | self.guard.least_bad
+        fish = np.flatnonzero(trouble)
         if not len(fish):
             return
         pose = step.now.pose[fish]

@@ -132,6 +132,14 @@ def _turn_towards(dx: float, dy: float, heading: float) -> int:  # pragma: no co
     return -7 if math.sin(math.atan2(dy, dx) - heading) > 0.0 else 7
 
 
+@numba.njit(cache=True, inline="always")
+def _carried(
+    i: int, work: GuardWork, fish: FishModel, rules: GuardRules
+) -> float:  # pragma: no cover - compiled
+    """How far the water carries fish ``i`` over a braking plan (0 in still water)."""
+    return float(math.hypot(work.drift[i, 0], work.drift[i, 1]) * (fish.dt + rules.profile[3, -1]))
+
+
 @numba.njit(cache=True)
 def _plan(
     x: float,
@@ -143,13 +151,15 @@ def _plan(
     w: float,
     fish: FishModel,
     profile: FloatArray,
+    drift: FloatArray,
     points: FloatArray,
     travel: FloatArray,
 ) -> float:  # pragma: no cover - compiled
     """The braking plan of one fish for the command (v, w): its samples into ``points``
     (K + 2, 2), what it swims between them into ``travel`` (K + 2; entry q for the interval
-    ending at sample q). Returns what it swims after the last sample. The step is the fish
-    model's own (:func:`shoal.fish.advance`)."""
+    ending at sample q), carried by the water's ``drift`` (:func:`_drift`). Returns what it
+    swims after the last sample. The step is the fish model's own
+    (:func:`shoal.fish.advance`)."""
     dt, speed_decay = fish.dt, fish.speed_decay
     points[0, 0], points[0, 1] = x, y
     v1 = v + (speed - v) * speed_decay
@@ -171,6 +181,7 @@ def _plan(
         y += d * math.sin(along)
         points[k + 2, 0], points[k + 2, 1] = x, y
         travel[k + 2] = d
+    _drift(points, travel, drift, profile, dt)
     return float(reach * profile[2, 0])
 
 
@@ -476,12 +487,8 @@ def _sampled_margin(
     pose, speed, turn_rate = school.pose, school.speed, school.turn_rate
     work = step.work
     plans, travel, left, planned = work.plans, work.travel, work.left, work.planned
-    candidate, swum_here, gaps, swum = (
-        step.candidate,
-        step.samples[0],
-        step.samples[1],
-        step.samples[2],
-    )
+    candidate, samples = step.candidate, step.samples
+    swum_here, gaps, swum = samples[0], samples[1], samples[2]
     margin, threat, n_close = bound
     left_here = _plan(
         pose[i, 0],
@@ -493,10 +500,10 @@ def _sampled_margin(
         w,
         fish,
         rules.profile,
+        work.drift[i],
         candidate,
         swum_here,
     )
-    _drift(candidate, swum_here, work.drift[i], rules.profile, fish.dt)
     if near_obstacle:
         clear_of = step.limits[_CLEAR_OF]
         gap = _obstacle_margin(candidate, swum_here, left_here, clear_of, fish.radius, world, gaps)
@@ -518,10 +525,10 @@ def _sampled_margin(
                 brief[_PLAN_W, j],
                 fish,
                 rules.profile,
+                work.drift[j],
                 plans[j],
                 travel[j],
             )
-            _drift(plans[j], travel[j], work.drift[j], rules.profile, fish.dt)
             planned[j] = True
         pair = _pair_margin(
             candidate,
@@ -607,8 +614,7 @@ def guard(
     replaced = 0
     for i in rules.by_rank:
         gap = point_gap(pose[i, 0], pose[i, 1], world)[0]
-        carried = math.hypot(work.drift[i, 0], work.drift[i, 1]) * (fish.dt + rules.profile[3, -1])
-        near_obstacle = gap - brief[_REACH, i] - carried <= limits[_CLEAR_OF]
+        near_obstacle = gap - brief[_REACH, i] - _carried(i, work, fish, rules) <= limits[_CLEAR_OF]
         best_margin, best, first_threat = -np.inf, _COMMAND, -2  # -2: no option tried yet
         wants_to_stop, held, making_way, turn_away, find_way_out = _mode(
             i, v[i] <= 0.0 and not commands.held[i], commands.held[i], memory, escape_steps
@@ -654,8 +660,7 @@ def guard(
             if best_margin > 0.0:
                 break
         # decided: later fish compare against this plan (its samples now, or when needed)
-        brief[_PLAN_V, i], brief[_PLAN_W, i] = best_v, best_w
-        work.margin[i] = best_margin
+        brief[_PLAN_V, i], brief[_PLAN_W, i], work.margin[i] = best_v, best_w, best_margin
         work.planned[i] = best_sampled
         if best >= _CREEP:
             _make_way(i, first_threat, making_way, turn_away, pose, escape_steps, memory, step)
@@ -700,6 +705,7 @@ class GuardStage:
         )
         self.replaced = 0
         self.changed = np.zeros(n, dtype=bool)
+        self.least_bad = np.zeros(n, dtype=bool)
 
     def __call__(self, step: Step) -> None:
         field = self.setup.current
@@ -716,7 +722,8 @@ class GuardStage:
             self.work,
             step.sweep,
         )
-        if field is not None:  # replaced, or kept as the least bad of options none clear
+        if field is not None:  # which commands it replaced, and which it kept as least bad
             np.not_equal(before_v, step.commands.v, out=self.changed)
             self.changed |= before_w != step.commands.w
-            self.changed |= self.work.margin <= 0.0
+            np.less_equal(self.work.margin, 0.0, out=self.least_bad)
+            self.least_bad &= ~self.changed
