@@ -550,3 +550,28 @@ def test_two_and_or_opt_keeps_a_permutation_and_never_lengthens_a_symmetric_tour
         assert sorted(better) == list(range(n))
         assert tour_length(better, costs) <= tour_length(two_opt(tour, costs), costs) + 1e-9
         assert tour_length(better, costs) <= tour_length(tour, costs) + 1e-9
+
+
+@pytest.mark.parametrize("kind", [*sorted(KINDS), "grid"])
+def test_shoal_plan_and_run_work_with_every_current_kind(tmp_path, kind):
+    if kind == "grid":
+        x, y = np.linspace(-1.0, 13.0, 8), np.linspace(-1.0, 9.0, 6)
+        gx, gy = np.meshgrid(x, y)
+        np.savez(tmp_path / "field.npz", x=x, y=y, u=0.004 * gy, v=-0.003 * gx)
+        changes = {"current.kind": "'grid'", "current.file": f"'{tmp_path / 'field.npz'}'"}
+    else:
+        changes = {key: repr(value).replace("'", '"') for key, value in KINDS[kind].items()}
+    settings = [arg for key, value in changes.items() for arg in ("--set", f"{key}={value}")]
+    settings += ["--set", "planner.cost='time'", "--set", "formation.followers=1"]
+    planned = run_cli("plan", str(OPEN_WATER), "--out", str(tmp_path / "plan"), *settings)
+    assert planned.returncode == 0, planned.stderr
+    assert (
+        "legs priced in time" in planned.stdout
+        and f"a {kind if kind != 'tide' else 'uniform'} current" in planned.stdout
+    )
+    ran = run_cli("run", str(OPEN_WATER), "--out", str(tmp_path / "run"), *settings)
+    assert ran.returncode == 0, ran.stderr
+    assert "simulation: completed" in ran.stdout
+    assert shoal.load_run(tmp_path / "run").scenario.current.kind == (
+        "uniform" if kind == "tide" else kind
+    )
