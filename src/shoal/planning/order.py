@@ -355,6 +355,18 @@ def _move_segment(
     tour[:] = buffer
 
 
+@numba.njit(cache=True, inline="always")
+def _stretch_saving(
+    tour: IntArray, lengths: FloatArray, i: int, size: int
+) -> tuple[int, int, float]:  # pragma: no cover - compiled
+    """The first and last point of the stretch of ``size`` from position ``i``, and what
+    taking it out saves: d(p, s) + d(e, q) - d(p, q) for its neighbours p and q."""
+    n = tour.shape[0]
+    first, last = tour[i], tour[(i + size - 1) % n]
+    before, after = tour[(i - 1) % n], tour[(i + size) % n]
+    return first, last, lengths[before, first] + lengths[last, after] - lengths[before, after]
+
+
 @numba.njit(cache=True)
 def _or_opt(tour: IntArray, lengths: FloatArray) -> None:  # pragma: no cover - compiled
     """Or-opt on a directed matrix, in place: move a stretch of 1, 2 or 3 points, in its own
@@ -375,9 +387,7 @@ def _or_opt(tour: IntArray, lengths: FloatArray) -> None:  # pragma: no cover - 
             if size > n - 3:
                 break
             for i in range(n):
-                first, last = tour[i], tour[(i + size - 1) % n]
-                before, after = tour[(i - 1) % n], tour[(i + size) % n]
-                saving = lengths[before, first] + lengths[last, after] - lengths[before, after]
+                first, last, saving = _stretch_saving(tour, lengths, i, size)
                 if not saving > 1e-10:
                     continue
                 best, best_delta = -1, -1e-10
@@ -411,9 +421,7 @@ def _or_opt_near(
             position[tour[i]] = i
         for size in range(1, 4):
             for i in range(n):
-                first, last = tour[i], tour[(i + size - 1) % n]
-                before, after = tour[(i - 1) % n], tour[(i + size) % n]
-                saving = lengths[before, first] + lengths[last, after] - lengths[before, after]
+                first, last, saving = _stretch_saving(tour, lengths, i, size)
                 if not saving > 1e-10:
                     continue
                 moved = False
