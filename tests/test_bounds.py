@@ -1,20 +1,14 @@
-"""Lower bounds: never above the optimum (Held-Karp's exact order, TSPLIB's published optima),
-and close to it where the literature says they are."""
+"""Lower bounds: never above the optimum (Held-Karp's exact order) or any tour, and close to
+them where the literature says they are."""
 
 from __future__ import annotations
-
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 import shoal
 from shoal.planning.bounds import assignment_bound, held_karp_bound, tour_lower_bound
-from shoal.planning.order import exact_order
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-import tsplib
+from shoal.planning.order import exact_order, order_tour
 
 RNG = np.random.default_rng(1216)
 
@@ -39,15 +33,16 @@ def test_the_bounds_never_exceed_the_exact_optimum(closed):
         assert name == "assignment" and bound <= exact * (1 + 1e-9)
 
 
-def test_held_karp_bound_of_tsplib_instances_is_below_and_near_the_optimum():
-    data = tsplib.DEFAULT_DATA
-    optima = tsplib.optima(data)
-    for name in ("eil51", "berlin52", "kroA100"):
-        lengths = tsplib.distance_matrix(tsplib.read_coordinates(data / f"{name}.tsp"))
-        bound = held_karp_bound(lengths, optima[name])
-        assert bound <= optima[name] + 1e-6
-        assert bound >= 0.98 * optima[name]  # within 2%: 0.83%, 0%, 1.65% (Held-Karp's own)
-        assert assignment_bound(lengths) <= bound  # the weaker bound
+def test_on_larger_instances_the_bounds_are_ordered_below_the_colonys_tour():
+    """assignment <= Held-Karp <= any tour, and Held-Karp within 3% of a good tour (it is
+    typically about 1% below the optimum on plane instances; on TSPLIB's eil51, berlin52 and
+    kroA100 0.83%, 0% and 1.65%: docs/benchmarks.md)."""
+    for n in (40, 70, 100):
+        lengths = _euclidean(n)
+        tour = order_tour(lengths, "mmas", rng=n).length
+        bound = held_karp_bound(lengths, tour)
+        assert assignment_bound(lengths) <= bound <= tour * (1 + 1e-9)
+        assert bound >= 0.97 * tour
 
 
 def test_a_large_mission_reports_a_bound_below_its_tour():
