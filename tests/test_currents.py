@@ -575,3 +575,24 @@ def test_shoal_plan_and_run_work_with_every_current_kind(tmp_path, kind):
     assert shoal.load_run(tmp_path / "run").scenario.current.kind == (
         "uniform" if kind == "tide" else kind
     )
+
+
+def test_the_map_draws_the_current_and_validate_names_it(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.quiver import Quiver
+
+    from shoal.plotting import plot_map
+
+    river = shoal.load_scenario(EXAMPLES / "river.toml")
+    figure = plot_map(river)
+    arrows = [c for c in figure.axes[0].collections if isinstance(c, Quiver)]
+    assert len(arrows) == 1 and arrows[0].get_label() == "current (up to 0.12 m/s)"
+    assert not [
+        c
+        for c in plot_map(shoal.load_scenario(OPEN_WATER)).axes[0].collections
+        if isinstance(c, Quiver)
+    ]
+    said = run_cli("validate", str(EXAMPLES / "river.toml"))
+    assert said.returncode == 0 and "a shear current, legs priced in time" in said.stdout

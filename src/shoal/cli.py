@@ -50,8 +50,22 @@ def describe_scenario(scenario: Scenario) -> str:
         f"planner: {planner.legs} legs, {planner.order} order, clearance "
         f"{leader_clearance(scenario):g} {unit}; {scenario.formation.followers + 1} fish in "
         f"{scenario.formation.shape} formation, {scenario.controller.kind} controller; "
-        f"seed {scenario.seed}."
+        f"{_describe_water(scenario)}; seed {scenario.seed}."
     )
+
+
+def _describe_water(scenario: Scenario) -> str:
+    """Still water, or the current and what the legs cost."""
+    current = scenario.current
+    costs = "legs priced in time" if scenario.planner.cost == "time" else "legs priced in length"
+    if current.kind == "none":
+        return f"still water, {costs}"
+    tide = (
+        f" with a tide of {current.tide_amplitude:g} every {current.tide_period:g} s"
+        if current.tide_amplitude
+        else ""
+    )
+    return f"a {current.kind} current{tide}, {costs}"
 
 
 def _load(args: argparse.Namespace) -> Scenario:

@@ -99,6 +99,7 @@ def plot_map(scenario: Scenario, ax: Axes | None = None) -> Figure:
     ax.scatter(
         [sx], [sy], marker="s", s=70, color="#2ca02c", edgecolor="black", zorder=6, label="start"
     )
+    _plot_current(scenario, ax)
     unit = scenario.world.unit
     ax.set_xlim(xmin - 0.02 * (xmax - xmin), xmax + 0.02 * (xmax - xmin))
     ax.set_ylim(ymin - 0.02 * (ymax - ymin), ymax + 0.02 * (ymax - ymin))
@@ -106,6 +107,43 @@ def plot_map(scenario: Scenario, ax: Axes | None = None) -> Figure:
     ax.set_xlabel(f"x ({unit})")
     ax.set_ylabel(f"y ({unit})")
     return figure
+
+
+#: Arrows of the current across the longer side of the water.
+CURRENT_ARROWS = 24
+
+
+def _plot_current(scenario: Scenario, ax: Axes) -> None:
+    """The water's velocity at t = 0 as grey arrows on a lattice, labelled with its fastest
+    speed (nothing in still water)."""
+    from ..currents import current_field
+
+    field = current_field(scenario.current)
+    if field is None:
+        return
+    xmin, ymin, xmax, ymax = scenario.world.bounds
+    step = max(xmax - xmin, ymax - ymin) / CURRENT_ARROWS
+    gx, gy = np.meshgrid(
+        np.arange(xmin + step / 2, xmax, step), np.arange(ymin + step / 2, ymax, step)
+    )
+    velocity = field(np.column_stack([gx.ravel(), gy.ravel()]), 0.0)
+    fastest = float(np.hypot(*velocity.T).max())
+    if fastest <= 0.0:
+        return
+    ax.quiver(
+        gx.ravel(),
+        gy.ravel(),
+        velocity[:, 0],
+        velocity[:, 1],
+        color="#7f7f7f",
+        alpha=0.6,
+        angles="xy",
+        scale_units="xy",
+        scale=fastest / (0.9 * step),  # the fastest water's arrow is 0.9 lattice steps long
+        width=0.002,
+        zorder=2,
+        label=f"current (up to {fastest:.2g} {scenario.world.unit}/s)",
+    )
 
 
 def _plot_path(scenario: Scenario, plan: Plan, ax: Axes) -> None:
