@@ -123,6 +123,7 @@ def test_a_sweep_on_a_local_cluster_of_two_workers_has_a_row_per_run(write_scena
         assert row["mission_time"] == run.metrics.mission_time
         assert row["distance_error_rms"] == max(run.metrics.distance_error_rms)
         assert row["plan_length"] == run.plan.length
+        assert row["planned_time"] == run.plan.planned_time > 0
     # in one process, one after another, a run gives the same row as on the cluster
     spec = next(s for s in specs if s.source == files[0])
     again = run_one(spec, str(tmp_path / "serial"))

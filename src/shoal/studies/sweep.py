@@ -55,7 +55,7 @@ MAX_RUNS = 100_000
 #: The most worker processes a local cluster may start.
 MAX_WORKERS = 256
 #: The plan's numbers each row of the summary carries.
-PLAN_COLUMNS = ("plan_length", "gap_percent")
+PLAN_COLUMNS = ("plan_length", "gap_percent", "planned_time")
 #: The run's metrics each row carries (the worst follower's, for per-follower ones).
 RUN_METRICS = (
     "mission_time",
@@ -277,6 +277,8 @@ def _result_row(
     row["plan_length"] = float(result["plan"]["length"])
     gap = result["plan"]["gap_percent"]
     row["gap_percent"] = math.nan if gap is None else float(gap)
+    planned = result["plan"].get("planned_time")
+    row["planned_time"] = math.nan if planned is None else float(planned)
     for name in RUN_METRICS:
         value = metrics.get(name)
         row[name] = (
