@@ -4,6 +4,7 @@ priced in time, tours on asymmetric costs, and fish that drift."""
 from __future__ import annotations
 
 import itertools
+import json
 import math
 
 import numpy as np
@@ -596,3 +597,21 @@ def test_the_map_draws_the_current_and_validate_names_it(tmp_path):
     ]
     said = run_cli("validate", str(EXAMPLES / "river.toml"))
     assert said.returncode == 0 and "a shear current, legs priced in time" in said.stdout
+
+
+def test_a_path_the_current_makes_impossible_has_no_planned_time(tmp_path):
+    changes = {"current.kind": "uniform", "current.velocity": [0.25, 0.0]}  # cruise is 0.16
+    assert shoal.plan(_with(changes)).planned_time == math.inf
+    said = run_cli(
+        "plan",
+        str(OPEN_WATER),
+        "--out",
+        str(tmp_path),
+        "--set",
+        "current.kind='uniform'",
+        "--set",
+        "current.velocity=[0.25, 0.0]",
+    )
+    assert said.returncode == 0
+    assert "planned time: none: somewhere on this path a uniform current is faster" in said.stdout
+    assert json.loads((tmp_path / "plan.json").read_text())["planned_time"] is None

@@ -120,10 +120,16 @@ def describe_plan(scenario: Scenario, tour: Plan) -> str:
     water = (
         "still water" if scenario.current.kind == "none" else f"a {scenario.current.kind} current"
     )
-    lines.append(
-        f"planned time: {tour.planned_time:.4g} s at cruise speed {speed:g} {unit}/s through "
-        f"the water, in {water}"
-    )
+    if math.isfinite(tour.planned_time):
+        lines.append(
+            f"planned time: {tour.planned_time:.4g} s at cruise speed {speed:g} {unit}/s through "
+            f"the water, in {water}"
+        )
+    else:
+        lines.append(
+            f"planned time: none: somewhere on this path {water} is faster than the leader's "
+            f"cruise speed {speed:g} {unit}/s (planner.cost = 'time' plans around it)"
+        )
     if tour.optimum is not None and tour.gap_percent is not None and tour.cost == "time":
         lines.append(
             f"exact optimum: {tour.optimum:.4g} s (Held-Karp on these legs' times)   gap "
