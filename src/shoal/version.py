@@ -1,3 +1,3 @@
 """The version of shoal (one place: the package, the results and the build read it)."""
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
