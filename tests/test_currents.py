@@ -615,3 +615,17 @@ def test_a_path_the_current_makes_impossible_has_no_planned_time(tmp_path):
     assert said.returncode == 0
     assert "planned time: none: somewhere on this path a uniform current is faster" in said.stdout
     assert json.loads((tmp_path / "plan.json").read_text())["planned_time"] is None
+
+
+def test_readme_currents_example_runs():
+    readme = (EXAMPLES.parent / "README.md").read_text()
+    section = readme.split("## Currents", 1)[1]
+    code = section.split("```python", 1)[1].split("```", 1)[0]
+    namespace: dict[str, object] = {}
+    exec(compile(code, "README.md", "exec"), namespace)
+    fastest, shortest = namespace["fastest"], namespace["shortest"]
+    assert isinstance(fastest, shoal.Plan) and isinstance(shortest, shoal.Plan)
+    assert fastest.planned_time < shortest.planned_time and shortest.length <= fastest.length
+    result = namespace["result"]
+    assert isinstance(result, shoal.SimulationResult) and result.status == "completed"
+    assert float(result.times[-1]) == pytest.approx(fastest.planned_time, rel=0.05)
