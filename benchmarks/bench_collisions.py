@@ -38,6 +38,10 @@ def main() -> None:
     parser.add_argument("--sizes", nargs="+", type=int, default=[2, 5, 10])
     parser.add_argument("--dt", type=float, help="the simulation step (default: each example's)")
     parser.add_argument("--digest", type=Path, help="write a SHA-256 of every run's record here")
+    parser.add_argument("--ease-off", type=float, default=0.0, help="[simulation] ease_off")
+    parser.add_argument(
+        "--slot-errors", action="store_true", help="also the median worst slot error RMS row"
+    )
     args = parser.parse_args()
     digests: list[str] = []
     columns = [f"{n} fish {kind}" for n in args.sizes for kind in ("fuzzy", "l-psi")]
@@ -47,6 +51,7 @@ def main() -> None:
     guarded = dict.fromkeys(columns, 0)
     times: dict[str, list[float]] = {c: [] for c in columns}
     errors: dict[str, list[float]] = {c: [] for c in columns}
+    slots: dict[str, list[float]] = {c: [] for c in columns}
     least_clearance, least_separation = float("inf"), float("inf")
     runs = 0
     for path in sorted(EXAMPLES.glob("*.toml")):
@@ -64,7 +69,9 @@ def main() -> None:
                         ),
                         controller=dataclasses.replace(scenario.controller, kind=kind),
                         simulation=dataclasses.replace(
-                            scenario.simulation, dt=args.dt or scenario.simulation.dt
+                            scenario.simulation,
+                            dt=args.dt or scenario.simulation.dt,
+                            ease_off=args.ease_off,
                         ),
                     )
                     result = simulate(variant, tour)
@@ -77,6 +84,9 @@ def main() -> None:
                     times[column].append(metrics.mission_time)
                     worst = max(metrics.distance_error_rms, default=0.0)
                     errors[column].append(worst / result.fish.length)
+                    slots[column].append(
+                        max(metrics.slot_error_rms, default=0.0) / result.fish.length
+                    )
                     # in fish radii: disc to obstacle, and between discs
                     radius = result.fish.radius
                     least_clearance = min(least_clearance, metrics.min_obstacle_clearance / radius)
@@ -97,6 +107,12 @@ def main() -> None:
         + " | ".join(f"{statistics.median(errors[c]):.2f} L" for c in columns)
         + " |"
     )
+    if args.slot_errors:
+        print(
+            "| median worst slot error RMS | | "
+            + " | ".join(f"{statistics.median(slots[c]):.2f} L" for c in columns)
+            + " |"
+        )
     print(
         f"\nLeast gap over all runs, in fish radii: disc to obstacle or wall "
         f"{least_clearance:.3f}, disc to disc {least_separation:.3f}."

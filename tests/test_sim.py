@@ -297,3 +297,23 @@ def test_run_reports_a_stall_in_one_line_and_exits_1(tmp_path):
     data = __import__("json").loads((tmp_path / "out" / "result.json").read_text())
     assert data["simulation"]["status"] == "stalled"
     assert data["simulation"]["stall"]["since"] == 0.0
+
+
+@pytest.mark.parametrize(("behind", "expected_gear"), [(0.0, 8), (1.25, 6), (6.0, 4)])
+def test_the_leader_eases_off_while_its_follower_lags(behind, expected_gear):
+    """ease_off = 0.5: the leader keeps 1 - 0.5 * clip((lag - 0.5 L) / 1.5 L, 0, 1) of its
+    speed: a follower in its slot, 1.25 L and 6 L behind gives 1, 0.75 and 0.5 of gear 8's
+    speed: gears 8, 6 and 4 (linear gears)."""
+    scenario, tour = _lone_fish(safety=False)
+    scenario = scenario.with_changes({"simulation.ease_off": 0.5})
+    simulation = shoal.Simulation(scenario, tour)
+    length = fish_model(scenario).length
+    offset = fish_model(scenario).control_offset
+    simulation.step({1: (0, 0)})  # the slots of a first step
+    slot = np.array(simulation.state.slots[0])
+    follower = (slot[0] - offset - behind * length, slot[1], 0.0)  # its point behind, heading +x
+    leader = tuple(simulation.state.poses[0])
+    simulation.reset(np.array([leader, follower]))
+    simulation.step({1: (0, 0)})
+    state = simulation.step({1: (0, 0)})
+    assert state.speed_gears[0] == expected_gear

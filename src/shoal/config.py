@@ -315,6 +315,10 @@ class SimulationSettings:
         Extra distance on top of the fish radius that the path keeps from obstacles and walls,
         and that the followers' slots keep when the safety layer squeezes them; default half
         the fish radius.
+    ease_off : float
+        Formation feedback (default 0, off): the leader slows by up to this share of its speed
+        (at most 0.9) while its furthest-behind follower lags its slot, easing from half a body
+        length behind to the whole share at two body lengths.
     stall_time : float
         The watchdog (s, default 300): a run whose leader has not moved one body length further
         along its path for this long ends with status ``"stalled"``, naming the fish in its way
@@ -334,6 +338,7 @@ class SimulationSettings:
     target_radius: float | None = None
     safety_margin: float | None = None
     stall_time: float = 300.0
+    ease_off: float = 0.0
     safety: bool = True
 
 

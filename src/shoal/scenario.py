@@ -643,6 +643,7 @@ def _read_simulation(table: _Table) -> SimulationSettings:
         target_radius=table.optional_number("target_radius", above=0.0),
         safety_margin=_optional_nonnegative(table, "safety_margin"),
         stall_time=table.number("stall_time", default.stall_time, minimum=0.0, maximum=MAX_TIME),
+        ease_off=table.number("ease_off", default.ease_off, minimum=0.0, maximum=0.9),
         safety=table.boolean("safety", default.safety),
     )
     if simulation.leader_gear > 15:

@@ -154,6 +154,7 @@ class LeaderStage:
             top_speed=fish.max_speed,
         )
         self._still = np.zeros(2)
+        self.ease_off = settings.ease_off
         self.reset(setup)
 
     def reset(self, setup: Setup) -> None:
@@ -188,10 +189,30 @@ class LeaderStage:
         if v < 0.0:
             self._overpowered(step, current)
             return
+        if self.ease_off > 0.0:
+            factor = self._easing(step)
+            v, w = v * factor, w * factor  # the same arc, slower
         commands = step.commands
         commands.v[0] = commands.requested_v[0] = v
         commands.w[0] = commands.requested_w[0] = w
         commands.gears_chosen[0] = False
+
+    def _easing(self, step: Step) -> float:
+        """The share of its speed the leader keeps while followers lag (``[simulation]
+        ease_off``): each follower's lag is how far its controlled point is behind its slot
+        along the slot's heading (the slots of the step before); from half a body length to
+        two the leader eases off linearly to ``1 - ease_off``."""
+        slots = step.slots
+        pose = step.now.pose[1:]
+        if step.index == 0 or not len(pose):
+            return 1.0
+        fish = self.setup.fish
+        point = pose[:, :2] + fish.control_offset * np.column_stack(
+            [np.cos(pose[:, 2]), np.sin(pose[:, 2])]
+        )
+        along = np.column_stack([np.cos(slots.slot_heading), np.sin(slots.slot_heading)])
+        lag = float(((slots.slot - point) * along).sum(axis=1).max()) / fish.length
+        return 1.0 - self.ease_off * min(max((lag - 0.5) / 1.5, 0.0), 1.0)
 
     def _overpowered(self, step: Step, current: FloatArray) -> None:
         """End the run: the current is too strong for the leader where it must go."""
