@@ -6,9 +6,8 @@ the :class:`~shoal.sim.state.Step` in place:
 1. ``contacts``: exact collision checks where the school is now (fish are discs; touching an
    obstacle, a wall or another fish is a collision, each new contact counted once);
 2. ``leader``: the leader's command by pure pursuit along the plan (targets in order); once
-   every target is reached the run ends
-   (in a current it crabs; where even its top speed makes no headway the run ends as
-   ``overpowered``);
+   every target is reached the run ends (in a current it crabs; where even its top speed
+   makes no headway the run ends as ``overpowered``);
 3. ``slots``: each follower's slot from its virtual leader on the leader's trail, squeezed
    towards single file where the water is narrow;
 4. ``controller``: the formation controller's commands for all followers at once;
@@ -20,10 +19,12 @@ the :class:`~shoal.sim.state.Step` in place:
    to come too close to anything;
 8. ``gears``: commands to gears and back, saturated;
 9. ``guard`` (with ``safety``): any command after which a fish could not brake to a stop clear
-   of everything is replaced;
-10. ``fish``: the fish model's step;
-11. ``drift`` (with a ``[current]``): the water carries every fish;
-12. ``watchdog``: the run ends as ``stalled`` when the leader has made no progress for
+   of everything is replaced (in a current, its braking plans drift with the water);
+10. ``fallback`` (with a ``[current]`` and ``safety``): what the safety stages replaced is
+    made good for the current, so a stopped fish holds its place (:mod:`shoal.sim.drift`);
+11. ``fish``: the fish model's step;
+12. ``drift`` (with a ``[current]``): the water carries every fish;
+13. ``watchdog``: the run ends as ``stalled`` when the leader has made no progress for
     ``[simulation] stall_time`` (:mod:`shoal.sim.watchdog`).
 
 The status is ``completed`` (the leader is back at the end of the plan), ``stalled``,
