@@ -629,3 +629,18 @@ def test_readme_currents_example_runs():
     result = namespace["result"]
     assert isinstance(result, shoal.SimulationResult) and result.status == "completed"
     assert float(result.times[-1]) == pytest.approx(fastest.planned_time, rel=0.05)
+
+
+def test_a_grid_file_too_big_or_not_an_archive_is_refused_before_it_is_read(tmp_path):
+    np.savez(
+        tmp_path / "huge.npz",
+        x=np.arange(3000.0) - 10,
+        y=np.arange(2000.0) - 10,
+        u=np.zeros((1, 1)),  # the node count is checked on x and y, before u and v are read
+        v=np.zeros((1, 1)),
+    )
+    with pytest.raises(ScenarioError, match="3000 x 2000 nodes; at most 4,000,000 in all"):
+        _with({"current.kind": "grid", "current.file": str(tmp_path / "huge.npz")})
+    (tmp_path / "text.npz").write_text("not an archive")
+    with pytest.raises(ScenarioError, match=r"text\.npz is not an \.npz archive"):
+        _with({"current.kind": "grid", "current.file": str(tmp_path / "text.npz")})

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import os
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -46,6 +47,8 @@ def _read_cached(path: str, mtime_ns: int, size: int, where: str) -> GriddedCurr
 
 
 def _read_npz(path: str, where: str) -> dict[str, np.ndarray]:
+    if not zipfile.is_zipfile(path):
+        raise ScenarioError(f"{where}: {path} is not an .npz archive (numpy.savez writes one)")
     try:
         with np.load(path, allow_pickle=False) as data:
             missing = [k for k in ("x", "y", "u", "v") if k not in data.files]
@@ -54,9 +57,20 @@ def _read_npz(path: str, where: str) -> dict[str, np.ndarray]:
                     f"{where}: {path} has no array {missing[0]!r} (it needs x, y, u, v; it has "
                     f"{', '.join(data.files) or 'none'})"
                 )
-            return {k: data[k] for k in ("x", "y", "u", "v")}
+            x, y = data["x"], data["y"]
+            _check_size(x, y, f"{where}: {path}")  # before the big arrays are read
+            return {"x": x, "y": y, "u": data["u"], "v": data["v"]}
+    except ScenarioError:
+        raise
     except (OSError, ValueError) as error:
         raise ScenarioError(f"{where}: {path} is not a readable .npz file: {error}") from None
+
+
+def _check_size(x: np.ndarray, y: np.ndarray, where: str) -> None:
+    if x.size * y.size > MAX_CURRENT_NODES:
+        raise ScenarioError(
+            f"{where}: {x.size} x {y.size} nodes; at most {MAX_CURRENT_NODES:,} in all"
+        )
 
 
 def _read_nc(path: str, where: str) -> dict[str, np.ndarray]:
@@ -73,6 +87,7 @@ def _read_nc(path: str, where: str) -> dict[str, np.ndarray]:
                 raise ScenarioError(f"{where}: {path} has no variable {missing[0]!r}")
             u = data["u"].transpose("y", "x")
             v = data["v"].transpose("y", "x")
+            _check_size(u["x"].values, u["y"].values, f"{where}: {path}")  # before reading them
             return {"x": u["x"].values, "y": u["y"].values, "u": u.values, "v": v.values}
     except ScenarioError:
         raise
@@ -84,10 +99,7 @@ def _read_nc(path: str, where: str) -> dict[str, np.ndarray]:
 def _check(x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np.ndarray, where: str) -> None:
     if x.ndim != 1 or y.ndim != 1 or len(x) < 2 or len(y) < 2:
         raise ScenarioError(f"{where}: x and y must be 1-D with at least 2 nodes each")
-    if x.size * y.size > MAX_CURRENT_NODES:
-        raise ScenarioError(
-            f"{where}: {x.size} x {y.size} nodes; at most {MAX_CURRENT_NODES:,} in all"
-        )
+    _check_size(x, y, where)
     for name, values in (("u", u), ("v", v)):
         if values.shape != (len(y), len(x)):
             raise ScenarioError(
