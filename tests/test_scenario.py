@@ -345,3 +345,21 @@ def test_run_without_out_writes_a_fresh_folder_each_time(write_scenario, tmp_pat
         assert result.returncode == 0, result.stderr
     assert sorted(p.name for p in work.iterdir()) == ["shoal-run-1", "shoal-run-2"]
     assert (work / "shoal-run-2" / "result.json").is_file()
+
+
+def test_the_number_of_targets_has_a_limit_checked_at_load():
+    from shoal.scenario import MAX_TARGETS, MAX_TIME_COST_TARGETS
+
+    def scenario(n: int, cost: str) -> dict:
+        points = [[1.0 + (k % 90), 1.0 + 0.09 * (k // 90)] for k in range(n + 1)]
+        return {
+            "world": {"bounds": [0.0, 0.0, 100.0, 100.0]},
+            "mission": {"start": points[0], "targets": points[1:]},
+            "planner": {"cost": cost},
+        }
+
+    with pytest.raises(ScenarioError, match=f"at most {MAX_TARGETS:,}"):
+        scenario_from_dict(scenario(MAX_TARGETS + 1, "distance"))
+    with pytest.raises(ScenarioError, match=f"planner.cost: .* at most {MAX_TIME_COST_TARGETS}"):
+        scenario_from_dict(scenario(MAX_TIME_COST_TARGETS + 1, "time"))
+    assert len(scenario_from_dict(scenario(MAX_TIME_COST_TARGETS, "time")).mission.targets)

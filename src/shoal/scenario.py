@@ -119,6 +119,8 @@ MAX_WORLD_METRES = 100_000.0  # the water's width and height
 MAX_SPEED_METRES = 10.0  # per second: any robotic fish is far slower
 MAX_TURN_RATE = 100.0  # rad/s
 MAX_TIME = 1e7  # s of simulated time (four months)
+MAX_TARGETS = 1_000  # the order colony's work grows as the cube: about 45 s at 1000
+MAX_TIME_COST_TARGETS = 100  # legs priced in time: a grid search per point, about 15 s at 100
 MAX_TIDE_AMPLITUDE = 10.0  # beyond 1 the tide reverses the flow; 10 is a nearly pure reversal
 
 
@@ -431,6 +433,12 @@ def _read_mission(table: _Table) -> Mission:
     targets = table.points("targets")
     if not targets:
         table.fail("needs at least one target", "targets")
+    if len(targets) > MAX_TARGETS:
+        table.fail(
+            f"{len(targets):,} targets; at most {MAX_TARGETS:,} (the order takes about a minute "
+            "there)",
+            "targets",
+        )
     mission = Mission(
         start=start,
         targets=targets,
@@ -758,6 +766,13 @@ def _check_costs(scenario: Scenario, root: _Table) -> None:
             "planner.order",
         )
     _check_reach(scenario, root)
+    targets = len(scenario.mission.targets)
+    if planner.cost == "time" and targets > MAX_TIME_COST_TARGETS:
+        root.fail(
+            f"legs priced in time are searched from every point: at most "
+            f"{MAX_TIME_COST_TARGETS} targets, got {targets:,}",
+            "planner.cost",
+        )
     cruise = fish_model(scenario).speed_gears[simulation.leader_gear]
     if cruise <= 0.0:
         root.fail(
