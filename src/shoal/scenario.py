@@ -119,7 +119,7 @@ MAX_WORLD_METRES = 100_000.0  # the water's width and height
 MAX_SPEED_METRES = 10.0  # per second: any robotic fish is far slower
 MAX_TURN_RATE = 100.0  # rad/s
 MAX_TIME = 1e7  # s of simulated time (four months)
-MAX_TARGETS = 1_000  # the order colony's work grows as the cube: about 45 s at 1000
+MAX_TARGETS = 1_000  # the order colony's work grows as the cube: 37 s measured at 1000
 MAX_TIME_COST_TARGETS = 100  # legs priced in time: a grid search per point, about 15 s at 100
 MAX_TIDE_AMPLITUDE = 10.0  # beyond 1 the tide reverses the flow; 10 is a nearly pure reversal
 
