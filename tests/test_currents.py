@@ -28,7 +28,7 @@ from shoal.currents import (
 from shoal.errors import InfeasibleMissionError, ScenarioError
 from shoal.planning import cruise_speed
 from shoal.planning.order import exact_order, or_opt, order_tour, tour_length
-from shoal.scenario import scenario_from_dict, scenario_to_dict
+from shoal.scenario import fish_model, scenario_from_dict, scenario_to_dict
 
 OPEN_WATER = EXAMPLES / "open_water.toml"
 RNG = np.random.default_rng(20261216)
@@ -421,13 +421,7 @@ def test_a_school_completes_its_mission_in_every_kind_of_current(kind, controlle
     result = shoal.simulate(scenario, shoal.plan(scenario))
     assert result.status == "completed", result.ending(scenario.world.unit)
     metrics = shoal.evaluate(result, scenario)
-    assert max(metrics.slot_error_rms) < 1.5 * scenario_fish_length(scenario)
-
-
-def scenario_fish_length(scenario: shoal.Scenario) -> float:
-    from shoal.scenario import fish_model
-
-    return fish_model(scenario).length
+    assert max(metrics.slot_error_rms) < 1.5 * fish_model(scenario).length
 
 
 def test_a_current_too_strong_for_the_leader_ends_the_run_overpowered():

@@ -68,7 +68,7 @@ from .config import (
     Slot,
     World,
 )
-from .currents import read_current_grid
+from .currents import GriddedCurrent, read_current_grid
 from .errors import ScenarioError
 from .fish import FishParams, pku_fish
 from .formation import Formation, build_formation, check_formation
@@ -701,8 +701,7 @@ def _read_current(table: _Table, world: World, base: Path) -> CurrentSettings:
         values["half_width"] = table.number("half_width", above=0.0, maximum=side)
         peak = abs(values["speed"])
     elif kind == "grid":
-        values["file"] = _current_file(table, world, base)
-        grid = read_current_grid(values["file"], f"{table.source}: {table.key('file')}")
+        values["file"], grid = _current_file(table, world, base)
         peak = float(np.hypot(grid.u, grid.v).max())
     amplitude = table.number("tide_amplitude", 0.0, minimum=0.0, maximum=MAX_TIDE_AMPLITUDE)
     period = _optional_limited(table, "tide_period", MAX_TIME)
@@ -719,8 +718,9 @@ def _read_current(table: _Table, world: World, base: Path) -> CurrentSettings:
     return CurrentSettings(kind=kind, tide_amplitude=amplitude, tide_period=period, **values)
 
 
-def _current_file(table: _Table, world: World, base: Path) -> str:
-    """The gridded current's file, resolved against ``base`` and checked to cover the water."""
+def _current_file(table: _Table, world: World, base: Path) -> tuple[str, GriddedCurrent]:
+    """The gridded current's file, resolved against ``base``, and its field, checked to cover
+    the water."""
     name = table.string("file", "")
     if not name:
         table.fail("a 'grid' current needs the file it is read from", "file")
@@ -735,7 +735,7 @@ def _current_file(table: _Table, world: World, base: Path) -> str:
             f"the water is x {xmin:g}..{xmax:g}, y {ymin:g}..{ymax:g}",
             "file",
         )
-    return str(path)
+    return str(path), grid
 
 
 def record_bytes(scenario: Scenario, max_time: float) -> int:

@@ -36,21 +36,24 @@ __all__ = [
 def current_field(settings: CurrentSettings) -> CurrentField | None:
     """The field the ``[current]`` settings describe, or None for still water."""
     field = _steady_field(settings)
-    if field is None or settings.tide_amplitude == 0.0:
+    if field is None or settings.tide_amplitude == 0.0 or settings.tide_period is None:
         return field
-    assert settings.tide_period is not None  # checked when the scenario was read
     return Tide(field, settings.tide_amplitude, settings.tide_period)
 
 
-def _steady_field(settings: CurrentSettings) -> CurrentField | None:
-    s = settings
+def _steady_field(s: CurrentSettings) -> CurrentField | None:
+    """The field without its tide (the reader fills every key of the chosen kind)."""
     if s.kind == "uniform" and s.velocity is not None:
         return UniformCurrent(s.velocity)
-    if s.kind == "vortex" and s.center is not None:
-        assert s.circulation is not None and s.core_radius is not None
+    if s.kind == "vortex" and s.center and s.circulation is not None and s.core_radius:
         return Vortex(s.center, s.circulation, s.core_radius)
-    if s.kind == "shear" and s.axis is not None:
-        assert s.speed is not None and s.centre_line is not None and s.half_width is not None
+    if (
+        s.kind == "shear"
+        and s.axis
+        and s.speed is not None
+        and s.centre_line is not None
+        and s.half_width
+    ):
         return ShearCurrent(s.axis, s.speed, s.centre_line, s.half_width)
     if s.kind == "grid" and s.file is not None:
         return read_current_grid(s.file, "current.file")

@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..currents import CurrentField
+from ..fish import command_to_gears
 from .bundles import FloatArray
 from .guard import GuardStage
 from .state import Setup, Step
@@ -47,16 +48,15 @@ class CompensationStage:
 
     name = "current"
 
-    def __init__(self, setup: Setup, field: CurrentField) -> None:
-        self.field = field
+    def __init__(self, setup: Setup) -> None:
         self.offset = setup.fish.control_offset
 
     def __call__(self, step: Step) -> None:
         pose = step.now.pose[1:]
-        if not len(pose):
+        if not len(pose) or step.water is None:
             return
         commands = step.commands
-        c = self.field(pose[:, :2], step.time)
+        c = step.water[1:]
         v, w = made_good(commands.v[1:], commands.w[1:], pose[:, 2], c, self.offset)
         commands.v[1:] = commands.requested_v[1:] = v
         commands.w[1:] = commands.requested_w[1:] = w
@@ -76,7 +76,8 @@ class DriftStage:
         start = step.now.pose[:, :2]
         swum = step.next.pose[:, :2]
         dt, t = self.dt, step.time
-        middle = start + 0.5 * (swum - start) + 0.5 * dt * self.field(start, t)
+        now = step.water if step.water is not None else self.field(start, t)
+        middle = start + 0.5 * (swum - start) + 0.5 * dt * now
         swum += dt * self.field(middle, t + 0.5 * dt)
 
 
@@ -97,28 +98,24 @@ class FallbackStage:
 
     name = "fallback"
 
-    def __init__(self, setup: Setup, field: CurrentField, guard: GuardStage) -> None:
-        self.field = field
+    def __init__(self, setup: Setup, guard: GuardStage) -> None:
         self.guard = guard
-        self.offset = setup.fish.control_offset
+        self.fish = setup.fish
         self.model = setup.model
 
     def __call__(self, step: Step) -> None:
         commands, model = step.commands, self.model
-        trouble = self.guard.changed | commands.held | self.guard.least_bad
-        fish = np.flatnonzero(trouble)
-        if not len(fish):
+        fish = np.flatnonzero(self.guard.changed | commands.held | self.guard.least_bad)
+        if not len(fish) or step.water is None:
             return
-        pose = step.now.pose[fish]
-        c = self.field(pose[:, :2], step.time)
-        v, w = made_good(commands.v[fish], commands.w[fish], pose[:, 2], c, self.offset)
+        heading = step.now.pose[fish, 2]
+        offset = self.fish.control_offset
+        v, w = made_good(commands.v[fish], commands.w[fish], heading, step.water[fish], offset)
         v = np.clip(v, 0.0, model.max_speed)
         w = np.clip(w, -model.max_turn, model.max_turn)
         if model.gear_drive:
-            speed_gear = np.abs(v[:, None] - model.speed_table[None, :]).argmin(axis=1)
-            turn_gear = np.abs(w[:, None] - model.turn_table[None, :]).argmin(axis=1)
-            commands.speed_gear[fish] = speed_gear
-            commands.direction_gear[fish] = turn_gear - 7
-            v, w = model.speed_table[speed_gear], model.turn_table[turn_gear]
+            speed_gear, direction_gear = command_to_gears(v, w, self.fish)
+            commands.speed_gear[fish], commands.direction_gear[fish] = speed_gear, direction_gear
+            v, w = model.speed_table[speed_gear], model.turn_table[direction_gear + 7]
         commands.v[fish] = v
         commands.w[fish] = w

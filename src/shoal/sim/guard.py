@@ -708,9 +708,9 @@ class GuardStage:
         self.least_bad = np.zeros(n, dtype=bool)
 
     def __call__(self, step: Step) -> None:
-        field = self.setup.current
-        if field is not None:  # the water's drift, and which commands the guard replaces
-            self.work.drift[:] = field(step.now.pose[:, :2], step.time)
+        moving = step.water is not None
+        if step.water is not None:  # the water's drift, and which commands the guard replaces
+            self.work.drift[:] = step.water
             before_v, before_w = step.commands.v.copy(), step.commands.w.copy()
         self.replaced += self._guard(
             step.now,
@@ -722,7 +722,7 @@ class GuardStage:
             self.work,
             step.sweep,
         )
-        if field is not None:  # which commands it replaced, and which it kept as least bad
+        if moving:  # which commands it replaced, and which it kept as least bad
             np.not_equal(before_v, step.commands.v, out=self.changed)
             self.changed |= before_w != step.commands.w
             np.less_equal(self.work.margin, 0.0, out=self.least_bad)

@@ -163,15 +163,8 @@ class LeaderStage:
         self.target_times = np.full(len(setup.trail.visit_arc), np.nan)
         self.overpowered: Overpowered | None = None
 
-    def _current(self, step: Step) -> FloatArray:
-        """The water's velocity at the leader now (zeros in still water)."""
-        field = self.setup.current
-        if field is None:
-            return self._still
-        return np.ascontiguousarray(field(step.now.pose[:1, :2], step.time)[0])
-
     def __call__(self, step: Step) -> None:
-        current = self._current(step)
+        current = self._still if step.water is None else np.ascontiguousarray(step.water[0])
         reached, self.progress, v, w = self._lead(
             step.now.pose[0],
             self.setup.trail,

@@ -126,16 +126,12 @@ class Simulation:
             self._leader,
             self._slots,
             control,
-            *([CompensationStage(setup, field)] if field is not None and feedforward else []),
+            *([CompensationStage(setup)] if field is not None and feedforward else []),
             GivenCommands(setup),
             *safety,
             GearStage(setup),
             *([self._guard] if setup.safety else []),
-            *(
-                [FallbackStage(setup, field, self._guard)]
-                if field is not None and setup.safety
-                else []
-            ),
+            *([FallbackStage(setup, self._guard)] if field is not None and setup.safety else []),
             MotionStage(setup),
             *([DriftStage(setup, field)] if field is not None else []),
             self._watchdog,
@@ -200,7 +196,7 @@ class Simulation:
         return self.state
 
     def _frame(self, k: int, given: dict[int, tuple[float, float]] | None) -> Step:
-        record, work = self._record, self._commands
+        record, work, field = self._record, self._commands, self.setup.current
         slot, slot_heading, reference_speed, reference_turn = self._slot_work
         return Step(
             setup=self.setup,
@@ -230,6 +226,7 @@ class Simulation:
             sweep=self._sweep,
             leader_progress=self._leader.progress,
             given=given,
+            water=None if field is None else field(record.poses[k][:, :2], float(record.times[k])),
         )
 
     def _advance(self, given: dict[int, tuple[float, float]] | None = None) -> None:

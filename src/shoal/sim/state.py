@@ -381,6 +381,9 @@ class Step:
         The leader's progress along its path (arc length), set by the leader's stage.
     given : mapping of fish -> (a, b), or None
         Commands given for this step through :meth:`~shoal.sim.Simulation.step`.
+    water : (n, 2) or None
+        The current's velocity at each fish now (None in still water), taken once a step for
+        every stage that needs it.
     ended : str or None
         Set by a stage that ends the run (the leader is back: ``"completed"``); the stages
         after it are not called.
@@ -397,6 +400,7 @@ class Step:
     leader_progress: float = 0.0
     given: CommandMap | None = None
     ended: str | None = None
+    water: FloatArray | None = None
 
 
 def empty_commands(n: int) -> Commands:
