@@ -40,6 +40,12 @@ def main() -> None:
     parser.add_argument("--digest", type=Path, help="write a SHA-256 of every run's record here")
     parser.add_argument("--ease-off", type=float, default=0.0, help="[simulation] ease_off")
     parser.add_argument(
+        "--steering",
+        choices=["reactive", "barrier"],
+        default="reactive",
+        help="[simulation] steering",
+    )
+    parser.add_argument(
         "--slot-errors", action="store_true", help="also the median worst slot error RMS row"
     )
     args = parser.parse_args()
@@ -72,6 +78,7 @@ def main() -> None:
                             scenario.simulation,
                             dt=args.dt or scenario.simulation.dt,
                             ease_off=args.ease_off,
+                            steering=args.steering,
                         ),
                     )
                     result = simulate(variant, tour)

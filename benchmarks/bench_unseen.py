@@ -18,10 +18,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import statistics
 
 from bench_plan_quality import KINDS, random_scenario
 from shoal import plan
-from shoal.scenario import FormationSettings
+from shoal.metrics import evaluate
+from shoal.scenario import FormationSettings, fish_model
 from shoal.sim import simulate
 
 #: The formation issue's kinds (``--spurs``): label -> (generator kind, targets).
@@ -40,9 +42,21 @@ def main() -> None:
     parser.add_argument("--controller", default="fuzzy")
     parser.add_argument("--spurs", action="store_true", help="the spur and comb kinds instead")
     parser.add_argument("--first-seed", type=int, default=2000, help="seed of the first draw")
+    parser.add_argument(
+        "--steering",
+        choices=["reactive", "barrier"],
+        default="reactive",
+        help="[simulation] steering",
+    )
+    parser.add_argument(
+        "--slot-errors",
+        action="store_true",
+        help="also the median worst slot error RMS (L), guard interventions, median mission time",
+    )
     args = parser.parse_args()
-    print("| kind | shape | fish | clean runs | collisions | timeouts | stalls |")
-    print("|---|---|---|---|---|---|---|")
+    extra = " worst slot error | guard | mission |" if args.slot_errors else ""
+    print("| kind | shape | fish | clean runs | collisions | timeouts | stalls |" + extra)
+    print("|---|---|---|---|---|---|---|" + "---|---|---|" * args.slot_errors)
     for label, (make, n_targets) in (SPURS if args.spurs else KINDS).items():
         scenarios = []
         for seed in range(args.instances):
@@ -50,23 +64,36 @@ def main() -> None:
             scenarios.append((scenario, plan(scenario)))
         for shape in args.shapes:
             for n in args.sizes:
-                clean = collisions = timeouts = stalls = 0
+                clean = collisions = timeouts = stalls = guarded = 0
+                worst, times = [], []
                 for scenario, tour in scenarios:
                     variant = dataclasses.replace(
                         scenario,
                         formation=FormationSettings(shape=shape, followers=n - 1),
                         controller=dataclasses.replace(scenario.controller, kind=args.controller),
+                        simulation=dataclasses.replace(scenario.simulation, steering=args.steering),
                     )
                     result = simulate(variant, tour)
+                    if args.slot_errors:
+                        numbers = evaluate(result, variant)
+                        length = fish_model(variant).length
+                        worst.append(max(numbers.slot_error_rms, default=0.0) / length)
+                        times.append(numbers.mission_time)
+                        guarded += result.guarded
                     collisions += len(result.collisions)
                     timeouts += result.status == "timeout"
                     stalls += result.status == "stalled"
                     clean += result.status == "completed" and not result.collisions
-                print(
+                row = (
                     f"| {label} | {shape} | {n} | {clean}/{len(scenarios)} | {collisions} "
-                    f"| {timeouts} | {stalls} |",
-                    flush=True,
+                    f"| {timeouts} | {stalls} |"
                 )
+                if args.slot_errors:
+                    row += (
+                        f" {statistics.median(worst):.2f} L | {guarded} "
+                        f"| {statistics.median(times):.0f} s |"
+                    )
+                print(row, flush=True)
 
 
 if __name__ == "__main__":

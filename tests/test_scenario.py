@@ -28,6 +28,11 @@ BAD_INPUTS = [
     ),
     pytest.param(MINIMAL + "[fsh]\n", ["fsh", "unknown key"], id="unknown-table"),
     pytest.param(
+        MINIMAL + '[simulation]\nsteering = "orca"\n',
+        ["simulation.steering", "reactive", "barrier"],
+        id="unknown-steering",
+    ),
+    pytest.param(
         MINIMAL.replace("[1.0, 1.0]", '"here"'), ["mission.start", "point"], id="wrong-type"
     ),
     pytest.param(

@@ -42,6 +42,7 @@ FormationShape = Literal["column", "line", "wedge", "diamond", "custom"]
 ControllerKind = Literal["fuzzy", "l-psi"]
 DefuzzificationName = Literal["mom", "centroid", "bisector", "som", "lom"]
 LegCost = Literal["distance", "time"]
+SteeringLayer = Literal["reactive", "barrier"]
 CurrentKind = Literal["none", "uniform", "vortex", "shear", "grid"]
 FlowAxis = Literal["x", "y"]
 
@@ -329,6 +330,11 @@ class SimulationSettings:
         about to come too close to anything, and the guard (:mod:`shoal.sim.guard`) sends no
         command after which a fish could not brake to a stop clear of everything. Off, every
         fish swims exactly as its controller says, and may collide.
+    steering : {"reactive", "barrier"}
+        The safety layer in front of the guard (with ``safety``): ``"reactive"`` (default)
+        turns and slows a fish about to come too close by rules (:mod:`shoal.sim.avoid`);
+        ``"barrier"`` moves its command as little as keeps every distance by control barrier
+        functions (:mod:`shoal.sim.barrier`).
     """
 
     dt: float = 0.1
@@ -340,6 +346,7 @@ class SimulationSettings:
     stall_time: float = 300.0
     ease_off: float = 0.0
     safety: bool = True
+    steering: SteeringLayer = "reactive"
 
 
 @dataclass(frozen=True)

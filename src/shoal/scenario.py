@@ -66,6 +66,7 @@ from .config import (
     Scenario,
     SimulationSettings,
     Slot,
+    SteeringLayer,
     World,
 )
 from .currents import GriddedCurrent, read_current_grid
@@ -653,6 +654,9 @@ def _read_simulation(table: _Table) -> SimulationSettings:
         stall_time=table.number("stall_time", default.stall_time, minimum=0.0, maximum=MAX_TIME),
         ease_off=table.number("ease_off", default.ease_off, minimum=0.0, maximum=0.9),
         safety=table.boolean("safety", default.safety),
+        steering=cast(
+            SteeringLayer, table.choice("steering", get_args(SteeringLayer), default.steering)
+        ),
     )
     if simulation.leader_gear > 15:
         table.fail(f"must be a speed gear 1..15, got {simulation.leader_gear}", "leader_gear")

@@ -16,7 +16,8 @@ the :class:`~shoal.sim.state.Step` in place:
    (:mod:`shoal.sim.drift`);
 6. ``given``: commands given for this step through :meth:`Simulation.step`;
 7. ``reactive`` (with ``[simulation] safety``): the reactive layer turns and slows fish about
-   to come too close to anything;
+   to come too close to anything; or, with ``steering = "barrier"``, ``barrier``: each
+   command moved as little as keeps every distance (:mod:`shoal.sim.barrier`);
 8. ``gears``: commands to gears and back, saturated;
 9. ``guard`` (with ``safety``): any command after which a fish could not brake to a stop clear
    of everything is replaced (in a current, its braking plans drift with the water);
@@ -43,6 +44,7 @@ from ..errors import ShoalError
 from ..planning import Plan
 from ..scenario import Scenario, check_scenario
 from .avoid import ReactiveStage
+from .barrier import BarrierStage
 from .bundles import Commands, FloatArray, SlotOutput, SweepIndex
 from .contacts import ContactStage
 from .control import ControllerStage, GivenCommands, check_commands
@@ -115,7 +117,9 @@ class Simulation:
         self._slots = SlotStage(setup)
         self._guard = GuardStage(setup)
         self._watchdog = WatchdogStage(setup, self._leader)
-        safety: list[Stage] = [ReactiveStage(setup)] if setup.safety else []
+        steering = setup.scenario.simulation.steering
+        layer = BarrierStage(setup) if steering == "barrier" else ReactiveStage(setup)
+        safety: list[Stage] = [layer] if setup.safety else []
         control = ControllerStage(setup, controller)
         field = setup.current
         feedforward = field is not None and getattr(
