@@ -148,7 +148,7 @@ CURRENTS = {
 }
 
 
-def survey(instances: int) -> None:
+def survey(instances: int, steering: str = "reactive") -> None:
     print(
         "| current | controller | runs | completed | collisions | overpowered | stalled | "
         "worst slot error (median, L) | simulated / planned (median, max) |"
@@ -171,6 +171,7 @@ def survey(instances: int) -> None:
                         "formation.shape": shape,
                         "formation.followers": n - 1,
                         "controller.kind": controller,
+                        "simulation.steering": steering,
                     }
                 )
                 result = shoal.simulate(variant, tour)
@@ -192,6 +193,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("part", choices=["closed-form", "examples", "asymmetric", "survey"])
     parser.add_argument("--instances", type=int, default=None)
+    parser.add_argument(
+        "--steering",
+        choices=["reactive", "barrier"],
+        default="reactive",
+        help="[simulation] steering (survey)",
+    )
     args = parser.parse_args()
     if args.part == "closed-form":
         closed_form(args.instances or 10)
@@ -200,7 +207,7 @@ def main() -> None:
     elif args.part == "asymmetric":
         asymmetric(args.instances or 100)
     else:
-        survey(args.instances or 3)
+        survey(args.instances or 3, args.steering)
 
 
 if __name__ == "__main__":
