@@ -41,8 +41,8 @@ def main() -> None:
     parser.add_argument("--ease-off", type=float, default=0.0, help="[simulation] ease_off")
     parser.add_argument(
         "--steering",
-        choices=["reactive", "barrier"],
-        default="reactive",
+        choices=["barrier", "reactive"],
+        default="barrier",
         help="[simulation] steering",
     )
     parser.add_argument(

@@ -148,7 +148,7 @@ CURRENTS = {
 }
 
 
-def survey(instances: int, steering: str = "reactive") -> None:
+def survey(instances: int, steering: str = "barrier") -> None:
     print(
         "| current | controller | runs | completed | collisions | overpowered | stalled | "
         "worst slot error (median, L) | simulated / planned (median, max) |"
@@ -195,8 +195,8 @@ def main() -> None:
     parser.add_argument("--instances", type=int, default=None)
     parser.add_argument(
         "--steering",
-        choices=["reactive", "barrier"],
-        default="reactive",
+        choices=["barrier", "reactive"],
+        default="barrier",
         help="[simulation] steering (survey)",
     )
     args = parser.parse_args()

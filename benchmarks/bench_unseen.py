@@ -44,8 +44,8 @@ def main() -> None:
     parser.add_argument("--first-seed", type=int, default=2000, help="seed of the first draw")
     parser.add_argument(
         "--steering",
-        choices=["reactive", "barrier"],
-        default="reactive",
+        choices=["barrier", "reactive"],
+        default="barrier",
         help="[simulation] steering",
     )
     parser.add_argument(

@@ -595,3 +595,17 @@ def test_slots_in_open_water_are_those_whose_body_keeps_clear_of_everything():
         assert metrics.slot_error_rms[j] == pytest.approx(np.sqrt(np.mean(slot[:, j] ** 2)))
         open_rms = np.sqrt(np.mean(slot[mask[:, j], j] ** 2))
         assert metrics.slot_error_rms_open[j] == pytest.approx(open_rms)
+
+
+def test_progress_on_an_out_and_back_leg_does_not_jump_to_the_way_back():
+    from shoal.sim.trail import trail_project
+
+    # out to (10, 0) and back a hair to the left: near the start the way back is nearer, but
+    # the leader has not been to the end yet; its progress stays within its window
+    trail = _trail([[0.0, 0.0], [10.0, 0.0], [0.0, 0.002]])
+    progress = trail_project(trail, 1.0, 0.0015, 0.5, 2.0)
+    assert progress == pytest.approx(1.0)
+    # past the turn, the way back is found as the window reaches it
+    assert trail_project(trail, 9.0, 0.0018, 10.5, 2.0) == pytest.approx(11.0, abs=1e-3)
+    # never beyond the window, however near the point is to the path further on
+    assert trail_project(trail, 5.0, 0.0, 0.0, 2.0) == pytest.approx(2.0)

@@ -260,29 +260,22 @@ def test_a_stall_time_of_zero_switches_the_watchdog_off():
     assert simulation.status == "running" and simulation.result().stall is None
 
 
-def test_a_deadlocked_spur_ends_stalled_long_before_its_max_time():
-    # the formation issue's deadlock: on an out-and-back spur a follower parks near the target
-    # and the leader circles; the watchdog ends the run and names a fish, instead of a silent
-    # timeout at max_time
+@pytest.mark.parametrize(("followers", "shape"), [(1, "column"), (4, "line"), (9, "diamond")])
+def test_a_spur_that_used_to_deadlock_completes(followers, shape):
+    # the formation issue's deadlock: on an out-and-back spur the leader's progress was read
+    # off the way back as it left its bay, the followers ran ahead to the target and parked
+    # there, and the leader circled (a line of 5 stalled); progress now stays in its window
     from shoal.studies.generate import generate
 
     base = generate("spur", 4000)
-    scenario = base.with_changes({"formation.followers": 4, "formation.shape": "line"})
-    simulation = shoal.Simulation(scenario, shoal.plan(base))
-    result = simulation.run()
-    stall = result.stall
-    assert result.status == "stalled" and stall is not None
-    assert stall.time - stall.since == pytest.approx(300.0, abs=0.11)
-    assert stall.time < 0.6 * simulation.setup.n_steps * scenario.simulation.dt
-    from shoal.sim.trail import trail_point
-
-    # the fish named is the one nearest the point the leader was making for
-    aim = np.array(
-        trail_point(simulation.setup.trail, stall.progress + fish_model(scenario).length)
-    )
-    gaps = np.hypot(*(result.poses[-1, 1:, :2] - aim).T)
-    assert stall.blocking == int(np.argmin(gaps)) + 1
-    assert stall.blocking_distance == pytest.approx(gaps.min(), abs=1e-9)
+    tour = shoal.plan(base)
+    scenario = base.with_changes({"formation.followers": followers, "formation.shape": shape})
+    result = shoal.simulate(scenario, tour)
+    assert result.status == "completed" and not result.collisions
+    # every target reached in order, the leader back at the start
+    assert np.all(np.diff(result.target_times) > 0)
+    reach = 0.5 * fish_model(scenario).length + 1e-9  # the default target radius
+    assert np.hypot(*(result.poses[-1, 0, :2] - tour.waypoints[-1])) < reach
 
 
 def test_run_reports_a_stall_in_one_line_and_exits_1(tmp_path):

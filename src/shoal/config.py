@@ -42,7 +42,7 @@ FormationShape = Literal["column", "line", "wedge", "diamond", "custom"]
 ControllerKind = Literal["fuzzy", "l-psi"]
 DefuzzificationName = Literal["mom", "centroid", "bisector", "som", "lom"]
 LegCost = Literal["distance", "time"]
-SteeringLayer = Literal["reactive", "barrier"]
+SteeringLayer = Literal["barrier", "reactive"]
 CurrentKind = Literal["none", "uniform", "vortex", "shear", "grid"]
 FlowAxis = Literal["x", "y"]
 
@@ -330,11 +330,11 @@ class SimulationSettings:
         about to come too close to anything, and the guard (:mod:`shoal.sim.guard`) sends no
         command after which a fish could not brake to a stop clear of everything. Off, every
         fish swims exactly as its controller says, and may collide.
-    steering : {"reactive", "barrier"}
-        The safety layer in front of the guard (with ``safety``): ``"reactive"`` (default)
-        turns and slows a fish about to come too close by rules (:mod:`shoal.sim.avoid`);
-        ``"barrier"`` moves its command as little as keeps every distance by control barrier
-        functions (:mod:`shoal.sim.barrier`).
+    steering : {"barrier", "reactive"}
+        The safety layer in front of the guard (with ``safety``): ``"barrier"`` (default) moves
+        each command as little as keeps every distance, by control barrier functions
+        (:mod:`shoal.sim.barrier`); ``"reactive"`` turns and slows a fish about to come too
+        close by rules (:mod:`shoal.sim.avoid`), shoal's layer before 0.4.
     """
 
     dt: float = 0.1
@@ -346,7 +346,7 @@ class SimulationSettings:
     stall_time: float = 300.0
     ease_off: float = 0.0
     safety: bool = True
-    steering: SteeringLayer = "reactive"
+    steering: SteeringLayer = "barrier"
 
 
 @dataclass(frozen=True)

@@ -15,9 +15,9 @@ the :class:`~shoal.sim.state.Step` in place:
    true: the l-psi law's): the followers' commands made good for the current
    (:mod:`shoal.sim.drift`);
 6. ``given``: commands given for this step through :meth:`Simulation.step`;
-7. ``reactive`` (with ``[simulation] safety``): the reactive layer turns and slows fish about
-   to come too close to anything; or, with ``steering = "barrier"``, ``barrier``: each
-   command moved as little as keeps every distance (:mod:`shoal.sim.barrier`);
+7. ``barrier`` (with ``[simulation] safety``): each command moved as little as keeps every
+   distance (:mod:`shoal.sim.barrier`); or, with ``steering = "reactive"``, ``reactive``:
+   the reactive layer turns and slows fish about to come too close to anything;
 8. ``gears``: commands to gears and back, saturated;
 9. ``guard`` (with ``safety``): any command after which a fish could not brake to a stop clear
    of everything is replaced (in a current, its braking plans drift with the water);

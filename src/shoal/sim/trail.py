@@ -60,7 +60,12 @@ def trail_frame(trail: Trail, s: float) -> tuple[float, float, float]:  # pragma
 def trail_project(
     trail: Trail, x: float, y: float, near: float, window: float
 ) -> float:  # pragma: no cover - compiled
-    """Arc length of the point of the path nearest to (x, y) within [near, near + window]."""
+    """Arc length of the point of the path nearest to (x, y) within [near, near + window].
+
+    Only that stretch counts, even of a segment that runs on beyond it: on an out-and-back leg
+    the way in and the way out are one line, and progress read off the way out would jump
+    ahead (the school would run to the target and wait there for a leader yet to come).
+    """
     points, arc = trail.points, trail.arc
     n = points.shape[0]
     if n < 2:
@@ -72,11 +77,17 @@ def trail_project(
     for k in range(lo, hi):
         dx, dy = points[k + 1, 0] - points[k, 0], points[k + 1, 1] - points[k, 1]
         length2 = max(dx * dx + dy * dy, 1e-300)
-        t = min(max(((x - points[k, 0]) * dx + (y - points[k, 1]) * dy) / length2, 0.0), 1.0)
+        length = math.sqrt(length2)
+        first = max((near - arc[k]) / length, 0.0)  # the part of the segment in the window
+        last = min((near + window - arc[k]) / length, 1.0)
+        if first > last:
+            continue
+        t = ((x - points[k, 0]) * dx + (y - points[k, 1]) * dy) / length2
+        t = min(max(t, first), last)
         d = math.hypot(points[k, 0] + t * dx - x, points[k, 1] + t * dy - y)
         if d < best:
             best = d
-            found = arc[k] + t * math.sqrt(length2)
+            found = arc[k] + t * length
     return found
 
 
