@@ -27,27 +27,30 @@ RULES_KEEP = 0.125
 OFFSET = FISH.control_offset
 
 
-def _rules(n: int) -> BarrierRules:
+def _rules(n: int, lag: float = 0.0) -> BarrierRules:
     return BarrierRules(
         offset=OFFSET,
         obstacle_distance=RULES_KEEP,
         pair_distance=2 * RULES_KEEP,
         gain=GAIN,
         reach=2 * FISH.max_speed / GAIN,
+        lag=lag,
         rank=np.arange(n, dtype=np.int64),
     )
 
 
-def _barrier(pose, v, w, world, drift=None):
-    """One call of the layer; ``v``, ``w`` changed in place; returns ``changed``."""
+def _barrier(pose, v, w, world, drift=None, speed=None, lag=0.0):
+    """One call of the layer (the fish at ``speed``, at rest by default, not turning); ``v``,
+    ``w`` changed in place; returns ``changed``."""
     pose = np.asarray(pose, dtype=float)
     n = len(pose)
     sweep = SweepIndex(np.arange(n), np.zeros(1, np.int64))
     sweep_order(pose, sweep.order, sweep.axis)
     changed = np.zeros(n, np.int64)
-    school = School(pose, np.zeros(n), np.zeros(n))
+    speeds = np.zeros(n) if speed is None else np.asarray(speed, dtype=float)
+    school = School(pose, speeds, np.zeros(n))
     water = np.zeros((n, 2)) if drift is None else np.asarray(drift, dtype=float)
-    barrier(school, v, w, water, world, MODEL, _rules(n), sweep, changed)
+    barrier(school, v, w, water, world, MODEL, _rules(n, lag), sweep, changed)
     return changed
 
 
@@ -117,6 +120,19 @@ def test_a_fish_heading_at_a_wall_is_slowed_to_the_barrier_rate():
     h = 0.3 - RULES_KEEP
     assert changed[0] == 1
     assert v[0] == pytest.approx(GAIN * h) and w[0] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_a_fish_already_swimming_at_a_wall_counts_its_braking_distance_off_the_barrier():
+    # at speed s towards the wall, the barrier is the gap less lag s: the command is cut further
+    world = ObstacleArrays.build((0.0, 0.0, 10.0, 10.0), ())
+    lag, s = 1.5, 0.1
+    v, w = np.array([0.3]), np.array([0.0])
+    _barrier([[0.5 + OFFSET, 5.0, math.pi]], v, w, world, speed=[s], lag=lag)
+    assert v[0] == pytest.approx(GAIN * (0.5 - RULES_KEEP - lag * s))
+    # swimming away, nothing is counted off
+    v, w = np.array([0.3]), np.array([0.0])
+    changed = _barrier([[0.5 + OFFSET, 5.0, 0.0]], v, w, world, speed=[s], lag=lag)
+    assert changed[0] == 0 and v[0] == 0.3
 
 
 def test_a_fish_at_an_angle_to_a_wall_keeps_its_sideways_motion():

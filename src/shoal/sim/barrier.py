@@ -7,8 +7,13 @@ fish's ``control_offset``) ahead of its centre moves with any velocity ``u`` it 
 
 so the layer works on ``u`` (after Wilson et al.'s barrier certificates for unicycles, the
 Robotarium's approach). For every obstacle, wall and neighbour within reach, a barrier
-``h >= 0`` (the distance of ``q`` beyond what it must keep) must not fall faster than
-``dh/dt >= -gain h`` (Ames et al., eq. 11): one half-plane ``a . u >= b`` each. With the fish's
+``h >= 0`` must not fall faster than ``dh/dt >= -gain h`` (Ames et al., eq. 11): one
+half-plane ``a . u >= b`` each. ``h`` is the distance of ``q`` beyond what it must keep (the
+guard's own distances, plus ``ROOM`` radii), less what it would still close while braking
+(``lag`` times its present speed of approach, or the pair's: a fish's speed follows its command
+only with the lag tau_v). Both are 0 by default: measured, counting 1-1.5 tau_v of braking and
+keeping 0.25-0.5 radius more halved the guard's interventions but let fish touch in currents
+(``docs/benchmarks.md``). With the fish's
 limits (0 <= v <= v_max, |w| <= w_max, also half-planes in ``u``) the layer finds the ``u``
 nearest the command that meets them all, a quadratic programme in two unknowns solved exactly
 (:func:`nearest_feasible`). A command that already meets every barrier is not touched. Between
@@ -44,6 +49,8 @@ __all__ = ["BarrierRules", "BarrierStage", "barrier", "nearest_feasible"]
 _PAIRS_KEPT = 8  # the neighbours of one fish whose barriers bind first
 _FEASIBLE = 1e-9  # slack allowed when checking a half-plane, relative to its size
 GAIN_TIMES_LAG = 1.0  # the barrier's gain times the fish's speed lag tau_v
+ROOM = 0.0  # radii kept beyond the guard's own distances (measured at 0.25 and 0.5: not taken)
+LAG_TIMES = 0.0  # tau_v of approach counted off each barrier (measured at 1 and 1.5: not taken)
 
 
 class BarrierRules(NamedTuple):
@@ -57,6 +64,9 @@ class BarrierRules(NamedTuple):
         What a controlled point keeps from obstacles and walls.
     pair_distance :
         What two controlled points keep from each other.
+    lag :
+        The time over which a fish's present speed of approach counts as distance already
+        closed (``LAG_TIMES`` tau_v).
     gain :
         ``gain`` of ``dh/dt >= -gain h``, 1/s: how fast a fish may close on what it keeps.
     reach :
@@ -71,6 +81,7 @@ class BarrierRules(NamedTuple):
     pair_distance: float
     gain: float
     reach: float
+    lag: float
     rank: IntArray
 
 
@@ -157,6 +168,8 @@ def _obstacle_barriers(
     qy: float,
     drift_x: float,
     drift_y: float,
+    moving_x: float,
+    moving_y: float,
     world: ObstacleArrays,
     rules: BarrierRules,
     a: FloatArray,
@@ -166,7 +179,7 @@ def _obstacle_barriers(
     """The half-planes of every wall, circle and polygon within reach of the point ``q``
     (carried by the water at ``drift``): ``n . (u + drift) >= -gain h``, ``n`` the way out of
     it at its nearest point, ``h`` the distance beyond ``obstacle_distance``; the new count."""
-    keep, gain, reach = rules.obstacle_distance, rules.gain, rules.reach
+    keep, gain, reach, lag = rules.obstacle_distance, rules.gain, rules.reach, rules.lag
     bounds = world.bounds
     walls = (
         (1.0, 0.0, qx - bounds[0]),
@@ -176,7 +189,8 @@ def _obstacle_barriers(
     )
     for nx, ny, gap in walls:
         if gap - keep < reach:
-            k = _add(a, b, k, nx, ny, -gain * (gap - keep) - nx * drift_x - ny * drift_y)
+            h = gap - keep - lag * max(-(nx * moving_x + ny * moving_y), 0.0)
+            k = _add(a, b, k, nx, ny, -gain * h - nx * drift_x - ny * drift_y)
     circles = world.circles
     for c in range(circles.shape[0]):
         dx, dy = qx - circles[c, 0], qy - circles[c, 1]
@@ -184,7 +198,8 @@ def _obstacle_barriers(
         gap = centre - circles[c, 2]
         if gap - keep < reach and centre > 0.0:
             nx, ny = dx / centre, dy / centre
-            k = _add(a, b, k, nx, ny, -gain * (gap - keep) - nx * drift_x - ny * drift_y)
+            h = gap - keep - lag * max(-(nx * moving_x + ny * moving_y), 0.0)
+            k = _add(a, b, k, nx, ny, -gain * h - nx * drift_x - ny * drift_y)
     edges, owner = world.edges, world.edge_owner
     e = 0
     while e < edges.shape[0]:  # one polygon at a time: its nearest point
@@ -202,7 +217,8 @@ def _obstacle_barriers(
             e += 1
         if gap - keep < reach and gap > 0.0:
             nx, ny = (qx - near_x) / gap, (qy - near_y) / gap
-            k = _add(a, b, k, nx, ny, -gain * (gap - keep) - nx * drift_x - ny * drift_y)
+            h = gap - keep - lag * max(-(nx * moving_x + ny * moving_y), 0.0)
+            k = _add(a, b, k, nx, ny, -gain * h - nx * drift_x - ny * drift_y)
     return k
 
 
@@ -210,6 +226,7 @@ def _obstacle_barriers(
 def _pair_barriers(
     q: FloatArray,
     nominal: FloatArray,
+    moving: FloatArray,
     drift: FloatArray,
     rules: BarrierRules,
     sweep: SweepIndex,
@@ -244,7 +261,11 @@ def _pair_barriers(
             closing = nx * (nominal[i, 0] + drift[i, 0] - nominal[j, 0] - drift[j, 0]) + ny * (
                 nominal[i, 1] + drift[i, 1] - nominal[j, 1] - drift[j, 1]
             )
-            shortfall = -gain * (d - keep) - closing
+            moving_apart = nx * (moving[i, 0] + drift[i, 0] - moving[j, 0] - drift[j, 0]) + ny * (
+                moving[i, 1] + drift[i, 1] - moving[j, 1] - drift[j, 1]
+            )
+            h = d - keep - rules.lag * max(-moving_apart, 0.0)
+            shortfall = -gain * h - closing
             for me, sign in ((i, 1.0), (j, -1.0)):
                 other = j if me == i else i
                 if rank[me] == 0:
@@ -304,18 +325,33 @@ def barrier(
     falls short of every barrier by the least common amount (:func:`_least_violation`).
     """
     pose, n, offset = school.pose, school.pose.shape[0], rules.offset
-    q, nominal = np.empty((n, 2)), np.empty((n, 2))
+    q, nominal, moving = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2))
+    speed, turn_rate = school.speed, school.turn_rate
     for i in range(n):
         c, s = math.cos(pose[i, 2]), math.sin(pose[i, 2])
         q[i, 0], q[i, 1] = pose[i, 0] + offset * c, pose[i, 1] + offset * s
         nominal[i, 0] = v[i] * c - offset * w[i] * s
         nominal[i, 1] = v[i] * s + offset * w[i] * c
+        moving[i, 0] = speed[i] * c - offset * turn_rate[i] * s
+        moving[i, 1] = speed[i] * s + offset * turn_rate[i] * c
     pairs, counts = np.empty((n, _PAIRS_KEPT, 4)), np.empty(n, dtype=np.int64)
-    _pair_barriers(q, nominal, drift, rules, sweep, pairs, counts)
+    _pair_barriers(q, nominal, moving, drift, rules, sweep, pairs, counts)
     size = 8 + world.circles.shape[0] + world.polygon_index.shape[0] + _PAIRS_KEPT
     a, b = np.empty((size, 2)), np.empty(size)
     for i in range(n):
-        k = _obstacle_barriers(q[i, 0], q[i, 1], drift[i, 0], drift[i, 1], world, rules, a, b, 0)
+        k = _obstacle_barriers(
+            q[i, 0],
+            q[i, 1],
+            drift[i, 0],
+            drift[i, 1],
+            moving[i, 0],
+            moving[i, 1],
+            world,
+            rules,
+            a,
+            b,
+            0,
+        )
         for c in range(counts[i]):
             k = _add(a, b, k, pairs[i, c, 0], pairs[i, c, 1], pairs[i, c, 2])
         changed[i] = 0
@@ -359,10 +395,11 @@ class BarrierStage:
         self.setup = setup
         self.rules = BarrierRules(
             offset=fish.control_offset if fish.control_offset > 0 else fish.radius,
-            obstacle_distance=fish.radius + buffer,
-            pair_distance=2.0 * (fish.radius + buffer),
+            obstacle_distance=fish.radius + buffer + ROOM * fish.radius,
+            pair_distance=2.0 * (fish.radius + buffer) + ROOM * fish.radius,
             gain=gain,
-            reach=2.0 * fish.max_speed / gain,
+            reach=(2.0 / gain + LAG_TIMES * fish.speed_time_constant) * fish.max_speed,
+            lag=LAG_TIMES * fish.speed_time_constant,
             rank=setup.rank,
         )
         self._barrier = FastKernel(barrier)
