@@ -206,3 +206,25 @@ def test_a_school_steered_by_barriers_completes_clean(kind):
     )
     result = simulate(scenario, shoal.plan(scenario))
     assert result.status == "completed" and not result.collisions
+
+
+def test_the_sweep_only_saves_work_whichever_axis_it_runs_along():
+    # the pairs found along x and along y are the same pairs: the same commands, bit for bit
+    rng = np.random.default_rng(11)
+    world = ObstacleArrays.build((0.0, 0.0, 6.0, 6.0), (Circle((3.0, 3.0), 0.6),))
+    n = 40
+    pose = np.column_stack(
+        [rng.uniform(0.3, 5.7, n), rng.uniform(0.3, 5.7, n), rng.uniform(-np.pi, np.pi, n)]
+    )
+    v0, w0 = rng.uniform(0, FISH.max_speed, n), rng.uniform(-0.7, 0.7, n)
+    results = []
+    for axis in (0, 1):
+        sweep = SweepIndex(np.argsort(pose[:, axis], kind="stable"), np.array([axis]))
+        v, w = v0.copy(), w0.copy()
+        school = School(pose, np.zeros(n), np.zeros(n))
+        changed = np.zeros(n, np.int64)
+        barrier(school, v, w, np.zeros((n, 2)), world, MODEL, _rules(n), sweep, changed)
+        results.append((v, w, changed))
+    assert np.count_nonzero(results[0][2]) > 5  # the school is crowded: barriers bind
+    for first, second in zip(results[0], results[1], strict=True):
+        np.testing.assert_array_equal(first, second)

@@ -224,6 +224,7 @@ def _obstacle_barriers(
 
 @numba.njit(cache=True)
 def _pair_barriers(
+    centres: FloatArray,
     q: FloatArray,
     nominal: FloatArray,
     moving: FloatArray,
@@ -233,7 +234,8 @@ def _pair_barriers(
     pairs: FloatArray,
     counts: IntArray,
 ) -> None:  # pragma: no cover - compiled
-    """Each fish's share of the barrier with each neighbour within reach, into ``pairs``
+    """Each fish's share of the barrier with each neighbour within reach (``q`` the controlled
+    points, ``centres`` the poses the sweep is sorted by), into ``pairs``
     (n, _PAIRS_KEPT, 4: a_x, a_y, b and the slack of the command), keeping those with least
     slack; ``counts`` how many each fish has.
 
@@ -245,8 +247,9 @@ def _pair_barriers(
     n = q.shape[0]
     order, rank = sweep.order, rules.rank
     gain, keep, reach = rules.gain, rules.pair_distance, rules.reach
-    key = q[order, sweep.axis[0]]
-    window = keep + reach
+    # the sweep is sorted by the fish's centres, each within offset of its point
+    key = centres[order, sweep.axis[0]]
+    window = keep + reach + 2.0 * rules.offset
     counts[:] = 0
     for s in range(n):
         for t in range(s + 1, n):
@@ -335,7 +338,7 @@ def barrier(
         moving[i, 0] = speed[i] * c - offset * turn_rate[i] * s
         moving[i, 1] = speed[i] * s + offset * turn_rate[i] * c
     pairs, counts = np.empty((n, _PAIRS_KEPT, 4)), np.empty(n, dtype=np.int64)
-    _pair_barriers(q, nominal, moving, drift, rules, sweep, pairs, counts)
+    _pair_barriers(pose, q, nominal, moving, drift, rules, sweep, pairs, counts)
     size = 8 + world.circles.shape[0] + world.polygon_index.shape[0] + _PAIRS_KEPT
     a, b = np.empty((size, 2)), np.empty(size)
     for i in range(n):
