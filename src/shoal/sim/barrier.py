@@ -85,7 +85,7 @@ class BarrierRules(NamedTuple):
     rank: IntArray
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _meets_all(a: FloatArray, b: FloatArray, k: int, ux: float, uy: float) -> bool:
     """Whether ``u`` meets the first ``k`` half-planes ``a . u >= b`` (to a small slack)."""
     for c in range(k):
@@ -138,24 +138,31 @@ def _least_violation(
     fish's limits (rows ``barriers`` to ``k``) and every barrier (the first ``barriers`` rows)
     relaxed by the least common amount ``delta`` (bisection to 1e-6 of its range; ``u = 0``,
     a stop, meets the limits and every barrier relaxed by ``max b``)."""
-    relaxed = b[:k].copy()
-    low, high = 0.0, max(b[:barriers].max(), 0.0)
+    # loops rather than numpy's slices and reductions: the same numbers, far less to compile
+    relaxed = np.empty(k)
+    low, high = 0.0, 0.0
+    for c in range(k):
+        relaxed[c] = b[c]
+        if c < barriers and b[c] > high:
+            high = b[c]
     ux, uy = 0.0, 0.0
     for _ in range(20):
         delta = 0.5 * (low + high)
-        relaxed[:barriers] = b[:barriers] - delta
+        for c in range(barriers):
+            relaxed[c] = b[c] - delta
         px, py, found = nearest_feasible(a, relaxed, k, tx, ty)
         if found:
             high, ux, uy = delta, px, py
         else:
             low = delta
     if high > 0.0 and ux == 0.0 and uy == 0.0:
-        relaxed[:barriers] = b[:barriers] - high
+        for c in range(barriers):
+            relaxed[c] = b[c] - high
         ux, uy, _ = nearest_feasible(a, relaxed, k, tx, ty)
     return ux, uy
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _add(a: FloatArray, b: FloatArray, k: int, ax: float, ay: float, rhs: float) -> int:
     """Append the half-plane ``(ax, ay) . u >= rhs``; the new count."""
     a[k, 0], a[k, 1], b[k] = ax, ay, rhs
@@ -279,7 +286,7 @@ def _pair_barriers(
                 _keep_tightest(pairs, counts, me, ax, ay, rhs, -share * shortfall)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _keep_tightest(
     pairs: FloatArray, counts: IntArray, i: int, ax: float, ay: float, rhs: float, slack: float
 ) -> None:  # pragma: no cover - compiled
@@ -297,7 +304,7 @@ def _keep_tightest(
     pairs[i, slot, 0], pairs[i, slot, 1], pairs[i, slot, 2], pairs[i, slot, 3] = ax, ay, rhs, slack
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _limits(
     a: FloatArray, b: FloatArray, k: int, cos: float, sin: float, fish: FishModel, offset: float
 ) -> int:  # pragma: no cover - compiled
