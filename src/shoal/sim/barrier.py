@@ -42,7 +42,7 @@ import numpy as np
 from ..compiling import FastKernel
 from .bundles import FishModel, FloatArray, IntArray, School, SweepIndex
 from .state import Setup, Step
-from .world import ObstacleArrays
+from .world import ObstacleArrays, nearest_on_edge
 
 __all__ = ["BarrierRules", "BarrierStage", "barrier", "nearest_feasible"]
 
@@ -212,13 +212,7 @@ def _obstacle_barriers(
     while e < edges.shape[0]:  # one polygon at a time: its nearest point
         polygon, gap, near_x, near_y = owner[e], np.inf, qx, qy
         while e < edges.shape[0] and owner[e] == polygon:
-            x0, y0, x1, y1 = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
-            dx, dy = x1 - x0, y1 - y0
-            length2 = dx * dx + dy * dy
-            t = ((qx - x0) * dx + (qy - y0) * dy) / length2 if length2 > 0 else 0.0
-            t = min(max(t, 0.0), 1.0)
-            px, py = x0 + t * dx, y0 + t * dy
-            d = math.hypot(qx - px, qy - py)
+            px, py, d = nearest_on_edge(qx, qy, edges, e)
             if d < gap:
                 gap, near_x, near_y = d, px, py
             e += 1

@@ -20,7 +20,14 @@ from ..geometry import Circle, Obstacle
 if TYPE_CHECKING:
     from ..scenario import Scenario
 
-__all__ = ["ObstacleArrays", "gap_gradient", "obstacle_distances", "obstacle_gaps", "point_gap"]
+__all__ = [
+    "ObstacleArrays",
+    "gap_gradient",
+    "nearest_on_edge",
+    "obstacle_distances",
+    "obstacle_gaps",
+    "point_gap",
+]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -101,6 +108,21 @@ class ObstacleArrays(NamedTuple):
         return f"obstacle {int(self.polygon_index[self.edge_owner[which - n_circles]])}"
 
 
+@numba.njit(cache=True, inline="always")
+def nearest_on_edge(
+    x: float, y: float, edges: FloatArray, e: int
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """The point of polygon edge ``e`` (a row x0, y0, x1, y1 of ``edges``) nearest to (x, y),
+    and its distance."""
+    x0, y0, x1, y1 = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
+    dx, dy = x1 - x0, y1 - y0
+    length2 = dx * dx + dy * dy
+    t = ((x - x0) * dx + (y - y0) * dy) / length2 if length2 > 0 else 0.0
+    t = min(max(t, 0.0), 1.0)
+    px, py = x0 + t * dx, y0 + t * dy
+    return px, py, math.hypot(x - px, y - py)
+
+
 @numba.njit(cache=True)
 def point_gap(x: float, y: float, world: ObstacleArrays) -> tuple[float, int]:  # pragma: no cover
     """Exact distance from (x, y) to the nearest obstacle or wall of ``world``, and which it is.
@@ -124,16 +146,12 @@ def point_gap(x: float, y: float, world: ObstacleArrays) -> tuple[float, int]:  
             if inside:  # nothing outside that polygon can be nearer
                 break
             first_edge = e
-        x0, y0, x1, y1 = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
-        dx, dy = x1 - x0, y1 - y0
-        length2 = dx * dx + dy * dy
-        t = ((x - x0) * dx + (y - y0) * dy) / length2 if length2 > 0 else 0.0
-        t = min(max(t, 0.0), 1.0)
-        d = math.hypot(x - (x0 + t * dx), y - (y0 + t * dy))
+        d = nearest_on_edge(x, y, edges, e)[2]
         if d < best:
             best = d
             nearest = n_circles + e
-        if (y0 > y) != (y1 > y) and x < x0 + (y - y0) * dx / dy:
+        x0, y0, x1, y1 = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
+        if (y0 > y) != (y1 > y) and x < x0 + (y - y0) * (x1 - x0) / (y1 - y0):
             inside = not inside
     if inside:
         best = min(best, -1e-12)
