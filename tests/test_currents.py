@@ -524,16 +524,107 @@ def test_a_stop_made_good_turns_a_fish_upstream_and_holds_it_there():
     assert abs(np.angle(np.exp(1j * (pose[0, 2] - upstream)))) < 1e-6
 
 
-def test_the_guards_braking_samples_carry_their_times():
-    from shoal.sim.guard import BRAKING_SAMPLES, braking_profile
+def test_a_gear_driven_fish_holding_its_place_keeps_within_its_speed_gears_dead_zone():
+    """A stop made good in gears (shoal.sim.guard.made_good_command), stepped with the fish
+    model in uniform currents between its speed gears (0.101-0.1197 m/s; gears every
+    0.02 m/s), started facing upstream and 23 deg off it: from 60 s to 120 s its controlled
+    point moves along the stream no more than the dead zone of a deadbeat speed command
+    rounded to gears allows, dv / 2 (1 + a / (1 - a)) per second (a = exp(-dt / tau_v)).
+    The nearest speed gear to v' = -c . e alone creeps up to 9 mm/s, beyond that bound
+    (checked too, so that the test can fail)."""
+    from shoal.fish import advance, pku_fish
+    from shoal.sim.bundles import fish_model
+    from shoal.sim.guard import made_good_command
 
-    profile = braking_profile(1.5, 0.5)
-    # e^(-t_k / tau_v) = 1 - k (1 - e^-4) / K: the last sample at 4 tau_v, times increasing
-    k = np.arange(1, BRAKING_SAMPLES + 1)
-    np.testing.assert_allclose(
-        profile[3], -1.5 * np.log(1 - k * (1 - math.exp(-4.0)) / BRAKING_SAMPLES), rtol=1e-12
+    fish, dt = pku_fish(), 0.1
+    model = fish_model(fish, dt)
+    offset = fish.control_offset
+
+    def along_stream(c, heading, nearest):
+        """The controlled point's x from 60 s to 120 s."""
+        pose, speed, turn = np.array([[0.0, 0.0, heading]]), np.zeros(1), np.zeros(1)
+        x = []
+        for _ in range(1200):
+            v, w = made_good_command(0.0, 0.0, pose[0, 2], speed[0], *c, model, offset)
+            if nearest:
+                wanted = -(c[0] * math.cos(pose[0, 2]) + c[1] * math.sin(pose[0, 2]))
+                v = fish.speed_table[np.argmin(abs(fish.speed_table - wanted))]
+            commands = np.array([v]), np.array([w])
+            new = (np.empty((1, 3)), np.empty(1), np.empty(1))
+            advance(pose, speed, turn, *commands, model.speed_decay, model.turn_decay, dt, *new)
+            pose, speed, turn = new
+            pose[0, :2] += dt * c  # a uniform current's drift, exactly
+            x.append(pose[0, 0] + offset * math.cos(pose[0, 2]))
+        return np.array(x[600:])
+
+    decay = model.speed_decay
+    bound = 60.0 * 0.02 / (2.0 * (1.0 + decay / (1.0 - decay)))  # 38.7 mm
+    worst_nearest = 0.0
+    for water in (0.1197, 0.119, 0.115, 0.111, 0.105, 0.101):
+        for heading in (math.pi, math.pi + 0.4):
+            c = np.array([water, 0.0])
+            assert np.ptp(along_stream(c, heading, nearest=False)) <= bound
+            worst_nearest = max(worst_nearest, np.ptp(along_stream(c, heading, nearest=True)))
+    assert worst_nearest > 10.0 * bound
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_guards_plan_in_moving_water_is_what_the_step_carries_out(seed):
+    """shoal.sim.guard._plan_holding (one step of a command made good, then holding its
+    place) against the same commands stepped one by one through the fish model
+    (shoal.fish.advance) with a uniform current's drift: the samples agree to 1e-12 m."""
+    from shoal.fish import advance, pku_fish
+    from shoal.sim.bundles import GuardRules, School, fish_model
+    from shoal.sim.guard import _plan_holding, braking_profile, holding_samples, made_good_command
+
+    rng = np.random.default_rng(seed)
+    fish, dt = pku_fish(), 0.1
+    model = fish_model(fish, dt)
+    holding = holding_samples(
+        dt, fish.speed_time_constant, fish.turn_time_constant, fish.max_turn_rate
     )
-    assert profile[3, -1] == pytest.approx(6.0)
+    rules = GuardRules(
+        0.0, np.arange(1), 1, braking_profile(1.5, 0.5), holding, fish.control_offset
+    )
+    c = rng.uniform(-0.1, 0.1, 2)
+    school = School(
+        np.array([[0.0, 0.0, rng.uniform(-math.pi, math.pi)]]),
+        rng.uniform(0.0, 0.3, 1),
+        rng.uniform(-0.7, 0.7, 1),
+    )
+    v, w = fish.speed_table[rng.integers(16)], fish.turn_table[rng.integers(15)]
+    points, travel = np.zeros((len(holding) + 1, 2)), np.zeros(len(holding) + 1)
+    _plan_holding(0, school, v, w, True, model, rules, c, points, travel)
+
+    pose, speed, turn = school.pose.copy(), school.speed.copy(), school.turn_rate.copy()
+    stepped = [pose[0, :2].copy()]
+    for s in range(holding[-1]):
+        cv, cw = made_good_command(
+            v if s == 0 else 0.0,
+            w if s == 0 else 0.0,
+            pose[0, 2],
+            speed[0],
+            *c,
+            model,
+            fish.control_offset,
+        )
+        new = (np.empty((1, 3)), np.empty(1), np.empty(1))
+        advance(
+            pose,
+            speed,
+            turn,
+            np.array([cv]),
+            np.array([cw]),
+            model.speed_decay,
+            model.turn_decay,
+            dt,
+            *new,
+        )
+        pose, speed, turn = new
+        pose[0, :2] += dt * c
+        stepped.append(pose[0, :2].copy())
+    np.testing.assert_allclose(points, np.array(stepped)[np.r_[0, holding]], atol=1e-12)
+    assert np.all(travel[1:] >= np.hypot(*np.diff(points, axis=0).T) - 1e-12)
 
 
 def test_two_and_or_opt_keeps_a_permutation_and_never_lengthens_a_symmetric_tour():

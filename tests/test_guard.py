@@ -41,7 +41,12 @@ def _guard(pose, speed, turn, held, v, w, gear_v, gear_p, world, fish, dt, buffe
     sweep = SweepIndex(np.arange(n), np.zeros(1, np.int64))
     sweep_order(pose, sweep.order, sweep.axis)
     rules = GuardRules(
-        buffer, np.arange(n), 20, braking_profile(fish.speed_time_constant, fish.turn_time_constant)
+        buffer,
+        np.arange(n),
+        20,
+        braking_profile(fish.speed_time_constant, fish.turn_time_constant),
+        np.zeros(0, np.int64),  # still water
+        fish.control_offset,
     )
     work = GuardWork(
         np.zeros((n, BRAKING_SAMPLES + 2, 2)),
@@ -238,3 +243,101 @@ def test_making_way_is_passed_on_to_the_follower_in_the_way():
     # blocked for 20 steps (4 tau_w), fish 2 asks fish 1 to make way, from the next step
     assert asked[:19] == [0] * 19 and asked[19] == 1
     assert (gear_v[1], gear_p[1]) != (0, 0)  # and fish 1 does, although it wants to stay
+
+
+@pytest.mark.xfail(
+    strict=True,
+    raises=AssertionError,
+    reason="in moving water the guard is no proof: a gear-driven fish holding its place creeps "
+    "within its gears' dead zone, and a plan's last step can take what little margin the plan "
+    "before it had (grazes of at most 1.3 mm, a radius of 100 mm, over 8 seeds)",
+)
+@pytest.mark.parametrize("seed", range(2))
+def test_random_commands_in_a_uniform_current_never_make_a_fish_touch_anything(seed):
+    """The invariant above in moving water: a uniform current of 0.04-0.08 m/s in a random
+    direction carries every fish, which start holding their places (facing upstream at the
+    current's speed: the moving-water rest, from which each can stay put); the guard plans
+    with it (shoal.sim.guard._plan_holding: one
+    step of a command, then holding its place), every command it replaced, or kept only as
+    the least bad, is made good for the current as the fallback stage does
+    (shoal.sim.drift.make_good), and no fish touches an obstacle, a wall or another fish.
+    Without the guard the same commands and current collide (checked too)."""
+    from shoal.sim.drift import make_good
+    from shoal.sim.guard import holding_samples
+
+    fish = pku_fish(1.0)
+    rng = np.random.default_rng(100 + seed)
+    world = ObstacleArrays.build(BOUNDS, OBSTACLES)
+    n, dt, steps = 12, 0.1, 1500
+    model = fish_model(fish, dt)
+    start = _start(rng, world, n, fish.radius)
+    angle = rng.uniform(-math.pi, math.pi)
+    current = rng.uniform(0.04, 0.08) * np.array([math.cos(angle), math.sin(angle)])
+    water = np.tile(current, (n, 1))
+    commands = rng.integers(0, 16, size=(steps // 10 + 1, n))
+    commands[rng.random(commands.shape) < 0.5] = 15
+    turns = rng.integers(-7, 8, size=(steps // 10 + 1, n))
+    holding = holding_samples(
+        dt, fish.speed_time_constant, fish.turn_time_constant, fish.max_turn_rate
+    )
+    rules = GuardRules(
+        0.0,
+        np.arange(n),
+        20,
+        braking_profile(fish.speed_time_constant, fish.turn_time_constant),
+        holding,
+        fish.control_offset,
+    )
+
+    def run(guarded: bool) -> float:
+        pose, speed, turn = start.copy(), np.full(n, math.hypot(*current)), np.zeros(n)
+        pose[:, 2] = math.atan2(-current[1], -current[0])  # holding its place
+        memory = _memory(n)
+        work = GuardWork(
+            np.zeros((n, len(holding) + 1, 2)),
+            np.zeros((n, len(holding) + 1)),
+            np.zeros(n),
+            np.zeros(n, bool),
+            water.copy(),
+            np.zeros(n),
+        )
+        least = np.inf
+        for k in range(steps):
+            gear_v, gear_p = commands[k // 10].copy(), turns[k // 10].copy()
+            v, w = fish.speed_table[gear_v], fish.turn_table[gear_p + 7]
+            if guarded:
+                held = np.zeros(n, bool)
+                sent = Commands(v, w, gear_v, gear_p, v.copy(), w.copy(), np.ones(n, bool), held)
+                asked_v, asked_w = v.copy(), w.copy()
+                sweep = SweepIndex(np.arange(n), np.zeros(1, np.int64))
+                sweep_order(pose, sweep.order, sweep.axis)
+                school = School(pose, speed, turn)
+                guard(school, sent, world, model, rules, memory, work, sweep)
+                replaced = (asked_v != v) | (asked_w != w) | (work.margin <= 0.0)
+                make_good(np.flatnonzero(replaced), sent, school, water, model, fish.control_offset)
+            new_pose, new_speed, new_turn = np.empty_like(pose), np.empty(n), np.empty(n)
+            advance(
+                pose,
+                speed,
+                turn,
+                v,
+                w,
+                model.speed_decay,
+                model.turn_decay,
+                dt,
+                new_pose,
+                new_speed,
+                new_turn,
+            )
+            new_pose[:, :2] += dt * current
+            pose, speed, turn = new_pose, new_speed, new_turn
+            to_world = world.gaps(pose[:, :2])[0] - fish.radius
+            between = np.hypot(*(pose[:, None, :2] - pose[None, :, :2]).transpose(2, 0, 1))
+            between[np.diag_indices(n)] = np.inf
+            least = min(
+                least, float(to_world.min()), 0.5 * (float(between.min()) - 2 * fish.radius)
+            )
+        return least
+
+    assert run(guarded=True) > 0.0
+    assert run(guarded=False) < 0.0

@@ -135,12 +135,17 @@ class ContactMemory(NamedTuple):
 class GuardRules(NamedTuple):
     """The guard's constants: ``buffer`` kept beyond each disc, ``by_rank`` the fish in order
     of priority, ``escape_steps`` how long a way out is kept, ``profile`` the braking samples
-    (:func:`~shoal.sim.guard.braking_profile`)."""
+    (:func:`~shoal.sim.guard.braking_profile`); in moving water, ``holding`` the steps after
+    which a plan that holds its place is sampled (:func:`~shoal.sim.guard.holding_samples`;
+    empty in still water) and ``offset`` the fish's control offset (the point the current's
+    stages make good)."""
 
     buffer: float
     by_rank: IntArray
     escape_steps: int
     profile: FloatArray
+    holding: IntArray
+    offset: float
 
 
 class GuardMemory(NamedTuple):

@@ -19,12 +19,13 @@ The leader's pursuit crabs by itself (:func:`shoal.sim.leader.crab`).
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from ..currents import CurrentField
-from ..fish import command_to_gears
-from .bundles import FloatArray
-from .guard import GuardStage
+from ..fish import nearest_gear
+from .bundles import Commands, FishModel, FloatArray, IntArray, School
+from .guard import GuardStage, made_good_command
 from .state import Setup, Step
 
 __all__ = ["CompensationStage", "DriftStage", "FallbackStage", "made_good"]
@@ -89,11 +90,13 @@ class FallbackStage:
     fish the guard keeps creeping at 0.02 m/s into the bank downstream). So each fish whose
     command a safety stage replaced (the guard's ``changed``; the reactive layer's ``held``;
     the guard's ``least_bad``: kept only as the least bad when no option was clear) gets the
-    command that
-    gives its controlled point the ground velocity of that fallback (:func:`made_good`),
-    rounded to its gears and saturated. A stop becomes holding its place: the offset point's
-    lateral drift is turned away, which brings the fish round to face upstream (the only stable
-    heading for ``w' = -(c . n) / d``), where ``v' = |c|`` holds it still.
+    command that gives its controlled point the ground velocity of that fallback
+    (:func:`made_good`), saturated and in its gears
+    (:func:`~shoal.sim.guard.made_good_command`, which the guard's plans in moving water
+    assume). A stop becomes holding its place: the offset point's lateral drift is turned
+    away, which brings the fish round to face upstream (the only stable heading for
+    ``w' = -(c . n) / d``), where ``v' = |c|`` holds it still (a gear-driven fish between the
+    two gears either side of it).
     """
 
     name = "fallback"
@@ -104,18 +107,37 @@ class FallbackStage:
         self.model = setup.model
 
     def __call__(self, step: Step) -> None:
-        commands, model = step.commands, self.model
+        commands = step.commands
         fish = np.flatnonzero(self.guard.changed | commands.held | self.guard.least_bad)
         if not len(fish) or step.water is None:
             return
-        heading = step.now.pose[fish, 2]
-        offset = self.fish.control_offset
-        v, w = made_good(commands.v[fish], commands.w[fish], heading, step.water[fish], offset)
-        v = np.clip(v, 0.0, model.max_speed)
-        w = np.clip(w, -model.max_turn, model.max_turn)
+        make_good(fish, commands, step.now, step.water, self.model, self.fish.control_offset)
+
+
+@numba.njit(cache=True)
+def make_good(
+    fish: IntArray,
+    commands: Commands,
+    school: School,
+    water: FloatArray,
+    model: FishModel,
+    offset: float,
+) -> None:  # pragma: no cover - compiled
+    """Each of ``fish``'s commands made good for the current, in place
+    (:func:`~shoal.sim.guard.made_good_command`: what the guard's plans in moving water
+    assume), with its gears."""
+    for i in fish:
+        v, w = made_good_command(
+            commands.v[i],
+            commands.w[i],
+            school.pose[i, 2],
+            school.speed[i],
+            water[i, 0],
+            water[i, 1],
+            model,
+            offset,
+        )
+        commands.v[i], commands.w[i] = v, w
         if model.gear_drive:
-            speed_gear, direction_gear = command_to_gears(v, w, self.fish)
-            commands.speed_gear[fish], commands.direction_gear[fish] = speed_gear, direction_gear
-            v, w = model.speed_table[speed_gear], model.turn_table[direction_gear + 7]
-        commands.v[fish] = v
-        commands.w[fish] = w
+            commands.speed_gear[i] = nearest_gear(v, model.speed_table)
+            commands.direction_gear[i] = nearest_gear(w, model.turn_table) - 7

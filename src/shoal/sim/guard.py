@@ -41,6 +41,17 @@ no samples: two plans can part by no more than their speeds and headings allow (
 speed difference, the braking distance of the difference of their speeds, and the shorter
 distance times the angle between their headings, bounded by how far each may still turn), so
 a pair further apart than that plus the contact distance is clear.
+
+In moving water a fish cannot stop: the water carries it. There a plan is one step of the
+command, then *holding its place* (:func:`_plan_holding`): the command made good for (0, 0),
+which turns the fish to face upstream and has it swim against the current, as the current's
+fallback stage carries it out (:class:`shoal.sim.drift.FallbackStage`, the same function,
+:func:`made_good_command`); it is stepped by the fish model with the current at the fish now
+and sampled after every step, to a horizon in which a fish can turn round. The plan allowed a
+step before is then, one step on, exactly the plan that holds from there (a test), as in still
+water; what keeps this from being a proof is that a gear-driven fish holds its place only to
+within its gears (it creeps by a fraction of a gear), and that the current along the plan is
+taken as the one at the fish now.
 """
 
 from __future__ import annotations
@@ -52,7 +63,7 @@ import numba
 import numpy as np
 
 from ..compiling import FastKernel
-from ..fish import wrap
+from ..fish import nearest_gear, wrap
 from .arrays import copy_into, copy_rows_into
 from .bundles import (
     Commands,
@@ -68,7 +79,14 @@ from .bundles import (
 from .state import Setup, Step
 from .world import ObstacleArrays, gap_gradient, point_gap
 
-__all__ = ["BRAKING_SAMPLES", "GuardStage", "braking_profile", "guard"]
+__all__ = [
+    "BRAKING_SAMPLES",
+    "GuardStage",
+    "braking_profile",
+    "guard",
+    "holding_samples",
+    "made_good_command",
+]
 
 BRAKING_SAMPLES = 8  # samples of the braking part of a plan
 _BRAKING_SPAN = 4.0  # the last sample, in speed time constants
@@ -81,41 +99,18 @@ _LEAST_BUFFER = 0.02  # of the radius: the samples' own error is far below it
 def braking_profile(speed_time_constant: float, turn_time_constant: float) -> FloatArray:
     """Per braking interval k = 1..K: the fraction of ``v tau_v`` swum in it, and the fraction
     of ``w tau_w`` turned from the end of the step to the middle of its distance (rows 0, 1);
-    row 2, column 0: the fraction of ``v tau_v`` left after the last sample; row 3: the time
-    of the interval's end after the step, ``-tau_v ln(e^(-t_k / tau_v))`` (for the drift)."""
+    row 2, column 0: the fraction of ``v tau_v`` left after the last sample."""
     left = math.exp(-_BRAKING_SPAN)
     fraction = (1.0 - left) / BRAKING_SAMPLES
     speed_left = 1.0 - fraction * np.arange(BRAKING_SAMPLES + 1)  # e^(-t_k / tau_v)
     middle = 0.5 * (speed_left[:-1] + speed_left[1:])
-    profile = np.zeros((4, BRAKING_SAMPLES))
+    profile = np.zeros((3, BRAKING_SAMPLES))
     profile[0] = fraction
     # w decays as (e^(-t / tau_v)) ** (tau_v / tau_w); at once if tau_w = 0
     ratio = speed_time_constant / turn_time_constant if turn_time_constant > 0 else np.inf
     profile[1] = 1.0 - middle**ratio
     profile[2, 0] = left
-    profile[3] = -speed_time_constant * np.log(speed_left[1:])
     return profile
-
-
-@numba.njit(cache=True, inline="always")
-def _drift(
-    points: FloatArray, travel: FloatArray, drift: FloatArray, profile: FloatArray, dt: float
-) -> None:  # pragma: no cover - compiled
-    """A braking plan carried by the water: each sample moved by ``drift`` (the current at the
-    fish now) times its time, and the distance between samples grown by what the water adds.
-    Nothing in still water. (In moving water the fish never stops: the plan is followed for
-    its ``4 tau_v``; a stopped follower then holds its place, :mod:`shoal.sim.drift`.)"""
-    cx, cy = drift[0], drift[1]
-    if cx == 0.0 and cy == 0.0:
-        return
-    speed = math.hypot(cx, cy)
-    before = 0.0
-    for q in range(1, points.shape[0]):
-        t = dt if q == 1 else dt + profile[3, q - 2]
-        points[q, 0] += cx * t
-        points[q, 1] += cy * t
-        travel[q] += speed * (t - before)
-        before = t
 
 
 @numba.njit(cache=True)
@@ -132,12 +127,116 @@ def _turn_towards(dx: float, dy: float, heading: float) -> int:  # pragma: no co
     return -7 if math.sin(math.atan2(dy, dx) - heading) > 0.0 else 7
 
 
+def holding_samples(
+    dt: float, speed_time_constant: float, turn_time_constant: float, max_turn: float
+) -> IntArray:
+    """Moving water: after how many steps of the fish model a plan's samples are taken: after
+    every step, up to a horizon in which a fish can turn round and hold its place,
+    ``dt + 4 tau_v + pi / w_max + tau_w``. Every step, so that a plan's tail one step on is
+    sampled at the same times as the plan that holds from there (what keeps the guard's
+    induction in moving water: the plan allowed a step before is still an option)."""
+    horizon = dt + 4.0 * speed_time_constant + math.pi / max_turn + turn_time_constant
+    return np.arange(1, math.ceil(horizon / dt - 1e-9) + 1, dtype=np.int64)
+
+
+@numba.njit(cache=True)
+def made_good_command(
+    v: float,
+    w: float,
+    heading: float,
+    speed: float,
+    cx: float,
+    cy: float,
+    fish: FishModel,
+    offset: float,
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """The command that gives a fish's controlled point (``offset`` ahead) the ground velocity
+    that (v, w) gives it in still water, in the current (cx, cy) (``v' = v - c . e``,
+    ``w' = w - (c . n) / d``, :func:`shoal.sim.drift.made_good`), saturated and, for a
+    gear-driven fish, in gears: the nearest ones. A fish holding its place ((v, w) = (0, 0))
+    is given the speed that would bring its speed through the water (``speed`` now) to ``v'``
+    in one step (:func:`_deadbeat`), then its nearest gear: between two gears it dithers
+    about ``v'`` instead of keeping the nearest gear, which lets it creep up or down stream
+    by up to half a gear for as long as it holds. (The same for the yaw rate was measured and
+    not taken: the river's banks saw more contacts.)"""
+    cos, sin = math.cos(heading), math.sin(heading)
+    cv = min(max(v - (cx * cos + cy * sin), 0.0), fish.max_speed)
+    cw = min(max(w - (cy * cos - cx * sin) / offset, -fish.max_turn), fish.max_turn)
+    if not fish.gear_drive:
+        return cv, cw
+    if v == 0.0 and w == 0.0:  # holding: the speed gear nearest to a deadbeat command
+        cv = min(max(_deadbeat(cv, speed, fish.speed_decay), 0.0), fish.max_speed)
+    speed_gear = nearest_gear(cv, fish.speed_table)
+    return fish.speed_table[speed_gear], fish.turn_table[nearest_gear(cw, fish.turn_table)]
+
+
 @numba.njit(cache=True, inline="always")
-def _carried(
-    i: int, work: GuardWork, fish: FishModel, rules: GuardRules
+def _deadbeat(target: float, now: float, decay: float) -> float:  # pragma: no cover - compiled
+    """The command that brings a first-order lag (``decay`` = exp(-dt / tau) a step) from
+    ``now`` to ``target`` in one step: ``target + decay (target - now) / (1 - decay)``."""
+    return target if decay <= 0.0 else target + decay * (target - now) / (1.0 - decay)
+
+
+@numba.njit(cache=True)
+def _plan_holding(
+    i: int,
+    school: School,
+    v: float,
+    w: float,
+    made_good: bool,
+    fish: FishModel,
+    rules: GuardRules,
+    drift: FloatArray,
+    points: FloatArray,
+    travel: FloatArray,
 ) -> float:  # pragma: no cover - compiled
-    """How far the water carries fish ``i`` over a braking plan (0 in still water)."""
-    return float(math.hypot(work.drift[i, 0], work.drift[i, 1]) * (fish.dt + rules.profile[3, -1]))
+    """Fish ``i``'s plan in moving water, as the step will carry it out: one step of (v, w)
+    (made good for the current if ``made_good``: :func:`made_good_command`), then holding its
+    place (the command made good for (0, 0): it turns to face upstream and swims against the
+    water), stepped by the fish model (:func:`shoal.fish.advance`) with the water's ``drift``
+    (the current at the fish now) added at each step, sampled into ``points`` and ``travel``
+    after the steps ``rules.holding`` (every step). Returns how far it may go in one more step
+    (its ground speed at the end for ``dt``: the next step's plan looks further)."""
+    x, y, heading = school.pose[i, 0], school.pose[i, 1], school.pose[i, 2]
+    speed, turn_rate = school.speed[i], school.turn_rate[i]
+    cx, cy, dt = drift[0], drift[1], fish.dt
+    points[0, 0], points[0, 1] = x, y
+    travel[0], path, q = 0.0, 0.0, 1
+    for s in range(rules.holding[-1]):
+        cv, cw = v, w
+        if s > 0:
+            cv, cw = made_good_command(0.0, 0.0, heading, speed, cx, cy, fish, rules.offset)
+        elif made_good:
+            cv, cw = made_good_command(v, w, heading, speed, cx, cy, fish, rules.offset)
+        v1 = cv + (speed - cv) * fish.speed_decay
+        w1 = cw + (turn_rate - cw) * fish.turn_decay
+        middle = heading + 0.25 * dt * (turn_rate + w1)
+        dx = dt * (0.5 * (speed + v1) * math.cos(middle) + cx)
+        dy = dt * (0.5 * (speed + v1) * math.sin(middle) + cy)
+        x, y, heading = x + dx, y + dy, heading + 0.5 * dt * (turn_rate + w1)
+        speed, turn_rate = v1, w1
+        path += math.hypot(dx, dy)
+        if s + 1 == rules.holding[q - 1]:
+            points[q, 0], points[q, 1], travel[q] = x, y, path
+            path, q = 0.0, q + 1
+    ground = math.hypot(speed * math.cos(heading) + cx, speed * math.sin(heading) + cy)
+    return ground * dt
+
+
+@numba.njit(cache=True)
+def _extent(
+    points: FloatArray, travel: FloatArray, left: float
+) -> float:  # pragma: no cover - compiled
+    """How far from its start a sampled plan may take a fish: on the interval between samples
+    a and b, of path length s, no further than ``(|a| + |b| + s) / 2`` (an ellipse), after the
+    last no further than it plus ``left``."""
+    x0, y0 = points[0, 0], points[0, 1]
+    before, far = 0.0, 0.0
+    for q in range(1, points.shape[0]):
+        here = math.hypot(points[q, 0] - x0, points[q, 1] - y0)
+        far = max(far, 0.5 * (before + here + travel[q]))
+        before = here
+    return max(far, before + left)
 
 
 @numba.njit(cache=True)
@@ -151,15 +250,13 @@ def _plan(
     w: float,
     fish: FishModel,
     profile: FloatArray,
-    drift: FloatArray,
     points: FloatArray,
     travel: FloatArray,
 ) -> float:  # pragma: no cover - compiled
-    """The braking plan of one fish for the command (v, w): its samples into ``points``
-    (K + 2, 2), what it swims between them into ``travel`` (K + 2; entry q for the interval
-    ending at sample q), carried by the water's ``drift`` (:func:`_drift`). Returns what it
-    swims after the last sample. The step is the fish model's own
-    (:func:`shoal.fish.advance`)."""
+    """The braking plan of one fish in still water for the command (v, w): its samples into
+    ``points`` (K + 2, 2), what it swims between them into ``travel`` (K + 2; entry q for the
+    interval ending at sample q). Returns what it swims after the last sample. The step is the
+    fish model's own (:func:`shoal.fish.advance`)."""
     dt, speed_decay = fish.dt, fish.speed_decay
     points[0, 0], points[0, 1] = x, y
     v1 = v + (speed - v) * speed_decay
@@ -181,7 +278,6 @@ def _plan(
         y += d * math.sin(along)
         points[k + 2, 0], points[k + 2, 1] = x, y
         travel[k + 2] = d
-    _drift(points, travel, drift, profile, dt)
     return float(reach * profile[2, 0])
 
 
@@ -317,7 +413,7 @@ class GuardPass(NamedTuple):
 
 _REACH, _V1, _TURN, _DISTANCE, _PLAN_V, _PLAN_W = range(6)
 _PLACE, _PRIORITY, _CLOSE = range(3)
-_CLEAR_OF, _CONTACT, _FARTHEST, _BRAKING = range(4)
+_CLEAR_OF, _CONTACT, _FARTHEST, _BRAKING, _MOVING = range(5)
 
 
 @numba.njit(cache=True, inline="always")
@@ -349,7 +445,28 @@ def _begin(
     work.planned[:] = False
     clear_of = fish.radius + max(rules.buffer, _LEAST_BUFFER * fish.radius)
     farthest = brief[_REACH].max()
-    limits = np.array((clear_of, 2.0 * clear_of, farthest, _braking(fish.dt, fish.speed_decay)))
+    moving = rules.holding.shape[0] > 0
+    if moving:  # every fish holding its place from now, sampled; how far any plan may go
+        farthest = 0.0
+        span = rules.holding[-1] * fish.dt + 4.0 * fish.speed_time_constant
+        for i in range(n):
+            left = _plan_holding(
+                i, school, 0.0, 0.0, True, fish, rules, work.drift[i], work.plans[i], work.travel[i]
+            )
+            work.left[i], work.planned[i] = left, True
+            brief[_REACH, i] = _extent(work.plans[i], work.travel[i], left)
+            water = math.hypot(work.drift[i, 0], work.drift[i, 1])
+            through = min(fish.max_speed, max(speed[i], v[i], speed_table[1]) + water)
+            farthest = max(farthest, (through + water) * span)
+    limits = np.array(
+        (
+            clear_of,
+            2.0 * clear_of,
+            farthest,
+            _braking(fish.dt, fish.speed_decay),
+            1.0 if moving else 0.0,
+        )
+    )
     return GuardPass(brief, ranks, np.empty((k, 2)), np.empty((3, k)), limits, work)
 
 
@@ -457,6 +574,8 @@ def _bound_neighbours(
                 + unlike * braking
                 + min(c_distance, brief[_DISTANCE, j]) * spread
             )
+            if limits[_MOVING]:  # the plans hold their places: each no further than its extent
+                relative = reach + brief[_REACH, j]
             pair = apart - relative - contact
             if pair <= 0.0:  # too close to tell: compare the samples
                 ranks[_CLOSE, n_close] = j
@@ -479,8 +598,10 @@ def _sampled_margin(
     fish: FishModel,
     rules: GuardRules,
     step: GuardPass,
+    left_here: float,
 ) -> tuple[float, int, float]:  # pragma: no cover - compiled
-    """Fish ``i``'s candidate (v, w) sampled into ``step.candidate``; the margin and threat of
+    """Fish ``i``'s candidate (v, w) sampled into ``step.candidate`` (unless ``left_here`` >= 0:
+    sampled already, that is what it swims after its last sample); the margin and threat of
     ``bound`` (:func:`_bound_neighbours`) lowered by its samples against the obstacles (if
     ``near_obstacle``) and the close fish's plans (sampled when first needed), until no better
     than ``best_margin``. Returns (margin, threat, what it swims after its last sample)."""
@@ -490,20 +611,20 @@ def _sampled_margin(
     candidate, samples = step.candidate, step.samples
     swum_here, gaps, swum = samples[0], samples[1], samples[2]
     margin, threat, n_close = bound
-    left_here = _plan(
-        pose[i, 0],
-        pose[i, 1],
-        pose[i, 2],
-        speed[i],
-        turn_rate[i],
-        v,
-        w,
-        fish,
-        rules.profile,
-        work.drift[i],
-        candidate,
-        swum_here,
-    )
+    if left_here < 0.0:
+        left_here = _plan(
+            pose[i, 0],
+            pose[i, 1],
+            pose[i, 2],
+            speed[i],
+            turn_rate[i],
+            v,
+            w,
+            fish,
+            rules.profile,
+            candidate,
+            swum_here,
+        )
     if near_obstacle:
         clear_of = step.limits[_CLEAR_OF]
         gap = _obstacle_margin(candidate, swum_here, left_here, clear_of, fish.radius, world, gaps)
@@ -513,7 +634,7 @@ def _sampled_margin(
         if margin <= best_margin:  # no better than an option already tried
             break
         j = step.ranks[_CLOSE, q]
-        if not planned[j]:  # not sampled yet: its plan's samples
+        if not planned[j]:  # not sampled yet (in still water): its plan's samples
             brief = step.brief
             left[j] = _plan(
                 pose[j, 0],
@@ -525,7 +646,6 @@ def _sampled_margin(
                 brief[_PLAN_W, j],
                 fish,
                 rules.profile,
-                work.drift[j],
                 plans[j],
                 travel[j],
             )
@@ -591,6 +711,56 @@ def _make_way(
         memory.making_way[threat] = 1  # renewed each step while it is in the way
 
 
+@numba.njit(cache=True, inline="always")
+def _candidate(
+    i: int,
+    v: float,
+    w: float,
+    made_good: bool,
+    gap: float,
+    best_margin: float,
+    school: School,
+    world: ObstacleArrays,
+    fish: FishModel,
+    rules: GuardRules,
+    step: GuardPass,
+    sweep: SweepIndex,
+) -> tuple[float, int, bool, float, tuple[float, float, float]]:  # pragma: no cover - compiled
+    """How clear fish ``i``'s candidate (v, w) is (``gap``: the fish's from obstacles and
+    walls now): in moving water its plan that holds its place sampled first
+    (:func:`_plan_holding`; ``made_good``: the first step made good for the current) and its
+    extent its reach; the cheap bound on its neighbours (:func:`_bound_neighbours`), then the
+    samples where needed (:func:`_sampled_margin`). Returns (margin, threat, whether its samples
+    are in ``step.candidate``, what it swims after them, its summary (:func:`_summary`))."""
+    brief, limits, work = step.brief, step.limits, step.work
+    left_here, moving = -1.0, limits[_MOVING] > 0.0
+    if moving:
+        left_here = _plan_holding(
+            i, school, v, w, made_good, fish, rules, work.drift[i], step.candidate, step.samples[0]
+        )
+        brief[_REACH, i] = _extent(step.candidate, step.samples[0], left_here)
+    near_obstacle = gap - brief[_REACH, i] <= limits[_CLEAR_OF]
+    summary = _summary(school.speed[i], school.turn_rate[i], v, w, fish)
+    bound = _bound_neighbours(
+        i,
+        summary,
+        school.pose,
+        school.speed,
+        sweep.order,
+        sweep.axis[0],
+        fish.dt,
+        brief,
+        step.ranks,
+        limits,
+    )
+    margin, threat, n_close = bound
+    if near_obstacle or n_close > 0:  # the candidate's samples, only when something needs them
+        margin, threat, left_here = _sampled_margin(
+            i, v, w, near_obstacle, bound, best_margin, school, world, fish, rules, step, left_here
+        )
+    return margin, threat, moving or near_obstacle or n_close > 0, left_here, summary
+
+
 @numba.njit(cache=True)
 def guard(
     school: School,
@@ -608,13 +778,12 @@ def guard(
     how many commands were replaced."""
     pose, speed, v, w = school.pose, school.speed, commands.v, commands.w
     gear_v, gear_p, escape_steps = commands.speed_gear, commands.direction_gear, rules.escape_steps
-    order, axis, horizon = sweep.order, sweep.axis[0], fish.dt + fish.speed_time_constant
+    horizon = fish.dt + fish.speed_time_constant
     step = _begin(school, commands, fish, rules, work, sweep)
-    brief, ranks, limits = step.brief, step.ranks, step.limits
+    brief, limits = step.brief, step.limits
     replaced = 0
     for i in rules.by_rank:
         gap = point_gap(pose[i, 0], pose[i, 1], world)[0]
-        near_obstacle = gap - brief[_REACH, i] - _carried(i, work, fish, rules) <= limits[_CLEAR_OF]
         best_margin, best, first_threat = -np.inf, _COMMAND, -2  # -2: no option tried yet
         wants_to_stop, held, making_way, turn_away, find_way_out = _mode(
             i, v[i] <= 0.0 and not commands.held[i], commands.held[i], memory, escape_steps
@@ -630,16 +799,10 @@ def guard(
             )
             if not valid:
                 continue
-            summary = _summary(speed[i], school.turn_rate[i], cv, cw, fish)
-            bound = _bound_neighbours(
-                i, summary, pose, speed, order, axis, fish.dt, brief, ranks, limits
+            made_good = option != _COMMAND or held  # the current's fallback will make it good
+            margin, threat, sampled, left_here, summary = _candidate(
+                i, cv, cw, made_good, gap, best_margin, school, world, fish, rules, step, sweep
             )
-            margin, threat, n_close = bound
-            sampled, left_here = near_obstacle or n_close > 0, 0.0
-            if sampled:  # the candidate's samples, only when something needs them
-                margin, threat, left_here = _sampled_margin(
-                    i, cv, cw, near_obstacle, bound, best_margin, school, world, fish, rules, step
-                )
             if first_threat == -2:
                 first_threat = threat
             if option == _COMMAND and margin <= 0.0 and not held:
@@ -651,6 +814,7 @@ def guard(
                     turn_away = _way_out_from(i, threat, pose, world, fish.radius)
             if margin > best_margin:
                 best_margin, best, best_sampled = margin, option, sampled
+                best_reach = brief[_REACH, i]
                 brief[_V1, i], brief[_TURN, i], brief[_DISTANCE, i] = summary
                 if sampled:
                     copy_rows_into(work.plans[i], step.candidate)
@@ -671,6 +835,8 @@ def guard(
             v[i], w[i] = best_v, best_w
             gear_v[i], gear_p[i] = best_gears
             brief[_REACH, i] = max(speed[i], best_v, fish.speed_table[1]) * horizon
+        if limits[_MOVING]:
+            brief[_REACH, i] = best_reach
     return replaced
 
 
@@ -689,15 +855,23 @@ class GuardStage:
             by_rank=np.argsort(setup.rank, kind="stable").astype(np.int64),
             escape_steps=max(1, round(4.0 * fish.turn_time_constant / setup.dt)),  # 4 tau_w
             profile=braking_profile(fish.speed_time_constant, fish.turn_time_constant),
+            holding=holding_samples(
+                setup.dt, fish.speed_time_constant, fish.turn_time_constant, fish.max_turn_rate
+            )
+            if setup.current is not None
+            else np.zeros(0, dtype=np.int64),
+            offset=fish.control_offset,
         )
         self.reset(setup)
 
     def reset(self, setup: Setup) -> None:
         n = setup.n_fish
         self.memory = GuardMemory(*(np.zeros(n, dtype=np.int64) for _ in range(5)))
+        moving = len(self.rules.holding)
+        samples = moving + 1 if moving else BRAKING_SAMPLES + 2
         self.work = GuardWork(
-            plans=np.zeros((n, BRAKING_SAMPLES + 2, 2)),
-            travel=np.zeros((n, BRAKING_SAMPLES + 2)),
+            plans=np.zeros((n, samples, 2)),
+            travel=np.zeros((n, samples)),
             left=np.zeros(n),
             planned=np.zeros(n, dtype=bool),
             drift=np.zeros((n, 2)),
