@@ -568,11 +568,14 @@ def test_a_gear_driven_fish_holding_its_place_keeps_within_its_speed_gears_dead_
     assert worst_nearest > 10.0 * bound
 
 
-@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("seed", range(4))
 def test_the_guards_plan_in_moving_water_is_what_the_step_carries_out(seed):
     """shoal.sim.guard._plan_holding (one step of a command made good, then holding its
-    place) against the same commands stepped one by one through the fish model
-    (shoal.fish.advance) with a uniform current's drift: the samples agree to 1e-12 m."""
+    place) against the same commands stepped one by one: the fish model (shoal.fish.advance),
+    the fallback's command (made_good_command) in the water at the fish, and the drift stage's
+    rule (the water at the middle of the step), in a current that varies linearly in space
+    (uniform for seed 0), which the plan's first-order current is exactly: every sample
+    agrees to 1e-12 m, and the path between samples is never shorter than the chord."""
     from shoal.fish import advance, pku_fish
     from shoal.sim.bundles import GuardRules, School, fish_model
     from shoal.sim.guard import _plan_holding, braking_profile, holding_samples, made_good_command
@@ -586,42 +589,35 @@ def test_the_guards_plan_in_moving_water_is_what_the_step_carries_out(seed):
     rules = GuardRules(
         0.0, np.arange(1), 1, braking_profile(1.5, 0.5), holding, fish.control_offset
     )
-    c = rng.uniform(-0.1, 0.1, 2)
+    start = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1)])
+    drift = np.vstack([rng.uniform(-0.1, 0.1, 2), rng.uniform(-0.02, 0.02, (2, 2)) * (seed > 0)])
+
+    def water(p):  # c + (dc/dx) dx + (dc/dy) dy, exactly
+        return drift[0] + drift[1] * (p[0] - start[0]) + drift[2] * (p[1] - start[1])
+
     school = School(
-        np.array([[0.0, 0.0, rng.uniform(-math.pi, math.pi)]]),
+        np.array([[*start, rng.uniform(-math.pi, math.pi)]]),
         rng.uniform(0.0, 0.3, 1),
         rng.uniform(-0.7, 0.7, 1),
     )
     v, w = fish.speed_table[rng.integers(16)], fish.turn_table[rng.integers(15)]
     points, travel = np.zeros((len(holding) + 1, 2)), np.zeros(len(holding) + 1)
-    _plan_holding(0, school, v, w, True, model, rules, c, points, travel)
+    _plan_holding(0, school, v, w, True, model, rules, drift, points, travel)
 
     pose, speed, turn = school.pose.copy(), school.speed.copy(), school.turn_rate.copy()
     stepped = [pose[0, :2].copy()]
     for s in range(holding[-1]):
+        here = water(pose[0, :2])
+        command = v if s == 0 else 0.0, w if s == 0 else 0.0
         cv, cw = made_good_command(
-            v if s == 0 else 0.0,
-            w if s == 0 else 0.0,
-            pose[0, 2],
-            speed[0],
-            *c,
-            model,
-            fish.control_offset,
+            *command, pose[0, 2], speed[0], *here, model, fish.control_offset
         )
         new = (np.empty((1, 3)), np.empty(1), np.empty(1))
-        advance(
-            pose,
-            speed,
-            turn,
-            np.array([cv]),
-            np.array([cw]),
-            model.speed_decay,
-            model.turn_decay,
-            dt,
-            *new,
-        )
+        commands = np.array([cv]), np.array([cw])
+        advance(pose, speed, turn, *commands, model.speed_decay, model.turn_decay, dt, *new)
+        middle = pose[0, :2] + 0.5 * (new[0][0, :2] - pose[0, :2]) + 0.5 * dt * here
         pose, speed, turn = new
-        pose[0, :2] += dt * c
+        pose[0, :2] += dt * water(middle)
         stepped.append(pose[0, :2].copy())
     np.testing.assert_allclose(points, np.array(stepped)[np.r_[0, holding]], atol=1e-12)
     assert np.all(travel[1:] >= np.hypot(*np.diff(points, axis=0).T) - 1e-12)

@@ -53,7 +53,7 @@ def _guard(pose, speed, turn, held, v, w, gear_v, gear_p, world, fish, dt, buffe
         np.zeros((n, BRAKING_SAMPLES + 2)),
         np.zeros(n),
         np.zeros(n, bool),
-        np.zeros((n, 2)),  # still water
+        np.zeros((n, 3, 2)),  # still water
         np.zeros(n),
     )
     commands = Commands(v, w, gear_v, gear_p, v.copy(), w.copy(), np.ones(n, bool), held)
@@ -274,6 +274,8 @@ def test_random_commands_in_a_uniform_current_never_make_a_fish_touch_anything(s
     angle = rng.uniform(-math.pi, math.pi)
     current = rng.uniform(0.04, 0.08) * np.array([math.cos(angle), math.sin(angle)])
     water = np.tile(current, (n, 1))
+    drift = np.zeros((n, 3, 2))
+    drift[:, 0] = current  # uniform: no derivatives
     commands = rng.integers(0, 16, size=(steps // 10 + 1, n))
     commands[rng.random(commands.shape) < 0.5] = 15
     turns = rng.integers(-7, 8, size=(steps // 10 + 1, n))
@@ -298,7 +300,7 @@ def test_random_commands_in_a_uniform_current_never_make_a_fish_touch_anything(s
             np.zeros((n, len(holding) + 1)),
             np.zeros(n),
             np.zeros(n, bool),
-            water.copy(),
+            drift,
             np.zeros(n),
         )
         least = np.inf

@@ -175,9 +175,9 @@ class GuardMemory(NamedTuple):
 class GuardWork(NamedTuple):
     """The guard's work space: each fish's braking plan, sampled (``plans`` (n, K + 2, 2),
     ``travel`` (n, K + 2), ``left`` (n,)) only where the cheap bound cannot clear it
-    (``planned`` (n,)); ``drift`` (n, 2) the water's velocity at each fish this step (zeros in
-    still water); ``margin`` (n,) how clear the plan it chose for each fish is (below 0: no
-    option was clear, it took the least bad)."""
+    (``planned`` (n,)); ``drift`` (n, 3, 2) the water's velocity at each fish this step and
+    its derivatives along x and y (zeros in still water); ``margin`` (n,) how clear the plan
+    it chose for each fish is (below 0: no option was clear, it took the least bad)."""
 
     plans: FloatArray
     travel: FloatArray

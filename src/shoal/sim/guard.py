@@ -194,15 +194,18 @@ def _plan_holding(
     (made good for the current if ``made_good``: :func:`made_good_command`), then holding its
     place (the command made good for (0, 0): it turns to face upstream and swims against the
     water), stepped by the fish model (:func:`shoal.fish.advance`) with the water's ``drift``
-    (the current at the fish now) added at each step, sampled into ``points`` and ``travel``
-    after the steps ``rules.holding`` (every step). Returns how far it may go in one more step
-    (its ground speed at the end for ``dt``: the next step's plan looks further)."""
-    x, y, heading = school.pose[i, 0], school.pose[i, 1], school.pose[i, 2]
-    speed, turn_rate = school.speed[i], school.turn_rate[i]
-    cx, cy, dt = drift[0], drift[1], fish.dt
+    ((3, 2): the current at the fish now and its derivatives, :func:`_water_at`) added at
+    each step at its middle (:class:`shoal.sim.drift.DriftStage`), sampled into ``points``
+    and ``travel`` after the steps ``rules.holding`` (every step). Returns how far it may go
+    in one more step (its ground speed at the end for ``dt``: the next step's plan looks
+    further)."""
+    x0, y0, heading = school.pose[i, 0], school.pose[i, 1], school.pose[i, 2]
+    speed, turn_rate, dt = school.speed[i], school.turn_rate[i], fish.dt
+    x, y = x0, y0
     points[0, 0], points[0, 1] = x, y
     travel[0], path, q = 0.0, 0.0, 1
     for s in range(rules.holding[-1]):
+        cx, cy = _water_at(x - x0, y - y0, drift)
         cv, cw = v, w
         if s > 0:
             cv, cw = made_good_command(0.0, 0.0, heading, speed, cx, cy, fish, rules.offset)
@@ -211,16 +214,32 @@ def _plan_holding(
         v1 = cv + (speed - cv) * fish.speed_decay
         w1 = cw + (turn_rate - cw) * fish.turn_decay
         middle = heading + 0.25 * dt * (turn_rate + w1)
-        dx = dt * (0.5 * (speed + v1) * math.cos(middle) + cx)
-        dy = dt * (0.5 * (speed + v1) * math.sin(middle) + cy)
+        sx = dt * 0.5 * (speed + v1) * math.cos(middle)
+        sy = dt * 0.5 * (speed + v1) * math.sin(middle)
+        # the water at the middle of the step, as the drift stage takes it
+        cx, cy = _water_at(x + 0.5 * (sx + dt * cx) - x0, y + 0.5 * (sy + dt * cy) - y0, drift)
+        dx, dy = sx + dt * cx, sy + dt * cy
         x, y, heading = x + dx, y + dy, heading + 0.5 * dt * (turn_rate + w1)
         speed, turn_rate = v1, w1
         path += math.hypot(dx, dy)
         if s + 1 == rules.holding[q - 1]:
             points[q, 0], points[q, 1], travel[q] = x, y, path
             path, q = 0.0, q + 1
+    cx, cy = _water_at(x - x0, y - y0, drift)
     ground = math.hypot(speed * math.cos(heading) + cx, speed * math.sin(heading) + cy)
     return ground * dt
+
+
+@numba.njit(cache=True, inline="always")
+def _water_at(
+    dx: float, dy: float, drift: FloatArray
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """The current (dx, dy) from a fish, to first order: ``c + (dc/dx) dx + (dc/dy) dy`` from
+    ``drift`` (3, 2): the current at the fish and its derivatives along x and y."""
+    return (
+        drift[0, 0] + drift[1, 0] * dx + drift[2, 0] * dy,
+        drift[0, 1] + drift[1, 1] * dx + drift[2, 1] * dy,
+    )
 
 
 @numba.njit(cache=True)
@@ -446,18 +465,14 @@ def _begin(
     clear_of = fish.radius + max(rules.buffer, _LEAST_BUFFER * fish.radius)
     farthest = brief[_REACH].max()
     moving = rules.holding.shape[0] > 0
-    if moving:  # every fish holding its place from now, sampled; how far any plan may go
-        farthest = 0.0
-        span = rules.holding[-1] * fish.dt + 4.0 * fish.speed_time_constant
+    if moving:  # every fish holding its place from now, sampled (farthest grows as they decide)
         for i in range(n):
             left = _plan_holding(
                 i, school, 0.0, 0.0, True, fish, rules, work.drift[i], work.plans[i], work.travel[i]
             )
             work.left[i], work.planned[i] = left, True
             brief[_REACH, i] = _extent(work.plans[i], work.travel[i], left)
-            water = math.hypot(work.drift[i, 0], work.drift[i, 1])
-            through = min(fish.max_speed, max(speed[i], v[i], speed_table[1]) + water)
-            farthest = max(farthest, (through + water) * span)
+        farthest = brief[_REACH].max()
     limits = np.array(
         (
             clear_of,
@@ -835,8 +850,9 @@ def guard(
             v[i], w[i] = best_v, best_w
             gear_v[i], gear_p[i] = best_gears
             brief[_REACH, i] = max(speed[i], best_v, fish.speed_table[1]) * horizon
-        if limits[_MOVING]:
+        if limits[_MOVING]:  # its plan's extent; the sweep's window still holds every plan
             brief[_REACH, i] = best_reach
+            limits[_FARTHEST] = max(limits[_FARTHEST], best_reach)
     return replaced
 
 
@@ -874,7 +890,7 @@ class GuardStage:
             travel=np.zeros((n, samples)),
             left=np.zeros(n),
             planned=np.zeros(n, dtype=bool),
-            drift=np.zeros((n, 2)),
+            drift=np.zeros((n, 3, 2)),
             margin=np.zeros(n),
         )
         self.replaced = 0
@@ -884,7 +900,7 @@ class GuardStage:
     def __call__(self, step: Step) -> None:
         moving = step.water is not None
         if step.water is not None:  # the water's drift, and which commands the guard replaces
-            self.work.drift[:] = step.water
+            self._water(step)
             before_v, before_w = step.commands.v.copy(), step.commands.w.copy()
         self.replaced += self._guard(
             step.now,
@@ -901,3 +917,17 @@ class GuardStage:
             self.changed |= before_w != step.commands.w
             np.less_equal(self.work.margin, 0.0, out=self.least_bad)
             self.least_bad &= ~self.changed
+
+    def _water(self, step: Step) -> None:
+        """The current at each fish now and its derivatives along x and y (central
+        differences over a tenth of a radius) into ``work.drift`` (n, 3, 2)."""
+        assert step.water is not None and self.setup.current is not None
+        field, points, t = self.setup.current, step.now.pose[:, :2], step.time
+        h = 0.1 * self.setup.fish.radius
+        drift = self.work.drift
+        drift[:, 0] = step.water
+        for axis in (0, 1):
+            ahead, behind = points.copy(), points.copy()
+            ahead[:, axis] += h
+            behind[:, axis] -= h
+            drift[:, 1 + axis] = (field(ahead, t) - field(behind, t)) / (2.0 * h)
