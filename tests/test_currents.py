@@ -524,14 +524,15 @@ def test_a_stop_made_good_turns_a_fish_upstream_and_holds_it_there():
     assert abs(np.angle(np.exp(1j * (pose[0, 2] - upstream)))) < 1e-6
 
 
-def test_a_gear_driven_fish_holding_its_place_keeps_within_its_speed_gears_dead_zone():
+def test_a_gear_driven_fish_holding_its_place_keeps_within_its_gears_dead_zone():
     """A stop made good in gears (shoal.sim.guard.made_good_command), stepped with the fish
-    model in uniform currents between its speed gears (0.101-0.1197 m/s; gears every
-    0.02 m/s), started facing upstream and 23 deg off it: from 60 s to 120 s its controlled
-    point moves along the stream no more than the dead zone of a deadbeat speed command
-    rounded to gears allows, dv / 2 (1 + a / (1 - a)) per second (a = exp(-dt / tau_v)).
-    The nearest speed gear to v' = -c . e alone creeps up to 9 mm/s, beyond that bound
-    (checked too, so that the test can fail)."""
+    model in uniform currents between its speed gears (0.101-0.1197 m/s; gears every 0.02 m/s
+    and 0.107 rad/s), started facing upstream and 23 deg off it: from 60 s to 120 s its
+    controlled point moves no more than the dead zone of deadbeat commands rounded to gears
+    allows, ``dv / 2 (1 + L_v)`` along the stream and ``d dw / 2 (1 + L_w)`` across it per
+    second, ``L = a / (1 - a)``, ``a = exp(-dt / tau)``. The nearest gears to v' = -c . e
+    and w' = -(c . n) / d alone creep up to 9 mm/s, beyond that bound (checked too, so that
+    the test can fail)."""
     from shoal.fish import advance, pku_fish
     from shoal.sim.bundles import fish_model
     from shoal.sim.guard import made_good_command
@@ -540,32 +541,42 @@ def test_a_gear_driven_fish_holding_its_place_keeps_within_its_speed_gears_dead_
     model = fish_model(fish, dt)
     offset = fish.control_offset
 
-    def along_stream(c, heading, nearest):
-        """The controlled point's x from 60 s to 120 s."""
+    def held_point(c, heading, nearest):
+        """The controlled point from 60 s to 120 s."""
         pose, speed, turn = np.array([[0.0, 0.0, heading]]), np.zeros(1), np.zeros(1)
-        x = []
+        points = []
         for _ in range(1200):
-            v, w = made_good_command(0.0, 0.0, pose[0, 2], speed[0], *c, model, offset)
+            v, w = made_good_command(0.0, 0.0, pose[0, 2], speed[0], turn[0], *c, model, offset)
             if nearest:
-                wanted = -(c[0] * math.cos(pose[0, 2]) + c[1] * math.sin(pose[0, 2]))
-                v = fish.speed_table[np.argmin(abs(fish.speed_table - wanted))]
+                e = np.array([math.cos(pose[0, 2]), math.sin(pose[0, 2])])
+                along, across = -(c @ e), -(c[1] * e[0] - c[0] * e[1]) / offset
+                v = fish.speed_table[np.argmin(abs(fish.speed_table - along))]
+                w = fish.turn_table[np.argmin(abs(fish.turn_table - across))]
             commands = np.array([v]), np.array([w])
             new = (np.empty((1, 3)), np.empty(1), np.empty(1))
             advance(pose, speed, turn, *commands, model.speed_decay, model.turn_decay, dt, *new)
             pose, speed, turn = new
             pose[0, :2] += dt * c  # a uniform current's drift, exactly
-            x.append(pose[0, 0] + offset * math.cos(pose[0, 2]))
-        return np.array(x[600:])
+            heading_now = np.array([math.cos(pose[0, 2]), math.sin(pose[0, 2])])
+            points.append(pose[0, :2] + offset * heading_now)
+        return np.array(points[600:])
 
-    decay = model.speed_decay
-    bound = 60.0 * 0.02 / (2.0 * (1.0 + decay / (1.0 - decay)))  # 38.7 mm
+    def dead_zone(gear, decay):
+        return gear / (2.0 * (1.0 + decay / (1.0 - decay)))
+
+    one_gear = fish.turn_table[6] - fish.turn_table[7]
+    bound = 60.0 * math.hypot(
+        dead_zone(0.02, model.speed_decay), offset * dead_zone(one_gear, model.turn_decay)
+    )  # 69.9 mm
     worst_nearest = 0.0
     for water in (0.1197, 0.119, 0.115, 0.111, 0.105, 0.101):
         for heading in (math.pi, math.pi + 0.4):
             c = np.array([water, 0.0])
-            assert np.ptp(along_stream(c, heading, nearest=False)) <= bound
-            worst_nearest = max(worst_nearest, np.ptp(along_stream(c, heading, nearest=True)))
-    assert worst_nearest > 10.0 * bound
+            held = held_point(c, heading, nearest=False)
+            assert np.hypot(*(held - held[0]).T).max() <= bound
+            nearest = held_point(c, heading, nearest=True)
+            worst_nearest = max(worst_nearest, np.hypot(*(nearest - nearest[0]).T).max())
+    assert worst_nearest > 5.0 * bound
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -610,7 +621,7 @@ def test_the_guards_plan_in_moving_water_is_what_the_step_carries_out(seed):
         here = water(pose[0, :2])
         command = v if s == 0 else 0.0, w if s == 0 else 0.0
         cv, cw = made_good_command(
-            *command, pose[0, 2], speed[0], *here, model, fish.control_offset
+            *command, pose[0, 2], speed[0], turn[0], *here, model, fish.control_offset
         )
         new = (np.empty((1, 3)), np.empty(1), np.empty(1))
         commands = np.array([cv]), np.array([cw])

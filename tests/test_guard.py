@@ -248,9 +248,10 @@ def test_making_way_is_passed_on_to_the_follower_in_the_way():
 @pytest.mark.xfail(
     strict=True,
     raises=AssertionError,
-    reason="in moving water the guard is no proof: a gear-driven fish holding its place creeps "
-    "within its gears' dead zone, and a plan's last step can take what little margin the plan "
-    "before it had (grazes of at most 1.3 mm, a radius of 100 mm, over 8 seeds)",
+    reason="in moving water the guard is no proof: a gear-driven fish holds its place only to "
+    "within its gears, a plan's last step can take what little margin the plan before it had, "
+    "and with no option clear the least bad can close in (7 of 8 seeds: 1.2-33 mm deep at "
+    "worst, a radius of 100 mm)",
 )
 @pytest.mark.parametrize("seed", range(2))
 def test_random_commands_in_a_uniform_current_never_make_a_fish_touch_anything(seed):
@@ -341,5 +342,6 @@ def test_random_commands_in_a_uniform_current_never_make_a_fish_touch_anything(s
             )
         return least
 
-    assert run(guarded=True) > 0.0
+    guarded = run(guarded=True)
     assert run(guarded=False) < 0.0
+    assert guarded > 0.0, f"a fish came {-guarded * 1e3:.2f} mm into something"

@@ -132,6 +132,7 @@ def make_good(
             commands.w[i],
             school.pose[i, 2],
             school.speed[i],
+            school.turn_rate[i],
             water[i, 0],
             water[i, 1],
             model,

@@ -145,6 +145,7 @@ def made_good_command(
     w: float,
     heading: float,
     speed: float,
+    turn_rate: float,
     cx: float,
     cy: float,
     fish: FishModel,
@@ -155,10 +156,12 @@ def made_good_command(
     ``w' = w - (c . n) / d``, :func:`shoal.sim.drift.made_good`), saturated and, for a
     gear-driven fish, in gears: the nearest ones. A fish holding its place ((v, w) = (0, 0))
     is given the speed that would bring its speed through the water (``speed`` now) to ``v'``
-    in one step (:func:`_deadbeat`), then its nearest gear: between two gears it dithers
-    about ``v'`` instead of keeping the nearest gear, which lets it creep up or down stream
-    by up to half a gear for as long as it holds. (The same for the yaw rate was measured and
-    not taken: the river's banks saw more contacts.)"""
+    in one step (:func:`_deadbeat`), and, while ``w'`` is within half a gear of straight, the
+    yaw rate that would bring its own (``turn_rate``) to ``w'`` in one step, kept within a
+    gear either side; then their nearest gears. Between two gears it dithers about ``v'`` and
+    ``w'`` instead of keeping the nearest gear, which lets it creep up or down stream or
+    sideways by up to half a gear for as long as it holds. (Deadbeat turns beyond a gear
+    were measured and not taken: fish swinging their bodies at the river's banks touched.)"""
     cos, sin = math.cos(heading), math.sin(heading)
     cv = min(max(v - (cx * cos + cy * sin), 0.0), fish.max_speed)
     cw = min(max(w - (cy * cos - cx * sin) / offset, -fish.max_turn), fish.max_turn)
@@ -166,6 +169,9 @@ def made_good_command(
         return cv, cw
     if v == 0.0 and w == 0.0:  # holding: the speed gear nearest to a deadbeat command
         cv = min(max(_deadbeat(cv, speed, fish.speed_decay), 0.0), fish.max_speed)
+        one = fish.turn_table[6] - fish.turn_table[7]  # within a gear either side of straight
+        if abs(cw) < 0.5 * one:
+            cw = min(max(_deadbeat(cw, turn_rate, fish.turn_decay), -one), one)
     speed_gear = nearest_gear(cv, fish.speed_table)
     return fish.speed_table[speed_gear], fish.turn_table[nearest_gear(cw, fish.turn_table)]
 
@@ -208,9 +214,11 @@ def _plan_holding(
         cx, cy = _water_at(x - x0, y - y0, drift)
         cv, cw = v, w
         if s > 0:
-            cv, cw = made_good_command(0.0, 0.0, heading, speed, cx, cy, fish, rules.offset)
+            cv, cw = made_good_command(
+                0.0, 0.0, heading, speed, turn_rate, cx, cy, fish, rules.offset
+            )
         elif made_good:
-            cv, cw = made_good_command(v, w, heading, speed, cx, cy, fish, rules.offset)
+            cv, cw = made_good_command(v, w, heading, speed, turn_rate, cx, cy, fish, rules.offset)
         v1 = cv + (speed - cv) * fish.speed_decay
         w1 = cw + (turn_rate - cw) * fish.turn_decay
         middle = heading + 0.25 * dt * (turn_rate + w1)
