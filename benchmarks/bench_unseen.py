@@ -3,7 +3,7 @@
 Run by hand::
 
     python benchmarks/bench_unseen.py [--instances 5] [--shapes column wedge] [--sizes 2 5 10]
-        [--controller fuzzy] [--spurs] [--first-seed 2000]
+        [--controller fuzzy] [--spurs] [--first-seed 2000] [--dt 0.05]
 
 The five kinds of random scenario of ``bench_plan_quality.py`` (open water; a wall with a
 narrow gap; a concave U; a field of 30 circles; polygons) and, with ``--spurs``, the formation
@@ -40,6 +40,7 @@ def main() -> None:
     parser.add_argument("--shapes", nargs="+", default=["column", "wedge"])
     parser.add_argument("--sizes", nargs="+", type=int, default=[2, 5, 10])
     parser.add_argument("--controller", default="fuzzy")
+    parser.add_argument("--dt", type=float, help="the simulation step (default: the scenario's)")
     parser.add_argument("--spurs", action="store_true", help="the spur and comb kinds instead")
     parser.add_argument("--first-seed", type=int, default=2000, help="seed of the first draw")
     parser.add_argument(
@@ -71,7 +72,11 @@ def main() -> None:
                         scenario,
                         formation=FormationSettings(shape=shape, followers=n - 1),
                         controller=dataclasses.replace(scenario.controller, kind=args.controller),
-                        simulation=dataclasses.replace(scenario.simulation, steering=args.steering),
+                        simulation=dataclasses.replace(
+                            scenario.simulation,
+                            steering=args.steering,
+                            dt=args.dt or scenario.simulation.dt,
+                        ),
                     )
                     result = simulate(variant, tour)
                     if args.slot_errors:
