@@ -46,12 +46,14 @@ In moving water a fish cannot stop: the water carries it. There a plan is one st
 command, then *holding its place* (:func:`_plan_holding`): the command made good for (0, 0),
 which turns the fish to face upstream and has it swim against the current, as the current's
 fallback stage carries it out (:class:`shoal.sim.drift.FallbackStage`, the same function,
-:func:`made_good_command`); it is stepped by the fish model with the current at the fish now
-and sampled after every step, to a horizon in which a fish can turn round. The plan allowed a
-step before is then, one step on, exactly the plan that holds from there (a test), as in still
-water; what keeps this from being a proof is that a gear-driven fish holds its place only to
-within its gears (it creeps by a fraction of a gear), and that the current along the plan is
-taken as the one at the fish now.
+:func:`made_good_command`); it is stepped by the fish model with the current to first order
+about the fish (its value and derivatives there now) and sampled after every step, to a
+horizon in which a fish can turn round. The plan allowed a step before is then, one step on,
+exactly the plan that holds from there (a test), as in still water; what keeps this from being
+a proof is that a gear-driven fish holds its place only to within its gears (it creeps by a
+fraction of a gear, so a plan's last step can take what margin the plan before had), that the
+current along the plan is a first-order one, and that a fish left with no clear option takes
+the least bad.
 """
 
 from __future__ import annotations
@@ -167,9 +169,9 @@ def made_good_command(
     cw = min(max(w - (cy * cos - cx * sin) / offset, -fish.max_turn), fish.max_turn)
     if not fish.gear_drive:
         return cv, cw
-    if v == 0.0 and w == 0.0:  # holding: the speed gear nearest to a deadbeat command
+    if v == 0.0 and w == 0.0:  # holding: the gears nearest to deadbeat commands
         cv = min(max(_deadbeat(cv, speed, fish.speed_decay), 0.0), fish.max_speed)
-        one = fish.turn_table[6] - fish.turn_table[7]  # within a gear either side of straight
+        one = fish.turn_table[6] - fish.turn_table[7]  # one direction gear (gear 0 is index 7)
         if abs(cw) < 0.5 * one:
             cw = min(max(_deadbeat(cw, turn_rate, fish.turn_decay), -one), one)
     speed_gear = nearest_gear(cv, fish.speed_table)
