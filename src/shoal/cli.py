@@ -253,13 +253,16 @@ def _run(args: argparse.Namespace) -> int:
     from .metrics import evaluate
     from .results import run_files, write_run
     from .sim import simulate
+    from .sim.ahead import compile_ahead
 
     scenario = _load(args)
     views = _views(args, animate=args.animate)
     out = args.out if args.out is not None else _fresh_folder("shoal-run")
     prepare_output(out, run_files(views))
+    ahead = compile_ahead(scenario)
     tour = plan(scenario)
     print(describe_plan(scenario, tour))
+    ahead.finish()
     result = simulate(scenario, tour, progress=_Progress("simulating"))
     metrics = evaluate(result, scenario)
     written = write_run(out, scenario, tour, result, metrics, views)

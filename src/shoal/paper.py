@@ -27,6 +27,7 @@ from .replay import write_replay
 from .results import load_run, result_dict, save_animation, save_figure, write_trajectory
 from .scenario import FormationSettings, PlannerSettings, Scenario, scenario_from_dict
 from .sim import SimulationResult, simulate
+from .sim.ahead import compile_ahead
 
 __all__ = ["PAPER_VALUES", "paper_scenario", "run_paper", "tour_history"]
 
@@ -255,8 +256,10 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
     unit = scenario.world.unit
     say = progress or (lambda message: None)
 
+    ahead = compile_ahead(scenario)
     say("planning with the paper's ant colonies")
     paper_plan = plan(scenario)
+    ahead.finish()
     say("simulating two fish in column formation (fuzzy control)")
     paper_run = _simulate(scenario, paper_plan)
     mean, best = tour_history(paper_plan)

@@ -108,9 +108,10 @@ class FallbackStage:
 
     def __call__(self, step: Step) -> None:
         commands = step.commands
-        fish = np.flatnonzero(self.guard.changed | commands.held | self.guard.least_bad)
-        if not len(fish) or step.water is None:
+        if step.water is None:
             return
+        # called with no fish too: the first step compiles it (shoal.sim.ahead relies on that)
+        fish = np.flatnonzero(self.guard.changed | commands.held | self.guard.least_bad)
         make_good(fish, commands, step.now, step.water, self.model, self.fish.control_offset)
 
 
