@@ -609,3 +609,12 @@ def test_progress_on_an_out_and_back_leg_does_not_jump_to_the_way_back():
     assert trail_project(trail, 9.0, 0.0018, 10.5, 2.0) == pytest.approx(11.0, abs=1e-3)
     # never beyond the window, however near the point is to the path further on
     assert trail_project(trail, 5.0, 0.0, 0.0, 2.0) == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize("followers", [0, 1, 2, 3, 9, 36, 37, 199])
+def test_the_diamond_lattice_is_the_first_points_of_the_rows_sorted(followers):
+    from shoal.formation import _diamond_lattice
+
+    m = followers
+    everything = ((i, j) for i in range(m + 1) for j in range(m + 1) if 0 < i + j)
+    assert _diamond_lattice(m) == sorted(everything, key=lambda ij: (ij[0] + ij[1], ij[0]))[:m]

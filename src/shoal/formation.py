@@ -69,6 +69,19 @@ class Formation:
         return out
 
 
+def _diamond_lattice(m: int) -> list[tuple[int, int]]:
+    """The first ``m`` lattice points (i, j) behind the leader (i steps back-left, j back-right)
+    in the order of the rows i + j = 1, 2, ..., each row by i: ``m`` of
+    ``sorted(((i, j) ... if 0 < i + j), key=lambda ij: (ij[0] + ij[1], ij[0]))``, without
+    sorting the (m + 1)^2 candidates."""
+    lattice: list[tuple[int, int]] = []
+    row = 0
+    while len(lattice) < m:
+        row += 1
+        lattice.extend((i, row - i) for i in range(row + 1))
+    return lattice[:m]
+
+
 def build_formation(settings: FormationSettings, fish_length: float) -> Formation:
     """The slots of ``settings``; the default spacing is 1.5 body lengths."""
     spacing = settings.spacing if settings.spacing is not None else 1.5 * fish_length
@@ -91,10 +104,7 @@ def build_formation(settings: FormationSettings, fish_length: float) -> Formatio
             reference[k] = 0 if k < 2 else k - 1  # each side a chain (k - 1 is 1-based k - 2)
             bearing[k] = math.pi - side * half
     elif settings.shape == "diamond":
-        lattice = sorted(
-            ((i, j) for i in range(m + 1) for j in range(m + 1) if 0 < i + j),
-            key=lambda ij: (ij[0] + ij[1], ij[0]),
-        )[:m]
+        lattice = _diamond_lattice(m)
         step = spacing / math.sqrt(2.0)
         for k, (i, j) in enumerate(lattice):
             # i steps back-left, j steps back-right

@@ -246,18 +246,25 @@ def _pair_barriers(
     share shortfall`` (the leader none, a follower facing the leader all, else half).
     """
     n = q.shape[0]
-    order, rank = sweep.order, rules.rank
+    order, rank, axis = sweep.order, rules.rank, sweep.axis[0]
     gain, keep, reach = rules.gain, rules.pair_distance, rules.reach
-    # the sweep is sorted by the fish's centres, each within offset of its point
-    key = centres[order, sweep.axis[0]]
+    # the sweep is sorted by the fish's centres, each within offset of its point; the points
+    # and keys gathered in the sweep's order, read in turn
+    key, points = np.empty(n), np.empty((n, 2))
+    for s in range(n):
+        key[s] = centres[order[s], axis]
+        points[s, 0], points[s, 1] = q[order[s], 0], q[order[s], 1]
     window = keep + reach + 2.0 * rules.offset
+    beyond = (keep + reach) ** 2 * (1.0 + 1e-9)  # squared distance surely out of reach
     counts[:] = 0
     for s in range(n):
         for t in range(s + 1, n):
             if key[t] - key[s] >= window:
                 break
+            dx, dy = points[s, 0] - points[t, 0], points[s, 1] - points[t, 1]
+            if dx * dx + dy * dy > beyond:
+                continue
             i, j = order[s], order[t]
-            dx, dy = q[i, 0] - q[j, 0], q[i, 1] - q[j, 1]
             d = math.hypot(dx, dy)
             if d - keep >= reach or d == 0.0:
                 continue
