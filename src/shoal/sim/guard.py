@@ -530,10 +530,14 @@ def _option(
     fish: FishModel,
     turn_away: int,
     wants_to_stop: bool,
+    held: bool,
 ) -> tuple[bool, int, int, float, float]:  # pragma: no cover - compiled
     """Option ``option`` for a fish whose command is ``gears`` = (speed gear, direction gear),
     (v, w) (see the module): (whether it is one, speed gear, direction gear, v, w).
-    ``_STOP_TURNING`` for a fish that wants to stop is a plain stop."""
+    ``_STOP_TURNING`` for a fish that wants to stop is a plain stop; a fish that wants to stop
+    tries no slower command, and one held by a given command only the creep and the stops."""
+    if (wants_to_stop and _COMMAND < option < _STOP_TURNING) or (held and option < _CREEP):
+        return False, 0, 0, 0.0, 0.0
     speed_gear, direction_gear = gears
     if option == _HALF_SPEED:
         speed_gear = gears[0] // 2
@@ -694,10 +698,13 @@ def _sampled_margin(
 
 @numba.njit(cache=True, inline="always")
 def _way_out_from(
-    i: int, threat: int, pose: FloatArray, world: ObstacleArrays, radius: float
+    i: int, threat: int, pose: FloatArray, world: ObstacleArrays, radius: float, memory: GuardMemory
 ) -> int:  # pragma: no cover - compiled
-    """The direction gear that turns fish ``i`` away from fish ``threat``, or up the distance
-    field of the obstacles and walls (``threat`` -1)."""
+    """The direction gear that turns fish ``i`` away: the way out it took lately (no turning
+    back), else away from fish ``threat``, or up the distance field of the obstacles and walls
+    (``threat`` -1)."""
+    if memory.way_out[i] > 0:
+        return int(memory.escape_turn[i])
     x, y = pose[i, 0], pose[i, 1]
     if threat >= 0:
         away_x, away_y = x - pose[threat, 0], y - pose[threat, 1]
@@ -737,53 +744,34 @@ def _make_way(
 
 
 @numba.njit(cache=True, inline="always")
-def _candidate(
+def _holding_candidate(
     i: int,
     v: float,
     w: float,
     made_good: bool,
-    gap: float,
-    best_margin: float,
     school: School,
-    world: ObstacleArrays,
     fish: FishModel,
     rules: GuardRules,
     step: GuardPass,
-    sweep: SweepIndex,
-) -> tuple[float, int, bool, float, tuple[float, float, float]]:  # pragma: no cover - compiled
-    """How clear fish ``i``'s candidate (v, w) is (``gap``: the fish's from obstacles and
-    walls now): in moving water its plan that holds its place sampled first
-    (:func:`_plan_holding`; ``made_good``: the first step made good for the current) and its
-    extent its reach; the cheap bound on its neighbours (:func:`_bound_neighbours`), then the
-    samples where needed (:func:`_sampled_margin`). Returns (margin, threat, whether its samples
-    are in ``step.candidate``, what it swims after them, its summary (:func:`_summary`))."""
-    brief, limits, work = step.brief, step.limits, step.work
-    left_here, moving = -1.0, limits[_MOVING] > 0.0
-    if moving:
-        left_here = _plan_holding(
-            i, school, v, w, made_good, fish, rules, work.drift[i], step.candidate, step.samples[0]
-        )
-        brief[_REACH, i] = _extent(step.candidate, step.samples[0], left_here)
-    near_obstacle = gap - brief[_REACH, i] <= limits[_CLEAR_OF]
-    summary = _summary(school.speed[i], school.turn_rate[i], v, w, fish)
-    bound = _bound_neighbours(
-        i,
-        summary,
-        school.pose,
-        school.speed,
-        sweep.order,
-        sweep.axis[0],
-        fish.dt,
-        brief,
-        step.ranks,
-        limits,
-    )
-    margin, threat, n_close = bound
-    if near_obstacle or n_close > 0:  # the candidate's samples, only when something needs them
-        margin, threat, left_here = _sampled_margin(
-            i, v, w, near_obstacle, bound, best_margin, school, world, fish, rules, step, left_here
-        )
-    return margin, threat, moving or near_obstacle or n_close > 0, left_here, summary
+) -> float:  # pragma: no cover - compiled
+    """In moving water, fish ``i``'s candidate (v, w) as a plan that holds its place
+    (:func:`_plan_holding`; ``made_good``: its first step made good for the current), sampled
+    into ``step.candidate``, its extent made the fish's reach; returns what it swims after its
+    last sample."""
+    candidate, travel = step.candidate, step.samples[0]
+    drift = step.work.drift[i]
+    left_here = _plan_holding(i, school, v, w, made_good, fish, rules, drift, candidate, travel)
+    step.brief[_REACH, i] = _extent(candidate, travel, left_here)
+    return left_here
+
+
+@numba.njit(cache=True, inline="always")
+def _keep_samples(i: int, step: GuardPass, left_here: float) -> None:  # pragma: no cover - compiled
+    """The candidate's samples in ``step`` become fish ``i``'s plan's."""
+    work = step.work
+    copy_rows_into(work.plans[i], step.candidate)
+    copy_into(work.travel[i], step.samples[0])
+    work.left[i] = left_here
 
 
 @numba.njit(cache=True)
@@ -803,7 +791,7 @@ def guard(
     how many commands were replaced."""
     pose, speed, v, w = school.pose, school.speed, commands.v, commands.w
     gear_v, gear_p, escape_steps = commands.speed_gear, commands.direction_gear, rules.escape_steps
-    horizon = fish.dt + fish.speed_time_constant
+    order, axis, horizon = sweep.order, sweep.axis[0], fish.dt + fish.speed_time_constant
     step = _begin(school, commands, fish, rules, work, sweep)
     brief, limits = step.brief, step.limits
     replaced = 0
@@ -817,34 +805,36 @@ def guard(
             turn_away = _way_out(i, pose, sweep, step, world, fish.radius)
             memory.escape_turn[i] = turn_away
         for option in range(_OPTIONS):
-            if (wants_to_stop and _COMMAND < option < _STOP_TURNING) or (held and option < _CREEP):
-                continue
             valid, speed_gear, direction_gear, cv, cw = _option(
-                option, (gear_v[i], gear_p[i]), v[i], w[i], fish, turn_away, wants_to_stop
+                option, (gear_v[i], gear_p[i]), v[i], w[i], fish, turn_away, wants_to_stop, held
             )
             if not valid:
                 continue
             made_good = option != _COMMAND or held  # the current's fallback will make it good
-            margin, threat, sampled, left_here, summary = _candidate(
-                i, cv, cw, made_good, gap, best_margin, school, world, fish, rules, step, sweep
+            left_here = -1.0  # in still water, not sampled yet
+            if limits[_MOVING]:  # (a helper taking bundles costs their reference counts: only here)
+                left_here = _holding_candidate(i, cv, cw, made_good, school, fish, rules, step)
+            near = gap - brief[_REACH, i] <= limits[_CLEAR_OF]  # to obstacles or walls
+            summary = _summary(speed[i], school.turn_rate[i], cv, cw, fish)
+            bound = _bound_neighbours(
+                i, summary, pose, speed, order, axis, fish.dt, brief, step.ranks, limits
             )
+            margin, threat, n_close = bound
+            sampled = limits[_MOVING] > 0.0 or near or n_close > 0
+            if near or n_close > 0:  # the samples, only when something needs them
+                margin, threat, left_here = _sampled_margin(
+                    i, cv, cw, near, bound, best_margin, school, world, fish, rules, step, left_here
+                )
             if first_threat == -2:
                 first_threat = threat
             if option == _COMMAND and margin <= 0.0 and not held:
-                # the way out it took lately (no turning back), else away from that fish or up
-                # the obstacle's distance field
-                if memory.way_out[i] > 0:
-                    turn_away = memory.escape_turn[i]
-                else:
-                    turn_away = _way_out_from(i, threat, pose, world, fish.radius)
+                turn_away = _way_out_from(i, threat, pose, world, fish.radius, memory)
             if margin > best_margin:
                 best_margin, best, best_sampled = margin, option, sampled
                 best_reach = brief[_REACH, i]
                 brief[_V1, i], brief[_TURN, i], brief[_DISTANCE, i] = summary
-                if sampled:
-                    copy_rows_into(work.plans[i], step.candidate)
-                    copy_into(work.travel[i], step.samples[0])
-                    work.left[i] = left_here
+                if sampled:  # its samples kept: later fish compare against them
+                    _keep_samples(i, step, left_here)
                 best_v, best_w, best_gears = cv, cw, (speed_gear, direction_gear)
             if best_margin > 0.0:
                 break
