@@ -50,10 +50,9 @@ def compile_stages(
     and not in ``skip``, for ``scenario``: one step of a run along a straight path from the
     start to the first target, with only those stages in the step. What the step computes is
     thrown away."""
-    checked = check_scenario(scenario)
-    points = np.asarray(checked.mission.points, dtype=float)
+    points = np.asarray(scenario.mission.points, dtype=float)  # Simulation checks the rest
     ahead = points[1] if len(points) > 1 else points[0] + (1.0, 0.0)
-    sim = Simulation(checked, plan_from_waypoints(checked, np.vstack([points[0], ahead])))
+    sim = Simulation(scenario, plan_from_waypoints(scenario, np.vstack([points[0], ahead])))
     sim.stages = [s for s in sim.stages if (only is None or s.name in only) and s.name not in skip]
     sim.step()
 

@@ -899,7 +899,7 @@ class GuardStage:
 
     def __call__(self, step: Step) -> None:
         moving = step.water is not None
-        if step.water is not None:  # the water's drift, and which commands the guard replaces
+        if moving:  # the water's drift, and which commands the guard replaces
             self._water(step)
             before_v, before_w = step.commands.v.copy(), step.commands.w.copy()
         self.replaced += self._guard(
