@@ -49,6 +49,7 @@ def main() -> None:
         default="barrier",
         help="[simulation] steering",
     )
+    parser.add_argument("--no-rejoin", action="store_true", help="[simulation] rejoin = false")
     parser.add_argument(
         "--slot-errors",
         action="store_true",
@@ -75,6 +76,7 @@ def main() -> None:
                         simulation=dataclasses.replace(
                             scenario.simulation,
                             steering=args.steering,
+                            rejoin=not args.no_rejoin,
                             dt=args.dt or scenario.simulation.dt,
                         ),
                     )

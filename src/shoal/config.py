@@ -330,6 +330,13 @@ class SimulationSettings:
         about to come too close to anything, and the guard (:mod:`shoal.sim.guard`) sends no
         command after which a fish could not brake to a stop clear of everything. Off, every
         fish swims exactly as its controller says, and may collide.
+    rejoin : bool
+        Followers that have lost their slot rejoin it (default true): one more than 1.5 body
+        lengths from its slot, no nearer to it for 5 s, and held there by the safety layers or
+        with an obstacle between them, swims at top speed straight for its slot while it is in
+        view, else by the shortest way round the obstacles back to the leader's path and along
+        it, until its slot is near and in view (:mod:`shoal.sim.rejoin`). Off, every follower
+        is driven by its controller alone.
     steering : {"barrier", "reactive"}
         The safety layer in front of the guard (with ``safety``): ``"barrier"`` (default) moves
         each command as little as keeps every distance, by control barrier functions
@@ -346,6 +353,7 @@ class SimulationSettings:
     stall_time: float = 300.0
     ease_off: float = 0.0
     safety: bool = True
+    rejoin: bool = True
     steering: SteeringLayer = "barrier"
 
 

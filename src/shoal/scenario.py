@@ -654,6 +654,7 @@ def _read_simulation(table: _Table) -> SimulationSettings:
         stall_time=table.number("stall_time", default.stall_time, minimum=0.0, maximum=MAX_TIME),
         ease_off=table.number("ease_off", default.ease_off, minimum=0.0, maximum=0.9),
         safety=table.boolean("safety", default.safety),
+        rejoin=table.boolean("rejoin", default.rejoin),
         steering=cast(
             SteeringLayer, table.choice("steering", get_args(SteeringLayer), default.steering)
         ),

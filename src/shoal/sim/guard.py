@@ -16,7 +16,9 @@ collision states, Fraichard & Asama 2004):
 * else it tries the same turn at half speed, then creeping (speed gear 1) with a hard turn
   towards the way out (away from the fish it would come too close to, or up the obstacle's
   distance field), then speed 0 turning hard that way, then both gears 0; if none is clear it
-  takes the one that keeps furthest from trouble. A fish that the layer above has stopped
+  takes the one that keeps furthest from trouble. The way out opens every gap within a radius
+  of the fish's buffer at once (between a wall and a neighbour, their bisector), not only the
+  nearest. A fish that the layer above has stopped
   although it wants to go (*held*) goes straight to creeping or turning in place, and keeps
   that turn for a while: it works its way out into open water instead of waiting for ever;
   a fish whose command failed keeps to the way out it took for a while too, rather than
@@ -36,7 +38,10 @@ during the braking that split its distance into equal parts (the last at ``4 tau
 left, ``e^-4`` of it, is added at the end as a disc). Between samples the clearance is bounded
 from the samples: two fish ``D_a`` and ``D_b`` apart at the ends of an interval in which they
 swim ``s_i`` and ``s_j`` are never closer than ``(D_a + D_b - s_i - s_j) / 2`` in it (and a fish
-``g_a``, ``g_b`` from an obstacle never closer than ``(g_a + g_b - s) / 2``). Most pairs need
+``g_a``, ``g_b`` from an obstacle never closer than ``(g_a + g_b - s) / 2``); the samples keep
+the whole buffer, that bound between them half of it (it is far below the true gap of a fish
+swimming past a wall, and held to the whole buffer it would let a fish at its edge leave only
+straight away from everything: measured, fish held at walls for minutes). Most pairs need
 no samples: two plans can part by no more than their speeds and headings allow (the step's
 speed difference, the braking distance of the difference of their speeds, and the shorter
 distance times the angle between their headings, bounded by how far each may still turn), so
@@ -96,6 +101,7 @@ _BRAKING_SPAN = 4.0  # the last sample, in speed time constants
 _COMMAND, _HALF_SPEED, _CREEP, _STOP_TURNING, _STOP = range(5)
 _OPTIONS = 5
 _LEAST_BUFFER = 0.02  # of the radius: the samples' own error is far below it
+_ESCAPE_NORMALS = 8  # the most ways a fish's way out keeps clear of at once
 
 
 def braking_profile(speed_time_constant: float, turn_time_constant: float) -> FloatArray:
@@ -333,18 +339,26 @@ def _summary(
 def _margin(
     gaps: FloatArray, swum: FloatArray, left: float, keep: float, touching: float
 ) -> float:  # pragma: no cover - compiled
-    """The least of a plan's gaps beyond ``keep`` (positive: clear), bounded between samples:
-    ``gaps`` at the samples (to an obstacle, or to another fish), ``swum`` between them (entry q
-    for the interval ending at sample q; for two fish, both), ``left`` after the last. Already
-    closer than ``keep`` (but not ``touching``), a plan is judged against where it is: it may
-    only get further away."""
-    limit = keep if gaps[0] >= keep else max(gaps[0], touching)
+    """The least of a plan's gaps beyond what it keeps (positive: clear): ``gaps`` at the
+    samples (to an obstacle, or to another fish), ``swum`` between them (entry q for the
+    interval ending at sample q; for two fish, both), ``left`` after the last.
+
+    Every sample keeps ``keep``; already closer than that (but not ``touching``), a plan is
+    judged against where it is: it may only get further away. Between two samples the gap is
+    bounded from below by ``(g_a + g_b - s) / 2`` (the fish could have swum half the interval
+    straight at what it keeps from); that bound need only keep halfway into the buffer
+    (between ``keep`` and ``touching``, and never less than ``touching``): it is far below
+    the true gap of a fish swimming past a wall, and held to ``keep`` itself it would let a
+    fish at the edge of its buffer leave only straight away from everything. The step itself
+    (the first interval) of a fish already inside its buffer is judged by its end alone."""
+    inside = gaps[0] < keep
+    limit = max(gaps[0], touching) if inside else keep
+    between = max(limit - 0.5 * (keep - touching), touching)
     worst = np.inf
     for q in range(1, gaps.shape[0]):
-        if q == 1 and limit < keep:
-            worst = gaps[1] - limit
-        else:
-            worst = min(worst, 0.5 * (gaps[q - 1] + gaps[q] - swum[q]) - limit)
+        worst = min(worst, gaps[q] - limit)
+        if q > 1 or not inside:
+            worst = min(worst, 0.5 * (gaps[q - 1] + gaps[q] - swum[q]) - between)
     return float(min(worst, gaps[-1] - left - limit))
 
 
@@ -385,24 +399,60 @@ def _pair_margin(
 
 
 @numba.njit(cache=True)
+def _best_escape(normals: FloatArray, count: int) -> tuple[float, float, float]:  # pragma: no cover
+    """The unit direction u that opens every gap fastest, ``max_u min_k u . n_k`` over the
+    first ``count`` unit normals ``n_k`` (rows of ``normals``), and that least rate. In the
+    plane an optimum with a positive rate is one of the normals or the bisector of two of them
+    (where two rates are equal, both within 90 degrees), so those are the candidates; where no
+    direction opens every gap the rate returned is <= 0 (not necessarily the least bad)."""
+    best, best_x, best_y = -np.inf, 0.0, 0.0
+    for a in range(count):
+        for b in range(a, count):
+            ux, uy = normals[a, 0] + normals[b, 0], normals[a, 1] + normals[b, 1]
+            norm = math.hypot(ux, uy)
+            if norm < 1e-12:
+                continue
+            ux, uy = ux / norm, uy / norm
+            worst = np.inf
+            for k in range(count):
+                worst = min(worst, ux * normals[k, 0] + uy * normals[k, 1])
+            if worst > best:
+                best, best_x, best_y = worst, ux, uy
+    return best_x, best_y, best
+
+
+@numba.njit(cache=True, inline="always")
+def _add_normal(normals: FloatArray, count: int, dx: float, dy: float) -> int:  # pragma: no cover
+    """Append the unit vector along (dx, dy) to ``normals`` if there is room; the new count."""
+    norm = math.hypot(dx, dy)
+    if norm < 1e-12 or count >= normals.shape[0]:
+        return count
+    normals[count, 0], normals[count, 1] = dx / norm, dy / norm
+    return count + 1
+
+
+@numba.njit(cache=True)
 def _way_out(
-    i: int,
-    pose: FloatArray,
-    sweep: SweepIndex,
-    step: GuardPass,
-    world: ObstacleArrays,
-    radius: float,
+    i: int, threat: int, pose: FloatArray, sweep: SweepIndex, step: GuardPass, world: ObstacleArrays
 ) -> int:  # pragma: no cover - compiled
-    """The direction gear (-7 left, 7 right) that turns fish ``i`` towards the way out from
-    whatever is nearest to it: the fish within reach whose distance beyond the contact
-    distance is least, or the obstacle or wall if its gap beyond ``clear_of`` is less."""
+    """The direction gear (-7 left, 7 right) that turns fish ``i`` towards the way out.
+
+    Everything within a radius of what the fish keeps from it (the obstacle or wall nearest,
+    up the distance field, and each fish within reach beyond the contact distance), and the
+    ``threat`` that kept it from its command (fish ``threat``, or the obstacles and walls for
+    -1; -2 for none), is a way the fish must not go; the way out opens all of those gaps at
+    once, as fast as can be (:func:`_best_escape`: between a wall and a neighbour, the bisector
+    of the two ways away). With only one of them, or where no direction opens them all (hemmed
+    in on every side), away from the threat, else from the nearest."""
     order, axis, place = sweep.order, sweep.axis[0], step.ranks[_PLACE]
-    contact, clear_of = step.limits[_CONTACT], step.limits[_CLEAR_OF]
+    contact, clear_of, radius = step.limits[_CONTACT], step.limits[_CLEAR_OF], step.limits[_RADIUS]
     window = 2.0 * step.limits[_FARTHEST] + contact
     x, y = pose[i, 0], pose[i, 1]
     here = point_gap(x, y, world)[0]
     away_x, away_y = gap_gradient(x, y, here, 0.5 * radius, world)
     nearest = here - clear_of
+    normals = np.empty((_ESCAPE_NORMALS, 2))
+    count = _add_normal(normals, 0, away_x, away_y) if nearest < radius or threat == -1 else 0
     for direction in (-1, 1):
         a = place[i] + direction
         while 0 <= a < pose.shape[0]:
@@ -411,9 +461,17 @@ def _way_out(
                 break
             a += direction
             dx, dy = x - pose[j, 0], y - pose[j, 1]
-            apart = math.hypot(dx, dy)
-            if apart - contact < nearest:
-                nearest, away_x, away_y = apart - contact, dx, dy
+            apart = math.hypot(dx, dy) - contact
+            if apart < radius or j == threat:
+                count = _add_normal(normals, count, dx, dy)
+            if apart < nearest and threat == -2:
+                nearest, away_x, away_y = apart, dx, dy
+    if threat >= 0:
+        away_x, away_y = x - pose[threat, 0], y - pose[threat, 1]
+    if count > 1:
+        ux, uy, rate = _best_escape(normals, count)
+        if rate > 0.0:
+            away_x, away_y = ux, uy
     return _turn_towards(away_x, away_y, pose[i, 2])
 
 
@@ -427,10 +485,12 @@ class GuardPass(NamedTuple):
     ``ranks`` (3, n): where each fish is in the sweep order (``_PLACE``), its place in the order
     of priority (``_PRIORITY``), and the list of fish a candidate is compared with sample by
     sample (``_CLOSE``). ``candidate`` (K + 2, 2): one candidate plan's samples; ``samples``
-    (3, K + 2): what it swims between them, and the margins' work space. ``limits`` (4,): what
+    (3, K + 2): what it swims between them, and the margins' work space. ``limits`` (7,): what
     a fish keeps from obstacles and walls from its centre (``_CLEAR_OF``), from another fish
-    (``_CONTACT``), the farthest reach of any fish (``_FARTHEST``) and the braking distance per
-    unit of speed (``_BRAKING``). ``work``: the plans' samples, kept from step to step."""
+    (``_CONTACT``), the farthest reach of any fish (``_FARTHEST``), the braking distance per
+    unit of speed (``_BRAKING``), 1 in moving water (``_MOVING``), the fish's radius
+    (``_RADIUS``) and how many steps a way out is kept (``_ESCAPE``). ``work``: the plans'
+    samples, kept from step to step."""
 
     brief: FloatArray
     ranks: IntArray
@@ -442,7 +502,7 @@ class GuardPass(NamedTuple):
 
 _REACH, _V1, _TURN, _DISTANCE, _PLAN_V, _PLAN_W = range(6)
 _PLACE, _PRIORITY, _CLOSE = range(3)
-_CLEAR_OF, _CONTACT, _FARTHEST, _BRAKING, _MOVING = range(5)
+_CLEAR_OF, _CONTACT, _FARTHEST, _BRAKING, _MOVING, _RADIUS, _ESCAPE = range(7)
 
 
 @numba.njit(cache=True, inline="always")
@@ -490,6 +550,8 @@ def _begin(
             farthest,
             _braking(fish.dt, fish.speed_decay),
             1.0 if moving else 0.0,
+            fish.radius,
+            float(rules.escape_steps),
         )
     )
     return GuardPass(brief, ranks, np.empty((k, 2)), np.empty((3, k)), limits, work)
@@ -698,20 +760,19 @@ def _sampled_margin(
 
 @numba.njit(cache=True, inline="always")
 def _way_out_from(
-    i: int, threat: int, pose: FloatArray, world: ObstacleArrays, radius: float, memory: GuardMemory
+    i: int,
+    threat: int,
+    pose: FloatArray,
+    sweep: SweepIndex,
+    step: GuardPass,
+    world: ObstacleArrays,
+    memory: GuardMemory,
 ) -> int:  # pragma: no cover - compiled
     """The direction gear that turns fish ``i`` away: the way out it took lately (no turning
-    back), else away from fish ``threat``, or up the distance field of the obstacles and walls
-    (``threat`` -1)."""
+    back), else :func:`_way_out`."""
     if memory.way_out[i] > 0:
         return int(memory.escape_turn[i])
-    x, y = pose[i, 0], pose[i, 1]
-    if threat >= 0:
-        away_x, away_y = x - pose[threat, 0], y - pose[threat, 1]
-    else:
-        here = point_gap(x, y, world)[0]
-        away_x, away_y = gap_gradient(x, y, here, 0.5 * radius, world)
-    return _turn_towards(away_x, away_y, pose[i, 2])
+    return _way_out(i, threat, pose, sweep, step, world)
 
 
 @numba.njit(cache=True, inline="always")
@@ -721,15 +782,17 @@ def _make_way(
     making_way: bool,
     turn_away: int,
     pose: FloatArray,
-    escape_steps: int,
     memory: GuardMemory,
     step: GuardPass,
+    sweep: SweepIndex,
+    world: ObstacleArrays,
 ) -> None:  # pragma: no cover - compiled
     """Fish ``i`` was left creeping or stopped: remember its way out; if ``threat``, a fish of
     lower priority (or, while fish ``i`` is making way itself and has been blocked for a while,
-    any follower), kept it from its command, that fish makes way, turning away from it (at
-    once if it is still to come this step, else from the next)."""
-    priority = step.ranks[_PRIORITY]
+    any follower), kept it from its command, that fish makes way, turning towards its own way
+    out from fish ``i`` and whatever else is near it (:func:`_way_out`; at once if it is still
+    to come this step, else from the next)."""
+    priority, escape_steps = step.ranks[_PRIORITY], int(step.limits[_ESCAPE])
     memory.escape_turn[i], memory.way_out[i] = turn_away, escape_steps
     memory.blocked[i] += 1
     stuck = memory.blocked[i] >= escape_steps  # making way, and blocked, for a while
@@ -737,9 +800,7 @@ def _make_way(
         priority[threat] > priority[i] or (making_way and stuck and priority[threat] > 0)
     )
     if pushes and memory.making_way[threat] == 0:
-        memory.escape_turn[threat] = _turn_towards(
-            pose[threat, 0] - pose[i, 0], pose[threat, 1] - pose[i, 1], pose[threat, 2]
-        )
+        memory.escape_turn[threat] = _way_out(threat, i, pose, sweep, step, world)
         memory.making_way[threat] = 1  # renewed each step while it is in the way
 
 
@@ -802,7 +863,7 @@ def guard(
             i, v[i] <= 0.0 and not commands.held[i], commands.held[i], memory, escape_steps
         )
         if find_way_out:
-            turn_away = _way_out(i, pose, sweep, step, world, fish.radius)
+            turn_away = _way_out(i, -2, pose, sweep, step, world)
             memory.escape_turn[i] = turn_away
         for option in range(_OPTIONS):
             valid, speed_gear, direction_gear, cv, cw = _option(
@@ -828,7 +889,7 @@ def guard(
             if first_threat == -2:
                 first_threat = threat
             if option == _COMMAND and margin <= 0.0 and not held:
-                turn_away = _way_out_from(i, threat, pose, world, fish.radius, memory)
+                turn_away = _way_out_from(i, threat, pose, sweep, step, world, memory)
             if margin > best_margin:
                 best_margin, best, best_sampled = margin, option, sampled
                 best_reach = brief[_REACH, i]
@@ -842,7 +903,7 @@ def guard(
         brief[_PLAN_V, i], brief[_PLAN_W, i], work.margin[i] = best_v, best_w, best_margin
         work.planned[i] = best_sampled
         if best >= _CREEP:
-            _make_way(i, first_threat, making_way, turn_away, pose, escape_steps, memory, step)
+            _make_way(i, first_threat, making_way, turn_away, pose, memory, step, sweep, world)
         else:
             memory.blocked[i] = 0
         if best != _COMMAND:

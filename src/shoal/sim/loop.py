@@ -11,21 +11,23 @@ the :class:`~shoal.sim.state.Step` in place:
 3. ``slots``: each follower's slot from its virtual leader on the leader's trail, squeezed
    towards single file where the water is narrow;
 4. ``controller``: the formation controller's commands for all followers at once;
-5. ``current`` (with a ``[current]``, for a controller whose ``current_feedforward`` is
+5. ``rejoin`` (with ``[simulation] rejoin``): a follower that has lost its slot swims back
+   along the trail instead (:mod:`shoal.sim.rejoin`);
+6. ``current`` (with a ``[current]``, for a controller whose ``current_feedforward`` is
    true: the l-psi law's): the followers' commands made good for the current
    (:mod:`shoal.sim.drift`);
-6. ``given``: commands given for this step through :meth:`Simulation.step`;
-7. ``barrier`` (with ``[simulation] safety``): each command moved as little as keeps every
+7. ``given``: commands given for this step through :meth:`Simulation.step`;
+8. ``barrier`` (with ``[simulation] safety``): each command moved as little as keeps every
    distance (:mod:`shoal.sim.barrier`); or, with ``steering = "reactive"``, ``reactive``:
    the reactive layer turns and slows fish about to come too close to anything;
-8. ``gears``: commands to gears and back, saturated;
-9. ``guard`` (with ``safety``): any command after which a fish could not brake to a stop clear
-   of everything is replaced (in a current, its braking plans drift with the water);
-10. ``fallback`` (with a ``[current]`` and ``safety``): what the safety stages replaced is
+9. ``gears``: commands to gears and back, saturated;
+10. ``guard`` (with ``safety``): any command after which a fish could not brake to a stop
+    clear of everything is replaced (in a current, its braking plans drift with the water);
+11. ``fallback`` (with a ``[current]`` and ``safety``): what the safety stages replaced is
     made good for the current, so a stopped fish holds its place (:mod:`shoal.sim.drift`);
-11. ``fish``: the fish model's step;
-12. ``drift`` (with a ``[current]``): the water carries every fish;
-13. ``watchdog``: the run ends as ``stalled`` when the leader has made no progress for
+12. ``fish``: the fish model's step;
+13. ``drift`` (with a ``[current]``): the water carries every fish;
+14. ``watchdog``: the run ends as ``stalled`` when the leader has made no progress for
     ``[simulation] stall_time`` (:mod:`shoal.sim.watchdog`).
 
 The status is ``completed`` (the leader is back at the end of the plan), ``stalled``,
@@ -52,6 +54,7 @@ from .drift import CompensationStage, DriftStage, FallbackStage
 from .guard import GuardStage
 from .leader import LeaderStage
 from .motion import GearStage, MotionStage
+from .rejoin import RejoinStage
 from .slots import SlotStage
 from .state import (
     Record,
@@ -130,6 +133,7 @@ class Simulation:
             self._leader,
             self._slots,
             control,
+            *([RejoinStage(setup, self._slots)] if setup.scenario.simulation.rejoin else []),
             *([CompensationStage(setup)] if field is not None and feedforward else []),
             GivenCommands(setup),
             *safety,
