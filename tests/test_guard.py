@@ -250,7 +250,7 @@ def test_making_way_is_passed_on_to_the_follower_in_the_way():
     raises=AssertionError,
     reason="in moving water the guard is no proof: a gear-driven fish holds its place only to "
     "within its gears, a plan's last step can take what little margin the plan before it had, "
-    "and with no option clear the least bad can close in (7 of 8 seeds: 1.2-33 mm deep at "
+    "and with no option clear the least bad can close in (8 of 8 seeds: 1.9-21 mm deep at "
     "worst, a radius of 100 mm)",
 )
 @pytest.mark.parametrize("seed", range(2))

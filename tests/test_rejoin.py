@@ -121,11 +121,13 @@ def test_a_follower_coming_nearer_is_never_lost_and_one_near_its_slot_hands_back
         pose = np.array([[10.0, 0.0, 0.0], [x, 0.0, 0.0]])
         v, w = np.zeros(2), np.zeros(2)
         assert rejoin(trail, world, rules, pose, slot, 10.0, memory, WATER, v, w) == 0
-    memory.rejoining[0] = True  # rejoining, then within a body length of its slot: handed back
+    # rejoining (just lost: it wants a route), then within a body length of its slot: handed
+    # back, and it wants no route any more
+    memory.rejoining[0] = memory.wants_route[0] = True
     pose = np.array([[10.0, 0.0, 0.0], [9.0 - FISH.control_offset - 0.5 * FISH.length, 0.0, 0.0]])
     v, w = np.zeros(2), np.zeros(2)
     assert rejoin(trail, world, rules, pose, slot, 10.0, memory, WATER, v, w) == 0
-    assert not memory.rejoining[0] and (v[1], w[1]) == (0.0, 0.0)
+    assert not memory.rejoining[0] and not memory.wants_route[0] and (v[1], w[1]) == (0.0, 0.0)
     # rejoining near its place in single file (9 m), its slot 3 m aside in clear water: handed
     # back; the same with a rock between it and its slot: it keeps on along the trail
     slot = np.array([[9.0, 3.0]])

@@ -325,6 +325,10 @@ def rejoin(
     rejoining = 0
     for k in range(slot.shape[0]):
         x, y, heading = pose[k + 1, 0], pose[k + 1, 1], pose[k + 1, 2]
+        near = math.hypot(x - slot[k, 0], y - slot[k, 1]) <= rules.enter - rules.offset
+        if near and not memory.rejoining[k]:  # within enter of its slot: nothing to count
+            _start_waiting(k, x, y, rules.enter, memory)  # (any least error <= enter will do)
+            continue
         px, py = x + rules.offset * math.cos(heading), y + rules.offset * math.sin(heading)
         error = math.hypot(px - slot[k, 0], py - slot[k, 1])
         goal = followers_arc - rules.single_file[k]
@@ -341,7 +345,7 @@ def rejoin(
         if error <= rules.leave or (
             in_view and (error <= rules.in_view or memory.progress[k] >= goal - rules.lookahead)
         ):
-            memory.rejoining[k], memory.route_length[k] = False, 0
+            memory.rejoining[k], memory.wants_route[k], memory.route_length[k] = False, False, 0
             _start_waiting(k, x, y, error, memory)
             continue
         if in_view:  # straight for its slot
@@ -454,9 +458,9 @@ class RejoinStage:
             commands.v,
             commands.w,
         )
-        for k in np.flatnonzero(self.memory.wants_route):
-            self._find_route(int(k), step.now.pose[k + 1, :2])
-        if count:
+        if count:  # (a follower that wants a route is rejoining)
+            for k in np.flatnonzero(self.memory.wants_route):
+                self._find_route(int(k), step.now.pose[k + 1, :2])
             self.rejoining += count
             moved = self.memory.rejoining
             commands.requested_v[1:][moved] = commands.v[1:][moved]
