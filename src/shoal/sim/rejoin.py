@@ -44,7 +44,7 @@ from .state import Setup, Step
 from .trail import Trail, trail_point, trail_project
 from .world import ObstacleArrays, point_gap
 
-__all__ = ["RejoinMemory", "RejoinRules", "RejoinStage", "pursue", "rejoin"]
+__all__ = ["RejoinMemory", "RejoinRules", "RejoinStage", "pursue", "rejoin", "route_back"]
 
 ENTER = 1.5  # body lengths from its slot beyond which a follower that makes no headway is lost
 LEAVE = 1.0  # body lengths from its slot within which a rejoining follower hands back
@@ -100,7 +100,8 @@ class RejoinRules(NamedTuple):
 class RejoinMemory(NamedTuple):
     """Kept from step to step, (m,) each: whether each follower is rejoining, its progress
     along the trail while it does, the least slot error it has had lately, for how many steps
-    it has not come nearer than that, and (m, 2) where it was when it last did; its route back
+    it has not come nearer than that, and (m, 2) where it was when that wait, or its last
+    ``patience`` steps, began; its route back
     to the trail round whatever is in the way (``route`` (m, ROUTE_CORNERS, 2), the first
     ``route_length`` rows of it, the next corner to make for ``route_next``), and whether it
     has just become lost and wants one (``wants_route``: the stage finds it)."""
@@ -384,9 +385,10 @@ def route_back(free: FreeSpace, start: FloatArray, join: FloatArray) -> FloatArr
 
 
 class RejoinStage:
-    """Stage: lost followers rejoin along the trail (:func:`rejoin`), their command replacing
-    the controller's; after the controller, before the safety layers. Reads the slots stage's
-    trail and progress. ``rejoining``: follower-steps spent rejoining since the reset."""
+    """Stage: lost followers rejoin (:func:`rejoin`), their command replacing the controller's;
+    after the controller, before the safety layers. Reads the slots stage's trail and progress;
+    finds the route of a follower just lost (:func:`route_back`, on the free water built at the
+    first need). ``rejoining``: follower-steps spent rejoining since the reset."""
 
     name = "rejoin"
 
