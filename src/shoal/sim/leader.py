@@ -14,7 +14,7 @@ from .bundles import FloatArray
 from .state import Overpowered, Setup, Step
 from .trail import Trail, trail_point, trail_project
 
-__all__ = ["LeaderStage", "Pursuit", "lead"]
+__all__ = ["LeaderStage", "Pursuit", "lead", "pursuit_command"]
 
 
 class Pursuit(NamedTuple):
@@ -74,6 +74,21 @@ def crab(
 
 
 @numba.njit(cache=True)
+def pursuit_command(
+    alpha: float, distance: float, speed: float, slowing: bool, turn_speed: float, max_turn: float
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """Pure pursuit of an aim ``distance`` away, ``alpha`` off the bow (wrapped): along the arc
+    through it tangent to the heading, ``w = 2 v sin(alpha) / distance``, at ``speed`` (times
+    ``max(0.2, cos(alpha))`` when ``slowing``, so that an aim abeam does not hold the fish
+    still); an aim 90 degrees or more off the bow is turned to at ``max_turn``, at
+    ``turn_speed``."""
+    if abs(alpha) >= 0.5 * math.pi:
+        return turn_speed, max_turn if alpha > 0 else -max_turn
+    v = speed * max(0.2, math.cos(alpha)) if slowing else speed
+    return v, 2.0 * v * math.sin(alpha) / distance
+
+
+@numba.njit(cache=True)
 def lead(
     pose: FloatArray,
     trail: Trail,
@@ -121,14 +136,12 @@ def lead(
         alpha = course - heading
     else:  # still water: the course is the heading (kept apart to keep its arithmetic)
         alpha = math.atan2(dy, dx) - heading
-    alpha = wrap(alpha)
     moving_water = current[0] != 0.0 or current[1] != 0.0  # (see the docstring)
-    if abs(alpha) >= 0.5 * math.pi:
-        max_turn = pursuit.max_turn
-        turn_speed = cruise if moving_water else 0.2 * cruise
-        return next_target, progress_arc, turn_speed, max_turn if alpha > 0 else -max_turn
-    speed = cruise if moving_water else cruise * max(0.2, math.cos(alpha))
-    return next_target, progress_arc, speed, 2.0 * speed * math.sin(alpha) / distance
+    turn_speed = cruise if moving_water else 0.2 * cruise
+    v, w = pursuit_command(
+        wrap(alpha), distance, cruise, not moving_water, turn_speed, pursuit.max_turn
+    )
+    return next_target, progress_arc, v, w
 
 
 class LeaderStage:

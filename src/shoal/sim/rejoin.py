@@ -38,7 +38,7 @@ from ..fish import wrap
 from ..geometry import FreeSpace, build_free_space
 from ..planning.legs import visibility_legs
 from .bundles import BoolArray, FloatArray, IntArray
-from .leader import crab
+from .leader import crab, pursuit_command
 from .slots import SlotStage
 from .state import Setup, Step
 from .trail import Trail, trail_point, trail_project
@@ -121,19 +121,16 @@ class RejoinMemory(NamedTuple):
 def pursue(
     x: float, y: float, heading: float, aim_x: float, aim_y: float, speed: float, max_turn: float
 ) -> tuple[float, float]:  # pragma: no cover - compiled
-    """Pure pursuit of the aim (as the leader's, :func:`shoal.sim.leader.lead`): along the arc
-    through the aim tangent to the heading, ``w = 2 v sin(alpha) / distance`` with
-    ``v = speed max(0.2, cos(alpha))`` (never so slow that an aim abeam holds it still); an aim
-    more than 90 degrees off the bow is turned to in place, the shorter way round."""
+    """Pure pursuit of the aim as the leader's in still water
+    (:func:`~shoal.sim.leader.pursuit_command`: ``w = 2 v sin(alpha) / distance``,
+    ``v = speed max(0.2, cos(alpha))``), but an aim 90 degrees or more off the bow is turned to
+    in place, and the turn is held to ``max_turn``."""
     dx, dy = aim_x - x, aim_y - y
     distance = math.hypot(dx, dy)
     if distance < 1e-12:
         return 0.0, 0.0
     alpha = wrap(math.atan2(dy, dx) - heading)
-    if abs(alpha) >= 0.5 * math.pi:
-        return 0.0, max_turn if alpha > 0 else -max_turn
-    v = speed * max(0.2, math.cos(alpha))
-    w = 2.0 * v * math.sin(alpha) / distance
+    v, w = pursuit_command(alpha, distance, speed, True, 0.0, max_turn)
     return v, min(max(w, -max_turn), max_turn)
 
 
@@ -210,12 +207,8 @@ def _moving_water_command(
     course, speed = crab(current, dx / distance, dy / distance, rules.top_speed, rules.top_speed)
     if speed <= 0.0:
         return 0.0, 0.0
-    alpha = wrap(course - heading)
-    if abs(alpha) >= 0.5 * math.pi:
-        return speed, math.copysign(rules.max_turn, alpha)
-    return speed, min(
-        max(2.0 * speed * math.sin(alpha) / distance, -rules.max_turn), rules.max_turn
-    )
+    v, w = pursuit_command(wrap(course - heading), distance, speed, False, speed, rules.max_turn)
+    return v, min(max(w, -rules.max_turn), rules.max_turn)
 
 
 @numba.njit(cache=True)
