@@ -14,11 +14,10 @@ collision states, Fraichard & Asama 2004):
   beyond its radius from every obstacle and wall, and twice that from the plans already
   allowed this step and from the braking plans, started now, of the fish still to come;
 * else it tries the same turn at half speed, then creeping (speed gear 1) with a hard turn
-  towards the way out (away from the fish it would come too close to, or up the obstacle's
-  distance field), then speed 0 turning hard that way, then both gears 0; if none is clear it
-  takes the one that keeps furthest from trouble. The way out opens every gap within a radius
-  of the fish's buffer at once (between a wall and a neighbour, their bisector), not only the
-  nearest. A fish that the layer above has stopped
+  towards the way out (the direction that opens at once every gap within a radius of the
+  fish's buffer and the one that kept it from its command: between a wall and a neighbour,
+  their bisector), then speed 0 turning hard that way, then both gears 0; if none is clear it
+  takes the one that keeps furthest from trouble. A fish that the layer above has stopped
   although it wants to go (*held*) goes straight to creeping or turning in place, and keeps
   that turn for a while: it works its way out into open water instead of waiting for ever;
   a fish whose command failed keeps to the way out it took for a while too, rather than
