@@ -50,7 +50,9 @@ def _barrier(pose, v, w, world, drift=None, speed=None, lag=0.0):
     speeds = np.zeros(n) if speed is None else np.asarray(speed, dtype=float)
     school = School(pose, speeds, np.zeros(n))
     water = np.zeros((n, 2)) if drift is None else np.asarray(drift, dtype=float)
-    barrier(school, v, w, water, world, MODEL, _rules(n, lag), sweep, changed)
+    moved, short = barrier(school, v, w, water, world, MODEL, _rules(n, lag), sweep, changed)
+    # what it returns is what it marked, fish by fish
+    assert (moved, short) == (np.count_nonzero(changed == 1), np.count_nonzero(changed == 2))
     return changed
 
 

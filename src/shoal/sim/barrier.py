@@ -284,25 +284,22 @@ def _pair_barriers(
                 share = 1.0 if rank[other] == 0 else 0.5
                 ax, ay = sign * nx, sign * ny
                 rhs = ax * nominal[me, 0] + ay * nominal[me, 1] + share * shortfall
-                _keep_tightest(pairs, counts, me, ax, ay, rhs, -share * shortfall)
-
-
-@numba.njit(cache=True, inline="always")
-def _keep_tightest(
-    pairs: FloatArray, counts: IntArray, i: int, ax: float, ay: float, rhs: float, slack: float
-) -> None:  # pragma: no cover - compiled
-    """Keep the half-plane for fish ``i`` if it is among its ``_PAIRS_KEPT`` of least slack."""
-    if counts[i] < _PAIRS_KEPT:
-        slot = counts[i]
-        counts[i] += 1
-    else:
-        slot = 0
-        for c in range(1, _PAIRS_KEPT):
-            if pairs[i, c, 3] > pairs[i, slot, 3]:
-                slot = c
-        if pairs[i, slot, 3] <= slack:
-            return
-    pairs[i, slot, 0], pairs[i, slot, 1], pairs[i, slot, 2], pairs[i, slot, 3] = ax, ay, rhs, slack
+                slack = -share * shortfall
+                # kept if among the fish's _PAIRS_KEPT of least slack (written here, not in a
+                # helper: a helper taking the arrays, even inlined, costs numba two reference
+                # counts a call, half the layer's time with 100 fish)
+                if counts[me] < _PAIRS_KEPT:
+                    slot = counts[me]
+                    counts[me] += 1
+                else:
+                    slot = 0
+                    for c in range(1, _PAIRS_KEPT):
+                        if pairs[me, c, 3] > pairs[me, slot, 3]:
+                            slot = c
+                    if pairs[me, slot, 3] <= slack:
+                        continue
+                pairs[me, slot, 0], pairs[me, slot, 1] = ax, ay
+                pairs[me, slot, 2], pairs[me, slot, 3] = rhs, slack
 
 
 @numba.njit(cache=True, inline="always")
@@ -327,13 +324,14 @@ def barrier(
     rules: BarrierRules,
     sweep: SweepIndex,
     changed: IntArray,
-) -> None:  # pragma: no cover - compiled
+) -> tuple[int, int]:  # pragma: no cover - compiled
     """The barrier layer on the commands ``v``, ``w`` of every fish, in place (see the module).
 
     ``drift`` (n, 2): the water's velocity at each fish (zeros in still water); ``changed``
     (n,): 0 where the command met every barrier, 1 where it was moved to the nearest one that
     does, 2 where none does (within the fish's limits) and it was moved to the nearest that
     falls short of every barrier by the least common amount (:func:`_least_violation`).
+    Returns how many commands it moved (1) and how many it moved short (2).
     """
     pose, n, offset = school.pose, school.pose.shape[0], rules.offset
     q, nominal, moving = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2))
@@ -349,6 +347,7 @@ def barrier(
     _pair_barriers(pose, q, nominal, moving, drift, rules, sweep, pairs, counts)
     size = 8 + world.circles.shape[0] + world.polygon_index.shape[0] + _PAIRS_KEPT
     a, b = np.empty((size, 2)), np.empty(size)
+    moved = short = 0
     for i in range(n):
         k = _obstacle_barriers(
             q[i, 0],
@@ -381,8 +380,11 @@ def barrier(
         if not found:
             ux, uy = _least_violation(a, b, barriers, k, tx, ty)
             changed[i] = 2
+        moved += found
+        short += not found
         v[i] = cos * ux + sin * uy
         w[i] = (-sin * ux + cos * uy) / offset
+    return moved, short
 
 
 class BarrierStage:
@@ -424,7 +426,7 @@ class BarrierStage:
     def __call__(self, step: Step) -> None:
         water = step.water if step.water is not None else self._still
         commands = step.commands
-        self._barrier(
+        moved, short = self._barrier(
             step.now,
             commands.v,
             commands.w,
@@ -435,5 +437,5 @@ class BarrierStage:
             step.sweep,
             self.changed,
         )
-        self.moved += int(np.count_nonzero(self.changed == 1))
-        self.stopped += int(np.count_nonzero(self.changed == 2))
+        self.moved += moved
+        self.stopped += short
