@@ -15,6 +15,7 @@ import shoal
 from conftest import EXAMPLES, run_cli
 from shoal import Circle
 from shoal.controllers import Observation, relative_state
+from shoal.controllers.fuzzy import _inputs as fuzzy_inputs
 from shoal.controllers.fuzzy import create_fuzzy_controller
 from shoal.controllers.lpsi import lpsi_law
 from shoal.fish import command_to_gears, gears_to_command, pku_fish, step
@@ -193,6 +194,56 @@ def test_literal_reading_of_the_paper_signs_falls_apart():
     result = simulate(scenario, tour, initial_poses=initial, controller=controller)
     e_distance, _ = formation_errors(result)
     assert np.abs(e_distance[-50:, 0]).mean() > 1.0  # lost, many spacings away
+
+
+def _convergent_errors_in_numpy(observation, offset, centimetres):
+    """The convergent reading as the controller's docstring defines it, in numpy."""
+    reference, pose = observation.reference_pose, observation.pose
+    lead, heading = observation.desired_distance, observation.desired_heading
+    slot_angle = reference[:, 2] + observation.desired_bearing
+    ex = reference[:, 0] + lead * np.cos(slot_angle) - pose[:, 0] - offset * np.cos(pose[:, 2])
+    ey = reference[:, 1] + lead * np.sin(slot_angle) - pose[:, 1] - offset * np.sin(pose[:, 2])
+    e_distance = ex * np.cos(heading) + ey * np.sin(heading)
+    to_aim = np.arctan2(ey + lead * np.sin(heading), ex + lead * np.cos(heading)) - pose[:, 2]
+    e_bearing = -(np.pi - np.mod(np.pi - to_aim, 2.0 * np.pi))
+    return np.stack([e_distance * centimetres, np.degrees(e_bearing)], axis=1)
+
+
+def test_fuzzy_controller_errors_rates_and_gears_are_their_definitions_bit_for_bit():
+    scenario = _open_water("fuzzy")
+    controller = create_fuzzy_controller(scenario.controller, fish_model(scenario), 1.0)
+    rng = np.random.default_rng(7)
+    m = 300
+    observation = Observation(
+        pose=rng.uniform([-5, -5, -7], [5, 5, 7], (m, 3)),
+        reference_pose=rng.uniform([-5, -5, -7], [5, 5, 7], (m, 3)),
+        reference_speed=rng.uniform(0, 0.3, m),
+        reference_turn_rate=rng.uniform(-1, 1, m),
+        desired_distance=rng.uniform(0.1, 1.0, m),
+        desired_bearing=rng.uniform(-4, 4, m),
+        desired_heading=rng.uniform(-7, 7, m),
+    )
+    memory = rng.uniform(-40, 40, (m, 2))
+    memory[::7] = np.nan  # no previous errors yet: rate 0
+    offset = controller.fish.control_offset
+    errors = _convergent_errors_in_numpy(observation, offset, 100.0)
+    command, kept = controller(observation, memory, 0.1)
+    assert np.array_equal(kept, errors)  # the new memory is these errors
+    rates = np.where(np.isnan(memory), 0.0, (errors - memory) / 0.1)
+    rows = np.empty((m, 2)), np.empty((m, 2))
+    fuzzy_inputs(errors, memory, 0.1, *rows)  # what the two systems are given
+    assert np.array_equal(rows[0], np.stack([errors[:, 0], rates[:, 0]], axis=1))
+    assert np.array_equal(rows[1], np.stack([errors[:, 1], rates[:, 1]], axis=1))
+    speed = controller.speed_system.evaluate(np.stack([errors[:, 0], rates[:, 0]], axis=1))
+    turn = controller.direction_system.evaluate(np.stack([errors[:, 1], rates[:, 1]], axis=1))
+    speed_gear = np.clip(np.rint(speed).astype(np.int64), 1, 15)
+    direction_gear = np.clip(np.rint(turn).astype(np.int64), -7, 7)
+    assert np.array_equal(command.speed_gear, speed_gear)
+    assert np.array_equal(command.direction_gear, direction_gear)
+    assert np.array_equal(command.speed, np.asarray(controller.fish.speed_gears)[speed_gear])
+    turns = np.asarray(controller.fish.turn_gears)[direction_gear + 7]
+    assert np.array_equal(command.turn_rate, turns)
+    assert len(set(speed_gear)) > 5 and len(set(direction_gear)) > 5  # many gears met
 
 
 # --- collisions, determinism, metrics ----------------------------------------------------------

@@ -50,15 +50,18 @@ MATLAB's way).
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass
 from typing import Literal
 
+import numba
 import numpy as np
 
+from ..compiling import FastKernel
 from ..config import ControllerSettings
-from ..fish import FishParams, wrap_angle
+from ..fish import FishParams, wrap, wrap_angle
 from ..fuzzy import FuzzyVariable, MamdaniSystem, MembershipFunction, Rule
-from . import Command, FloatArray, Observation, relative_state
+from . import Command, FloatArray, IntArray, Observation, relative_state
 
 __all__ = [
     "FuzzyFormationController",
@@ -162,6 +165,87 @@ def paper_direction_system(defuzzification: str = "mom", resolution: int = 101) 
     return _paper_system("direction", inputs, output, DIRECTION_RULES, defuzzification, resolution)
 
 
+@numba.njit(cache=True)
+def _slot_errors(
+    pose: FloatArray,
+    reference: FloatArray,
+    lead: FloatArray,
+    bearing: FloatArray,
+    heading: FloatArray,
+    offset: float,
+    centimetres: float,
+    errors: FloatArray,
+    aim: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """The convergent reading's e_L [cm] into ``errors[:, 0]``, and the aim point A relative to
+    each follower's controlled point into ``aim`` (2, m): the slot S at (l_d, psi_d) from the
+    reference, its error S - P_f along the slot's way h_S; A = S + l_d h_S (so that a follower
+    in its slot aims straight ahead)."""
+    for k in range(pose.shape[0]):
+        slot_angle = reference[k, 2] + bearing[k]
+        ex = reference[k, 0] + lead[k] * math.cos(slot_angle) - pose[k, 0]
+        ex -= offset * math.cos(pose[k, 2])
+        ey = reference[k, 1] + lead[k] * math.sin(slot_angle) - pose[k, 1]
+        ey -= offset * math.sin(pose[k, 2])
+        cos_h, sin_h = math.cos(heading[k]), math.sin(heading[k])
+        errors[k, 0] = (ex * cos_h + ey * sin_h) * centimetres
+        aim[0, k] = ex + lead[k] * cos_h
+        aim[1, k] = ey + lead[k] * sin_h
+
+
+@numba.njit(cache=True)
+def _bearing_errors(
+    aim_angle: FloatArray, pose: FloatArray, errors: FloatArray
+) -> None:  # pragma: no cover - compiled
+    """e_psi [deg] into ``errors[:, 1]``: minus the aim point's angle (``aim_angle``, the
+    world's) from each follower's heading, positive when it must turn right."""
+    for k in range(pose.shape[0]):
+        errors[k, 1] = -wrap(aim_angle[k] - pose[k, 2]) * (180.0 / math.pi)
+
+
+@numba.njit(cache=True)
+def _inputs(
+    errors: FloatArray,
+    previous: FloatArray,
+    dt: float,
+    speed_inputs: FloatArray,
+    direction_inputs: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """Each system's rows (error, rate): the rate from the ``previous`` errors (NaN: none yet,
+    taken as 0)."""
+    for k in range(errors.shape[0]):
+        for c, rows in ((0, speed_inputs), (1, direction_inputs)):
+            rows[k, 0] = errors[k, c]
+            before = previous[k, c]
+            rows[k, 1] = 0.0 if math.isnan(before) else (errors[k, c] - before) / dt
+
+
+@numba.njit(cache=True)
+def _gears(
+    speed_value: FloatArray,
+    direction_value: FloatArray,
+    speed_table: FloatArray,
+    turn_table: FloatArray,
+    speed_gear: IntArray,
+    direction_gear: IntArray,
+    speeds: FloatArray,
+    turns: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """The systems' crisp outputs rounded to gears 1..15 and -7..7, and those gears' (v, w)."""
+    for k in range(speed_value.shape[0]):
+        speed_gear[k] = min(max(int(np.rint(speed_value[k])), 1), 15)
+        direction_gear[k] = min(max(int(np.rint(direction_value[k])), -7), 7)
+        speeds[k] = speed_table[speed_gear[k]]
+        turns[k] = turn_table[direction_gear[k] + 7]
+
+
+# every argument is made a contiguous float array or a float first: one set of types each
+_SLOT_ERRORS = FastKernel(_slot_errors)
+_BEARING_ERRORS = FastKernel(_bearing_errors)
+_INPUTS = FastKernel(_inputs)
+_GEARS = FastKernel(_gears)
+
+
 @dataclass(frozen=True)
 class FuzzyFormationController:
     """The two fuzzy systems driving the followers' gears.
@@ -191,53 +275,46 @@ class FuzzyFormationController:
 
     def errors(self, observation: Observation) -> FloatArray:
         """(e_L [cm], e_psi [deg]) of each follower under this controller's reading."""
-        offset = self.fish.control_offset
         if self.reading == "literal":
             distance, bearing, _ = relative_state(
-                observation.pose, observation.reference_pose, offset
+                observation.pose, observation.reference_pose, self.fish.control_offset
             )
             e_distance = observation.desired_distance - distance
             e_bearing = wrap_angle(observation.desired_bearing - bearing)
-        else:
-            reference = observation.reference_pose
-            slot_angle = reference[:, 2] + observation.desired_bearing
-            pose = observation.pose
-            lead = observation.desired_distance
-            heading = observation.desired_heading
-            # the slot error, and an aim point one slot distance ahead of the slot along the
-            # way the slot moves (so that a follower in its slot aims straight ahead)
-            ex = (
-                reference[:, 0]
-                + lead * np.cos(slot_angle)
-                - pose[:, 0]
-                - offset * np.cos(pose[:, 2])
-            )
-            ey = (
-                reference[:, 1]
-                + lead * np.sin(slot_angle)
-                - pose[:, 1]
-                - offset * np.sin(pose[:, 2])
-            )
-            e_distance = ex * np.cos(heading) + ey * np.sin(heading)
-            aim_x = ex + lead * np.cos(heading)
-            aim_y = ey + lead * np.sin(heading)
-            to_aim = np.arctan2(aim_y, aim_x) - pose[:, 2]
-            e_bearing = -wrap_angle(to_aim)
-        return np.stack([e_distance * self.centimetres_per_unit, np.degrees(e_bearing)], axis=1)
+            return np.stack([e_distance * self.centimetres_per_unit, np.degrees(e_bearing)], axis=1)
+        m = len(observation.pose)
+        errors, aim = np.empty((m, 2)), np.empty((2, m))
+        pose = np.ascontiguousarray(observation.pose, dtype=float)
+        _SLOT_ERRORS(
+            pose,
+            np.ascontiguousarray(observation.reference_pose, dtype=float),
+            np.ascontiguousarray(observation.desired_distance, dtype=float),
+            np.ascontiguousarray(observation.desired_bearing, dtype=float),
+            np.ascontiguousarray(observation.desired_heading, dtype=float),
+            float(self.fish.control_offset),
+            float(self.centimetres_per_unit),
+            errors,
+            aim,
+        )
+        # numpy's arctan2, not the compiled one: on some CPUs they differ in the last bits
+        _BEARING_ERRORS(np.arctan2(aim[1], aim[0]), pose, errors)
+        return errors
 
     def __call__(
         self, observation: Observation, memory: FloatArray, dt: float
     ) -> tuple[Command, FloatArray]:
         errors = self.errors(observation)
-        rates = np.where(np.isnan(memory), 0.0, (errors - memory) / dt)
-        speed_value = self.speed_system.evaluate(np.stack([errors[:, 0], rates[:, 0]], axis=1))
-        direction_value = self.direction_system.evaluate(
-            np.stack([errors[:, 1], rates[:, 1]], axis=1)
-        )
-        speed_gear = np.clip(np.rint(speed_value).astype(np.int64), 1, 15)
-        direction_gear = np.clip(np.rint(direction_value).astype(np.int64), -7, 7)
-        speeds = self._speed_table[speed_gear]
-        turns = self._turn_table[direction_gear + 7]
+        m = len(errors)
+        speed_inputs, direction_inputs = np.empty((m, 2)), np.empty((m, 2))
+        _INPUTS(errors, np.ascontiguousarray(memory, dtype=float), float(dt), speed_inputs,
+                direction_inputs)  # fmt: skip
+        speed_value, direction_value = np.empty(m), np.empty(m)
+        self.speed_system.evaluate_into(speed_inputs, speed_value)
+        self.direction_system.evaluate_into(direction_inputs, direction_value)
+        speed_gear, direction_gear = np.empty(m, np.int64), np.empty(m, np.int64)
+        speeds, turns = np.empty(m), np.empty(m)
+        _GEARS(speed_value, direction_value, self._speed_table, self._turn_table, speed_gear,
+               direction_gear, speeds, turns)  # fmt: skip
         return Command(speeds, turns, speed_gear, direction_gear), errors
 
 

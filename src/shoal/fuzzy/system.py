@@ -175,15 +175,21 @@ class MamdaniSystem:
         if not x.flags.writeable:  # one type of argument for the bound kernel
             x = x.copy()
         out = np.empty(len(x))
+        self.evaluate_into(x, out)
+        return out
+
+    def evaluate_into(self, inputs: FloatArray, out: FloatArray) -> None:
+        """:meth:`evaluate` for ``inputs`` already a C-contiguous, writeable (N, n_inputs)
+        float array, into ``out`` (N,): nothing is checked (for callers that build the batch
+        themselves, such as a controller at every step)."""
         # threads pay off only on large batches; a step of a simulation is a small one
-        if len(x) >= 4096:
-            infer_parallel(x, self.tables(), out)
+        if len(inputs) >= 4096:
+            infer_parallel(inputs, self.tables(), out)
         else:
             serial = self._compiled.get("serial")
             if serial is None:
                 serial = self._compiled["serial"] = FastKernel(infer)
-            cast(FastKernel, serial)(x, self.tables(), out)
-        return out
+            cast(FastKernel, serial)(inputs, self.tables(), out)
 
     def __call__(self, *values: float) -> float:
         """Crisp output for one set of input values: ``system(e, de)``.
