@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from shoal.compiling import _CompileNotice, notify_compiling
+from shoal.fish import wrap, wrap_angle
 from shoal.sim.arrays import (
     copy_into,
     copy_rows_into,
@@ -23,6 +24,37 @@ def _breakpoints(rng: np.random.Generator) -> np.ndarray:
     """Sorted breakpoints with repeats, as a trail's arc lengths can have."""
     values = np.sort(np.round(rng.uniform(0.0, 10.0, rng.integers(1, 12)), 1))
     return np.repeat(values, rng.integers(1, 3, values.size))
+
+
+@numba.njit
+def _wrap_all(angles: np.ndarray) -> np.ndarray:
+    out = np.empty_like(angles)
+    for k in range(angles.size):
+        out[k] = wrap(angles[k])
+    return out
+
+
+def test_wrap_is_numpys_modulo_formula_bit_for_bit() -> None:
+    # wrap skips the modulo for angles already in range: the same bits as computing it
+    rng = np.random.default_rng(5)
+    edges = [0.0, -0.0, np.pi, -np.pi, 2 * np.pi, -2 * np.pi, 3 * np.pi, 1e300, -1e300, 5e-324]
+    edges += [np.nextafter(a, b) for a in (np.pi, -np.pi) for b in (-4.0, 4.0)]
+    edges += [np.inf, -np.inf, np.nan]
+    wide, near, tiny = (
+        rng.uniform(-20, 20, 200_000),
+        rng.uniform(-4, 4, 200_000),
+        rng.normal(0, 1e-12, 1000),
+    )
+    angles = np.concatenate([wide, near, tiny, np.array(edges)])
+    with np.errstate(invalid="ignore"):  # inf has no remainder: NaN
+        formula = np.pi - np.mod(np.pi - angles, 2.0 * np.pi)
+        array_wrap = wrap_angle(angles)
+    got = _wrap_all(angles)
+    assert np.array_equal(got, formula, equal_nan=True)
+    assert np.array_equal(np.signbit(got), np.signbit(formula))
+    assert np.array_equal(array_wrap, formula, equal_nan=True)
+    inside = np.abs(got[np.isfinite(got)])
+    assert inside.max() <= np.pi
 
 
 def test_searches_match_numpy() -> None:

@@ -119,8 +119,13 @@ def wrap_angle(angle: FloatArray | float) -> FloatArray:
 
 @numba.njit(cache=True)
 def wrap(angle: float) -> float:  # pragma: no cover - compiled
-    """One angle wrapped to (-pi, pi], for compiled code (:func:`wrap_angle` for arrays)."""
-    return math.pi - ((math.pi - angle) % (2.0 * math.pi))
+    """One angle wrapped to (-pi, pi], for compiled code (:func:`wrap_angle` for arrays):
+    ``pi - ((pi - angle) mod 2 pi)``. An angle already in range skips the modulo (a call into
+    numba's helper library), which there would return ``pi - angle`` unchanged: the same bits."""
+    turned = math.pi - angle
+    if 0.0 <= turned < 2.0 * math.pi:
+        return math.pi - turned
+    return math.pi - (turned % (2.0 * math.pi))
 
 
 def gears_to_command(
