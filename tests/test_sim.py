@@ -69,6 +69,24 @@ def test_state_is_read_only_and_says_where_the_school_is():
     assert np.all(np.abs(state.bearing_errors) <= np.pi)
 
 
+def test_a_result_is_read_only_and_outlives_the_next_run():
+    scenario, tour = _paper("l-psi")
+    simulation = shoal.Simulation(scenario, tour)
+    for _ in range(30):
+        simulation.step()
+    partial = simulation.result()  # a copy: the run goes on
+    first = simulation.run()  # the ended run's record, handed over
+    np.testing.assert_array_equal(first.poses[:31], partial.poses)
+    kept = first.poses.copy()
+    for array in (partial.poses, first.poses, first.speed_gears, first.desired_bearing):
+        with pytest.raises(ValueError):
+            array[0] = 0
+    simulation.reset(first.poses[0] + [[0.0, 0.0, 0.0], [0.3, 0.0, 0.2], [0.0, 0.3, 0.0]])
+    second = simulation.run()  # a new record: the first result is untouched
+    assert not np.array_equal(second.poses[:50], kept[:50])
+    np.testing.assert_array_equal(first.poses, kept)
+
+
 def _lone_fish(safety: bool, drive: str = "gears") -> tuple[Scenario, shoal.Plan]:
     scenario = Scenario(
         world=World(bounds=(-50.0, -50.0, 50.0, 50.0)),

@@ -71,6 +71,17 @@ from .watchdog import WatchdogStage
 __all__ = ["Simulation", "simulate"]
 
 
+def _read_only(rows: np.ndarray) -> np.ndarray:
+    """``rows`` (a view), made read-only."""
+    rows.flags.writeable = False
+    return rows
+
+
+def _copy(rows: np.ndarray) -> np.ndarray:
+    """A read-only copy of ``rows``."""
+    return _read_only(rows.copy())
+
+
 def _start_poses(trail: Trail, points: FloatArray) -> FloatArray:
     """The leader at the start heading along the path; the followers at ``points``, each
     heading for the start."""
@@ -295,19 +306,22 @@ class Simulation:
     def result(self) -> SimulationResult:
         """The run so far as a :class:`~shoal.sim.state.SimulationResult`: up to the state now
         while it runs; once ended, up to the leader's arrival, or (timeout) the last step's
-        start."""
+        start. Its arrays are read-only (``.copy()`` one to change it)."""
         end = self._last + 1 if self.done else self._k + 1
         record = self._record
+        # an ended run's record is never written again (reset makes a new one): its rows are
+        # handed over as they are, read-only; a run still going is copied
+        take = _read_only if self.done else _copy
         return SimulationResult(
-            times=record.times[:end].copy(),
-            poses=record.poses[:end].copy(),
-            speeds=record.speeds[:end].copy(),
-            turn_rates=record.turn_rates[:end].copy(),
-            speed_gears=record.speed_gears[:end].copy(),
-            direction_gears=record.direction_gears[:end].copy(),
-            reference_poses=record.reference_poses[:end].copy(),
-            desired_distance=record.desired_distance[:end].copy(),
-            desired_bearing=record.desired_bearing[:end].copy(),
+            times=take(record.times[:end]),
+            poses=take(record.poses[:end]),
+            speeds=take(record.speeds[:end]),
+            turn_rates=take(record.turn_rates[:end]),
+            speed_gears=take(record.speed_gears[:end]),
+            direction_gears=take(record.direction_gears[:end]),
+            reference_poses=take(record.reference_poses[:end]),
+            desired_distance=take(record.desired_distance[:end]),
+            desired_bearing=take(record.desired_bearing[:end]),
             status=self.status,
             collisions=list(self._contacts.collisions),
             target_times=self._leader.target_times.copy(),
