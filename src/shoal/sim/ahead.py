@@ -36,9 +36,11 @@ from .loop import Simulation
 
 __all__ = ["HELPER_STAGES", "KernelsAhead", "compile_ahead", "compile_stages"]
 
-HELPER_STAGES = frozenset({"guard", "reactive", "fallback"})
-"""The stages whose kernels the helper process compiles (about half of the compile time of a
-two-fish run); this process compiles the others."""
+HELPER_STAGES = frozenset({"guard", "barrier", "reactive", "fallback"})
+"""The stages whose kernels the helper process compiles (the guard and the safety layer, about
+a third of the compile time of a two-fish run: the share that made the first `shoal paper` the
+shortest, measured against also the formation controller, or the rejoin stage, and against a
+second helper); this process compiles the others."""
 
 _WORKER = "from shoal.sim.ahead import serve; serve()"
 
