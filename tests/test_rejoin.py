@@ -140,6 +140,22 @@ def test_a_follower_coming_nearer_is_never_lost_and_one_near_its_slot_hands_back
         assert memory.rejoining[0] == bool(expected)
 
 
+def test_a_rejoining_follower_that_makes_no_headway_wants_a_route_from_where_it_is():
+    trail, rules = _straight_trail(), _rules(patience=5)
+    world = ObstacleArrays.build((-50.0, -50.0, 50.0, 50.0), (Circle((9.0, 1.5), 0.5),))
+    slot = np.array([[9.0, 3.0]])  # the rock between it and its slot: no hand-back
+    for step_length, wants in ((0.0, True), (0.1, False)):  # held in place; swimming on
+        memory = _memory()
+        memory.rejoining[0], memory.progress[0] = True, 3.0
+        memory.anchor[0] = (3.0, 0.0)  # where it was lost (the lost step sets it)
+        for q in range(1, 11):
+            pose = np.array([[10.0, 0.0, 0.0], [3.0 + q * step_length, 0.0, 0.0]])
+            v, w = np.zeros(2), np.zeros(2)
+            assert rejoin(trail, world, rules, pose, slot, 10.0, memory, WATER, v, w) == 1
+            # judged every patience steps: held over the last five, it asks for a new route
+            assert memory.wants_route[0] == (wants and q >= 5), (step_length, q)
+
+
 @pytest.mark.parametrize("seed", range(12))
 def test_the_way_out_opens_every_gap_as_fast_as_a_search_over_directions(seed):
     rng = np.random.default_rng(seed)
@@ -186,13 +202,18 @@ def _longest_hold(result: shoal.SimulationResult, dt: float) -> float:
 
 
 @pytest.mark.parametrize(
-    "kind, n_targets, draw, seed, shape, followers",
+    "kind, n_targets, draw, seed, shape, followers, bound",
     [
-        ("narrow-gap", 7, 2001, 1, "line", 1),  # held 160 s at the end of the wall, 15 L
-        ("open-water", 8, 2000, 0, "line", 9),  # two held 218 s against the wall, 30 L
+        ("narrow-gap", 7, 2001, 1, "line", 1, 4.0),  # held 160 s at the end of the wall, 15 L
+        ("open-water", 8, 2000, 0, "line", 9, 4.0),  # two held 218 s against the wall, 30 L
+        # rejoining, turning back and forth for 300 s at a polygon between it and the last
+        # corner of its route (27 L; the worst of the others 4.87 L)
+        ("polygons", 11, 2001, 1, "diamond", 9, 5.5),
     ],
 )
-def test_followers_once_held_for_minutes_get_free(kind, n_targets, draw, seed, shape, followers):
+def test_followers_once_held_for_minutes_get_free(
+    kind, n_targets, draw, seed, shape, followers, bound
+):
     scenario = _generated(kind, n_targets, draw, seed, shape, followers)
     tour = shoal.plan(scenario)
     result = simulate(scenario, tour)
@@ -200,7 +221,7 @@ def test_followers_once_held_for_minutes_get_free(kind, n_targets, draw, seed, s
     length = FISH.length
     worst = max(evaluate(result, scenario).slot_error_rms) / length
     assert _longest_hold(result, scenario.simulation.dt) < 30.0
-    assert worst < 4.0
+    assert worst < bound
 
 
 def test_rejoining_is_a_stage_that_can_be_switched_off():

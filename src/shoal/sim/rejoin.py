@@ -18,9 +18,11 @@ straight for it; else by the shortest way round the obstacles (:func:`route_back
 followers' trail (the leader's path, clear of everything) and along it towards its place in
 single file behind the leader, ``single_file`` back from the leader's progress. It hands back
 to its controller once it is within ``leave`` of its slot, or once its slot is in view and
-within ``in_view`` of it or it is within a look-ahead of its place in single file. The safety
-layers still apply to the rejoining command. In a current it steers as the leader does, for
-the heading through the water that holds its course over the ground.
+within ``in_view`` of it or it is within a look-ahead of its place in single file. A rejoining
+follower that moves less than ``held`` in ``patience`` seconds (a neighbour, or the barrier at
+a corner between it and its aim, holds it off the route it was given) gets a route from where
+it is. The safety layers still apply to the rejoining command. In a current it steers as the
+leader does, for the heading through the water that holds its course over the ground.
 """
 
 from __future__ import annotations
@@ -104,7 +106,7 @@ class RejoinMemory(NamedTuple):
     ``patience`` steps, began; its route back
     to the trail round whatever is in the way (``route`` (m, ROUTE_CORNERS, 2), the first
     ``route_length`` rows of it, the next corner to make for ``route_next``), and whether it
-    has just become lost and wants one (``wants_route``: the stage finds it)."""
+    wants one, just lost or held while it rejoins (``wants_route``: the stage finds it)."""
 
     rejoining: BoolArray
     progress: FloatArray
@@ -263,6 +265,22 @@ def _lost(
     )
 
 
+@numba.njit(cache=True)
+def _held(
+    k: int, x: float, y: float, rules: RejoinRules, memory: RejoinMemory
+) -> bool:  # pragma: no cover - compiled
+    """Whether rejoining follower ``k``, now at (x, y), has moved less than ``held`` over the
+    last ``patience`` steps (judged every ``patience`` steps): whatever holds it (a neighbour,
+    the barrier at an obstacle's corner between it and its aim) keeps it from the route it
+    was given, and it wants one from where it is."""
+    memory.waited[k] += 1
+    if memory.waited[k] % rules.patience != 0:
+        return False
+    moved = math.hypot(x - memory.anchor[k, 0], y - memory.anchor[k, 1])
+    memory.anchor[k, 0], memory.anchor[k, 1] = x, y
+    return moved < rules.held
+
+
 @numba.njit(cache=True, inline="always")
 def _within_lookahead(
     x: float, y: float, aim_x: float, aim_y: float, lookahead: float
@@ -335,6 +353,9 @@ def rejoin(
             start = max(goal - 3.0 * (error + rules.single_file[k]) - 2.0 * rules.lookahead, 0.0)
             memory.rejoining[k], memory.wants_route[k] = True, True
             memory.progress[k] = trail_project(trail, x, y, start, goal - start)
+            _start_waiting(k, x, y, error, memory)  # its headway is judged from here on
+        elif _held(k, x, y, rules, memory):  # rejoining, and no headway: a route from here
+            memory.wants_route[k] = True
         in_view = _clear_line(x, y, slot[k, 0], slot[k, 1], rules.clearance, world)
         if error <= rules.leave or (
             in_view and (error <= rules.in_view or memory.progress[k] >= goal - rules.lookahead)
