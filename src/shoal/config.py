@@ -337,6 +337,14 @@ class SimulationSettings:
         view, else by the shortest way round the obstacles back to the leader's path and along
         it, until its slot is near and in view (:mod:`shoal.sim.rejoin`). Off, every follower
         is driven by its controller alone.
+    narrowing : bool
+        A wide school narrows ahead of cluttered water (default true, with ``safety``): once a
+        second it looks along the leader's path as far as it swims while it narrows, and takes
+        the widest of its shape, 3/4, 1/2 and 1/4 of the way from single file, and single file
+        whose slots all keep clear of everything there; it narrows to that at once and widens
+        once three looks in a row have found a wider one clear, its slots moving no faster than
+        half the fish's spare speed (:func:`shoal.sim.slots.narrowing`). Off, only each slot
+        that falls too close to something is squeezed, on its own. A column is not narrowed.
     steering : {"barrier", "reactive"}
         The safety layer in front of the guard (with ``safety``): ``"barrier"`` (default) moves
         each command as little as keeps every distance, by control barrier functions
@@ -354,6 +362,7 @@ class SimulationSettings:
     ease_off: float = 0.0
     safety: bool = True
     rejoin: bool = True
+    narrowing: bool = True
     steering: SteeringLayer = "barrier"
 
 

@@ -655,6 +655,7 @@ def _read_simulation(table: _Table) -> SimulationSettings:
         ease_off=table.number("ease_off", default.ease_off, minimum=0.0, maximum=0.9),
         safety=table.boolean("safety", default.safety),
         rejoin=table.boolean("rejoin", default.rejoin),
+        narrowing=table.boolean("narrowing", default.narrowing),
         steering=cast(
             SteeringLayer, table.choice("steering", get_args(SteeringLayer), default.steering)
         ),

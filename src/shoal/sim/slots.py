@@ -2,9 +2,12 @@
 
 Each follower keeps its slot from a virtual leader on the leader's trail (so that no follower
 chases another's wobbles down the school). A column's slots are laid along the trail and bend
-with it; other shapes sit in a rigid frame that turns slowly. Where the water is too narrow for
-the shape, a slot is squeezed towards single file on the trail, which keeps the path clearance.
-Before the start, each follower waits at a parking place clear of the path.
+with it; other shapes sit in a rigid frame that turns slowly. A rigid school narrows ahead of
+water too cluttered for its shape (:func:`narrowing`): every slot moves part of the way, or all
+of it, to the follower's place in single file on the trail, which keeps the path's clearance,
+and widens again once the water ahead is clear; a slot still too close to something is squeezed
+towards single file on its own. Before the start, each follower waits at a parking place clear
+of the path.
 """
 
 from __future__ import annotations
@@ -19,7 +22,7 @@ from ..compiling import FastKernel
 from ..errors import ScenarioError
 from ..fish import wrap
 from .arrays import interpolate
-from .bundles import FloatArray, SlotOutput
+from .bundles import FloatArray, IntArray, SlotOutput
 from .lineup import parking
 from .trail import Trail, followers_trail, trail_frame, trail_point
 from .world import ObstacleArrays, point_gap
@@ -32,10 +35,15 @@ __all__ = [
     "SlotMemory",
     "SlotStage",
     "formation_step",
+    "narrowing",
     "slot_output",
 ]
 
 _SQUEEZE = (0.75, 0.5, 0.25)  # fractions of the way from the trail to the nominal slot
+_NARROWED = (1.0, 0.75, 0.5, 0.25, 0.0)  # the school's shapes, from nominal to single file
+NARROWING_CHECK = 1.0  # s between two looks at the water ahead
+NARROWING_WIDEN = 3  # looks in a row that find the water clear for a wider shape before it widens
+NARROWING_SPEED = 0.5  # of the fish's spare speed (top less cruise): how fast the slots move
 
 
 class SlotLayout(NamedTuple):
@@ -61,6 +69,16 @@ class SlotLayout(NamedTuple):
         The most a rigid frame turns in one step (rad).
     max_speed, dt : float
         The fish's top speed, and the step.
+    narrows : bool
+        The school narrows ahead of cluttered water (:func:`narrowing`; ``[simulation]
+        narrowing``, a rigid shape, the safety layer on).
+    narrowing_step : float
+        The most the school's narrowing changes in one step.
+    look_every : int
+        Steps between two looks at the water ahead.
+    look_ahead : float
+        How far along the trail ahead the school looks: as far as it swims while it narrows
+        from its nominal shape to single file.
     """
 
     behind: FloatArray
@@ -74,15 +92,26 @@ class SlotLayout(NamedTuple):
     frame_turn: float
     max_speed: float
     dt: float
+    narrows: bool
+    narrowing_step: float
+    look_every: int
+    look_ahead: float
 
 
 class SlotMemory(NamedTuple):
     """Kept from step to step: the followers' progress on their trail (1,), the rigid frame's
-    heading (1,), and each virtual leader's heading the step before (m,)."""
+    heading (1,), each virtual leader's heading the step before (m,); the school's narrowing
+    (1,: 1 its nominal shape, 0 single file), the narrowing it makes for (1,), steps since it
+    last looked ahead (1,) and how many looks in a row found the water clear for a wider
+    shape (1,) (:func:`narrowing`)."""
 
     progress: FloatArray
     frame: FloatArray
     previous_headings: FloatArray
+    narrowing: FloatArray
+    wanted: FloatArray
+    since_look: IntArray
+    clear_looks: IntArray
 
 
 @numba.njit(cache=True)
@@ -112,6 +141,97 @@ def _squeeze(
 
 
 @numba.njit(cache=True)
+def _slot_point(
+    trail: Trail,
+    layout: SlotLayout,
+    k: int,
+    leader_arc: float,
+    anchor_x: float,
+    anchor_y: float,
+    frame_heading: float,
+    narrowed: float,
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """Follower ``k``'s slot (x, y, heading) in the school narrowed to ``narrowed``: its shape's
+    slot (in the rigid frame at the leader's point of the path (``anchor``), turned to
+    ``frame_heading``; or laid along the trail, a column) taken ``narrowed`` of the way from its
+    place in single file; heading along the trail once the school is narrowed below half."""
+    behind, beside = layout.behind[k], layout.beside[k]
+    if layout.rigid:
+        cos_frame, sin_frame = math.cos(frame_heading), math.sin(frame_heading)
+        x = anchor_x - behind * cos_frame - beside * sin_frame
+        y = anchor_y - behind * sin_frame + beside * cos_frame
+        heading = frame_heading
+    else:
+        px, py, heading = trail_frame(trail, leader_arc - behind)
+        x = px - beside * math.sin(heading)
+        y = py + beside * math.cos(heading)
+    if narrowed < 1.0:
+        tx, ty, trail_heading = trail_frame(trail, leader_arc - layout.single_file[k])
+        x, y = tx + narrowed * (x - tx), ty + narrowed * (y - ty)
+        if narrowed < 0.5:
+            heading = trail_heading
+    return x, y, heading
+
+
+@numba.njit(cache=True)
+def _clear_ahead(
+    trail: Trail,
+    world: ObstacleArrays,
+    layout: SlotLayout,
+    leader_arc: float,
+    frame_heading: float,
+    narrowed: float,
+) -> bool:  # pragma: no cover - compiled
+    """Whether every slot of the school narrowed to ``narrowed`` keeps ``layout.keep`` from
+    everything where the leader is now and at three points on to ``layout.look_ahead`` along
+    the trail (there the frame is turned to the trail, as it soon would be)."""
+    for q in range(4):
+        arc = leader_arc + q * layout.look_ahead / 3.0
+        anchor_x, anchor_y, along = trail_frame(trail, arc)
+        frame = frame_heading if q == 0 else along
+        for k in range(layout.behind.shape[0]):
+            x, y, _ = _slot_point(trail, layout, k, arc, anchor_x, anchor_y, frame, narrowed)
+            if point_gap(x, y, world)[0] < layout.keep:
+                return False
+    return True
+
+
+@numba.njit(cache=True)
+def narrowing(
+    trail: Trail,
+    world: ObstacleArrays,
+    layout: SlotLayout,
+    leader_arc: float,
+    frame_heading: float,
+    memory: SlotMemory,
+) -> float:  # pragma: no cover - compiled
+    """The school's narrowing this step, in ``memory`` and returned: every ``look_every``
+    steps it looks for the widest of its shapes (nominal, 3/4, 1/2, 1/4 of the way from
+    single file, single file) whose slots are all clear now and on along the trail
+    (:func:`_clear_ahead`); it narrows towards a narrower one at once and widens to a wider
+    one once ``NARROWING_WIDEN`` looks in a row have found it, moving by at most
+    ``narrowing_step`` a step either way (its slots then move no faster than the spare speed
+    allows). Each slot still unsafe is squeezed on its own (:func:`school_slots`)."""
+    memory.since_look[0] += 1
+    if memory.since_look[0] >= layout.look_every:
+        memory.since_look[0] = 0
+        widest = 0.0
+        for fraction in _NARROWED:
+            if _clear_ahead(trail, world, layout, leader_arc, frame_heading, fraction):
+                widest = fraction
+                break
+        if widest > memory.wanted[0]:  # wider: only after NARROWING_WIDEN looks in a row
+            memory.clear_looks[0] += 1
+            if memory.clear_looks[0] >= NARROWING_WIDEN:
+                memory.wanted[0], memory.clear_looks[0] = widest, 0
+        else:  # narrower (at once), or as it was
+            memory.wanted[0], memory.clear_looks[0] = widest, 0
+    now, wanted, most = memory.narrowing[0], memory.wanted[0], layout.narrowing_step
+    memory.narrowing[0] = now + min(max(wanted - now, -most), most)
+    return float(memory.narrowing[0])
+
+
+@numba.njit(cache=True)
 def school_slots(
     trail: Trail,
     world: ObstacleArrays,
@@ -119,6 +239,7 @@ def school_slots(
     leader_arc: float,
     frame_heading: float,
     park: bool,
+    narrowed: float,
     out: SlotOutput,
 ) -> None:  # pragma: no cover - compiled
     """Each follower's slot, the way it moves, and the virtual leader it is kept from, into
@@ -134,23 +255,19 @@ def school_slots(
       ``frame_heading`` (which the caller turns slowly), so that the shape turns as one and the
       followers never cross each other.
 
-    With ``layout.safety``, a slot closer than ``keep`` to an obstacle or wall is squeezed
-    towards single file (:func:`_squeeze`); with ``park``, a slot still unsafe (before the
+    The school narrowed to ``narrowed`` (:func:`narrowing`) takes each slot that fraction of
+    the way from its place in single file to the shape's. With ``layout.safety``, a slot
+    closer than ``keep`` to an obstacle or wall is squeezed further towards single file
+    (:func:`_squeeze`); with ``park``, a slot still unsafe (before the
     start, in a corner) is replaced by the follower's parking place. Each follower keeps its
     slot from a virtual leader ``spacing`` ahead of the slot along the way the slot moves.
     """
-    cos_frame, sin_frame = math.cos(frame_heading), math.sin(frame_heading)
     anchor_x, anchor_y = trail_point(trail, leader_arc)
-    behind, beside, spacing = layout.behind, layout.beside, layout.spacing
-    for k in range(behind.shape[0]):
-        if layout.rigid:
-            x = anchor_x - behind[k] * cos_frame - beside[k] * sin_frame
-            y = anchor_y - behind[k] * sin_frame + beside[k] * cos_frame
-            heading = frame_heading
-        else:
-            px, py, heading = trail_frame(trail, leader_arc - behind[k])
-            x = px - beside[k] * math.sin(heading)
-            y = py + beside[k] * math.cos(heading)
+    spacing = layout.spacing
+    for k in range(layout.behind.shape[0]):
+        x, y, heading = _slot_point(
+            trail, layout, k, leader_arc, anchor_x, anchor_y, frame_heading, narrowed
+        )
         if layout.safety and point_gap(x, y, world)[0] < layout.keep:
             x, y, heading = _squeeze(trail, world, layout, k, leader_arc, x, y, heading)
         if layout.rigid:
@@ -159,7 +276,7 @@ def school_slots(
             out.reference[k, 2] = heading
         else:
             out.reference[k, 0], out.reference[k, 1], out.reference[k, 2] = trail_frame(
-                trail, leader_arc - behind[k] + spacing
+                trail, leader_arc - layout.behind[k] + spacing
             )
         if park and point_gap(x, y, world)[0] < layout.keep:
             x, y = layout.parking[k, 0], layout.parking[k, 1]
@@ -194,7 +311,10 @@ def formation_step(
         wanted = trail_frame(trail, followers_arc)[2]
         turn_by = wrap(wanted - frame[0])
         frame[0] += min(max(turn_by, -layout.frame_turn), layout.frame_turn)
-    school_slots(trail, world, layout, followers_arc, frame[0], layout.safety, out)
+    narrowed = 1.0
+    if layout.narrows:
+        narrowed = narrowing(trail, world, layout, followers_arc, frame[0], memory)
+    school_slots(trail, world, layout, followers_arc, frame[0], layout.safety, narrowed, out)
     slot, reference, previous = out.slot, out.reference, memory.previous_headings
     for k in range(slot.shape[0]):
         dx, dy = slot[k, 0] - reference[k, 0], slot[k, 1] - reference[k, 1]
@@ -228,18 +348,28 @@ def _layout(setup: Setup) -> SlotLayout:
     reach = float(np.max(np.hypot(behind, beside))) if m else 1.0
     cruise = fish.speed_gears[setup.scenario.simulation.leader_gear]
     turn_limit = max(0.05, (fish.max_speed - cruise) / reach)
+    single_file = np.ascontiguousarray(formation.trail_distances(), dtype=float)
+    rigid = setup.scenario.formation.shape != "column"
+    # the farthest any slot moves from the shape to single file, and how fast it may
+    far = float(np.max(np.hypot(behind - single_file, beside))) if m else 0.0
+    slot_speed = NARROWING_SPEED * max(fish.max_speed - cruise, 0.1 * fish.max_speed)
+    narrowing_time = far / slot_speed
     return SlotLayout(
         behind=behind,
         beside=beside,
-        single_file=np.ascontiguousarray(formation.trail_distances(), dtype=float),
+        single_file=single_file,
         parking=np.zeros((m, 2)),
         keep=setup.keep,
         safety=setup.safety,
         spacing=float(np.min(formation.distance)) if m else 0.0,
-        rigid=setup.scenario.formation.shape != "column",
+        rigid=rigid,
         frame_turn=turn_limit * setup.dt,
         max_speed=fish.max_speed,
         dt=setup.dt,
+        narrows=bool(setup.safety and rigid and setup.scenario.simulation.narrowing and m),
+        narrowing_step=setup.dt / narrowing_time if narrowing_time > 0.0 else 1.0,
+        look_every=max(1, round(NARROWING_CHECK / setup.dt)),
+        look_ahead=cruise * narrowing_time,
     )
 
 
@@ -269,7 +399,7 @@ class SlotStage:
         if setup.formation.followers:  # where the followers wait at the start
             first = slot_output(setup.formation.followers)
             frame = math.atan2(-trail.back[1], -trail.back[0])
-            school_slots(trail, world, layout, 0.0, frame, False, first)
+            school_slots(trail, world, layout, 0.0, frame, False, 1.0, first)
             try:
                 layout.parking[:] = parking(
                     trail,
@@ -295,6 +425,10 @@ class SlotStage:
             progress=np.zeros(1),
             frame=np.array([math.atan2(-trail.back[1], -trail.back[0])]),
             previous_headings=np.zeros(setup.formation.followers),
+            narrowing=np.ones(1),
+            wanted=np.ones(1),
+            since_look=np.full(1, 10**9, dtype=np.int64),  # look at the first step
+            clear_looks=np.zeros(1, dtype=np.int64),
         )
 
     def __call__(self, step: Step) -> None:
