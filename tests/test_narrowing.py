@@ -71,15 +71,15 @@ def test_a_line_narrows_before_a_gap_too_narrow_for_it_and_widens_after():
     assert narrowed[at_gap].max() <= 0.5  # narrowed to pass (half-way is enough here)
     assert narrowed[-1] == 1.0  # and its shape again in the open water beyond
     assert all(clear)  # every slot clear of everything at every step
-    # no faster than the bound: each slot moves at most half the spare speed more than the
-    # school
+    # no faster than the bound: each slot moves at most the spare speed (top less cruise) more
+    # than the school
     layout = next(stage for stage in sim.stages if stage.name == "slots").layout
     assert np.max(np.abs(np.diff(narrowed))) <= layout.narrowing_step + 1e-12
     fish = fish_model(scenario)
     cruise = fish.speed_gears[scenario.simulation.leader_gear]
     far = np.max(np.hypot(layout.behind - layout.single_file, layout.beside))
     slot_speed = far * layout.narrowing_step / scenario.simulation.dt
-    assert slot_speed == pytest.approx(0.5 * (fish.max_speed - cruise))
+    assert slot_speed == pytest.approx(fish.max_speed - cruise)
     # it started narrowing while the gap was still about as far ahead as it swims meanwhile
     first = int(np.argmax(narrowed < 1.0))
     ahead = GAP[0] - leader_x[first]

@@ -343,8 +343,9 @@ class SimulationSettings:
         the widest of its shape, 3/4, 1/2 and 1/4 of the way from single file, and single file
         whose slots all keep clear of everything there; it narrows to that at once and widens
         once three looks in a row have found a wider one clear, its slots moving no faster than
-        half the fish's spare speed (:func:`shoal.sim.slots.narrowing`). Off, only each slot
-        that falls too close to something is squeezed, on its own. A column is not narrowed.
+        the fish's spare speed, top less cruise (:func:`shoal.sim.slots.narrowing`). Off, only
+        each slot that falls too close to something is squeezed, on its own. A column is not
+        narrowed.
     steering : {"barrier", "reactive"}
         The safety layer in front of the guard (with ``safety``): ``"barrier"`` (default) moves
         each command as little as keeps every distance, by control barrier functions

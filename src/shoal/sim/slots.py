@@ -43,7 +43,7 @@ _SQUEEZE = (0.75, 0.5, 0.25)  # fractions of the way from the trail to the nomin
 _NARROWED = (1.0, 0.75, 0.5, 0.25, 0.0)  # the school's shapes, from nominal to single file
 NARROWING_CHECK = 1.0  # s between two looks at the water ahead
 NARROWING_WIDEN = 3  # looks in a row that find the water clear for a wider shape before it widens
-NARROWING_SPEED = 0.5  # of the fish's spare speed (top less cruise): how fast the slots move
+NARROWING_SPEED = 1.0  # of the fish's spare speed (top less cruise): how fast slots may move
 
 
 class SlotLayout(NamedTuple):
