@@ -44,12 +44,11 @@ def _run(scenario: Scenario) -> tuple[shoal.Simulation, list[float], list[bool]]
     """The run, the school's narrowing at every step, and whether every slot was clear."""
     tour = plan_from_waypoints(scenario, np.array([[6.0, 10.0], [54.0, 10.0]]))
     sim = shoal.Simulation(scenario, tour)
-    slots = next(stage for stage in sim.stages if stage.name == "slots")
     keep, world = sim.setup.keep, sim.setup.world
     narrowed, clear = [], []
     while not sim.done:
         state = sim.step()
-        narrowed.append(float(slots.memory.narrowing[0]))
+        narrowed.append(state.narrowing)
         clear.append(all(point_gap(x, y, world)[0] >= keep - 1e-9 for x, y in state.slots))
     return sim, narrowed, clear
 

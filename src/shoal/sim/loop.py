@@ -287,6 +287,7 @@ class Simulation:
             self.status,
             self._leader.next_target,
             len(self._contacts.collisions),
+            float(self._slots.memory.narrowing[0]),
         )
 
     def run(self, progress: Callable[[float], None] | None = None) -> SimulationResult:

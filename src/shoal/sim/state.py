@@ -450,6 +450,9 @@ class SimulationState:
         How many points of the plan's order after the start the leader has passed.
     collisions : int
         New contacts so far.
+    narrowing : float
+        How far the school is narrowed ahead of cluttered water, the step just taken: 1 its
+        shape, 0 single file (:func:`~shoal.sim.slots.narrowing`).
     """
 
     step: int
@@ -466,6 +469,7 @@ class SimulationState:
     bearing_errors: FloatArray
     targets_reached: int
     collisions: int
+    narrowing: float
 
     @classmethod
     def read(
@@ -477,6 +481,7 @@ class SimulationState:
         status: str,
         targets_reached: int,
         collisions: int,
+        narrowing: float = 1.0,
     ) -> SimulationState:
         """The state after ``k`` steps of ``record``; ``slots`` those of the step before."""
         pose = record.poses[k]
@@ -505,6 +510,7 @@ class SimulationState:
             bearing_errors=_frozen(np.asarray(bearing_error, dtype=float)),
             targets_reached=targets_reached,
             collisions=collisions,
+            narrowing=narrowing,
         )
 
 
