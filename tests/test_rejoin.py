@@ -226,6 +226,11 @@ def test_followers_once_held_for_minutes_get_free(
 
 def test_rejoining_is_a_stage_that_can_be_switched_off():
     scenario = _generated("open-water", 8, 2000, 0, "line", 9)
+    # not narrowing ahead of the walls, a follower is held at one (the test above; narrowing,
+    # none is lost there)
+    scenario = dataclasses.replace(
+        scenario, simulation=dataclasses.replace(scenario.simulation, narrowing=False)
+    )
     tour = shoal.plan(scenario)
     on = shoal.Simulation(scenario, tour)
     assert [stage.name for stage in on.stages].index("rejoin") == 4  # right after the controller
