@@ -69,6 +69,8 @@ class SlotLayout(NamedTuple):
         The most a rigid frame turns in one step (rad).
     max_speed, dt : float
         The fish's top speed, and the step.
+    reach : float
+        How far the farthest slot of the shape is from the leader.
     narrows : bool
         The school narrows ahead of cluttered water (:func:`narrowing`; ``[simulation]
         narrowing``, a rigid shape, the safety layer on).
@@ -92,6 +94,7 @@ class SlotLayout(NamedTuple):
     frame_turn: float
     max_speed: float
     dt: float
+    reach: float
     narrows: bool
     narrowing_step: float
     look_every: int
@@ -140,37 +143,39 @@ def _squeeze(
     return x, y, heading
 
 
-@numba.njit(cache=True)
-def _slot_point(
-    trail: Trail,
-    layout: SlotLayout,
-    k: int,
-    leader_arc: float,
+@numba.njit(cache=True, inline="always")
+def _rigid_slot(
+    behind: float,
+    beside: float,
     anchor_x: float,
     anchor_y: float,
-    frame_heading: float,
+    cos_frame: float,
+    sin_frame: float,
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """A slot ``behind`` the leader's point of the path (``anchor``) and ``beside`` it to its
+    left in the rigid frame whose heading has cosine and sine ``cos_frame``, ``sin_frame``."""
+    x = anchor_x - behind * cos_frame - beside * sin_frame
+    y = anchor_y - behind * sin_frame + beside * cos_frame
+    return x, y
+
+
+@numba.njit(cache=True)
+def _toward_single_file(
+    trail: Trail,
+    single_file: float,
+    leader_arc: float,
     narrowed: float,
+    x: float,
+    y: float,
+    heading: float,
 ) -> tuple[float, float, float]:  # pragma: no cover - compiled
-    """Follower ``k``'s slot (x, y, heading) in the school narrowed to ``narrowed``: its shape's
-    slot (in the rigid frame at the leader's point of the path (``anchor``), turned to
-    ``frame_heading``; or laid along the trail, a column) taken ``narrowed`` of the way from its
-    place in single file; heading along the trail once the school is narrowed below half."""
-    behind, beside = layout.behind[k], layout.beside[k]
-    if layout.rigid:
-        cos_frame, sin_frame = math.cos(frame_heading), math.sin(frame_heading)
-        x = anchor_x - behind * cos_frame - beside * sin_frame
-        y = anchor_y - behind * sin_frame + beside * cos_frame
-        heading = frame_heading
-    else:
-        px, py, heading = trail_frame(trail, leader_arc - behind)
-        x = px - beside * math.sin(heading)
-        y = py + beside * math.cos(heading)
-    if narrowed < 1.0:
-        tx, ty, trail_heading = trail_frame(trail, leader_arc - layout.single_file[k])
-        x, y = tx + narrowed * (x - tx), ty + narrowed * (y - ty)
-        if narrowed < 0.5:
-            heading = trail_heading
-    return x, y, heading
+    """The slot (x, y, heading) of a follower whose place in single file is ``single_file``
+    back along the trail from ``leader_arc``, in the school narrowed to ``narrowed``: that
+    share of the way from its place to the slot; heading along the trail once the school is
+    narrowed below half."""
+    tx, ty, trail_heading = trail_frame(trail, leader_arc - single_file)
+    x, y = tx + narrowed * (x - tx), ty + narrowed * (y - ty)
+    return x, y, trail_heading if narrowed < 0.5 else heading
 
 
 @numba.njit(cache=True)
@@ -184,13 +189,27 @@ def _clear_ahead(
 ) -> bool:  # pragma: no cover - compiled
     """Whether every slot of the school narrowed to ``narrowed`` keeps ``layout.keep`` from
     everything where the leader is now and at three points on to ``layout.look_ahead`` along
-    the trail (there the frame is turned to the trail, as it soon would be)."""
+    the trail (there the frame is turned to the trail, as it soon would be). The shape itself
+    is clear where the leader's point is ``reach`` + ``keep`` from everything (every slot is
+    within ``reach`` of it): then its slots are not looked at one by one."""
     for q in range(4):
         arc = leader_arc + q * layout.look_ahead / 3.0
         anchor_x, anchor_y, along = trail_frame(trail, arc)
+        if (
+            narrowed == 1.0
+            and point_gap(anchor_x, anchor_y, world)[0] >= layout.reach + layout.keep
+        ):
+            continue
         frame = frame_heading if q == 0 else along
+        cos_frame, sin_frame = math.cos(frame), math.sin(frame)
         for k in range(layout.behind.shape[0]):
-            x, y, _ = _slot_point(trail, layout, k, arc, anchor_x, anchor_y, frame, narrowed)
+            x, y = _rigid_slot(
+                layout.behind[k], layout.beside[k], anchor_x, anchor_y, cos_frame, sin_frame
+            )
+            if narrowed < 1.0:
+                x, y, _ = _toward_single_file(
+                    trail, layout.single_file[k], arc, narrowed, x, y, frame
+                )
             if point_gap(x, y, world)[0] < layout.keep:
                 return False
     return True
@@ -262,12 +281,21 @@ def school_slots(
     start, in a corner) is replaced by the follower's parking place. Each follower keeps its
     slot from a virtual leader ``spacing`` ahead of the slot along the way the slot moves.
     """
+    cos_frame, sin_frame = math.cos(frame_heading), math.sin(frame_heading)
     anchor_x, anchor_y = trail_point(trail, leader_arc)
-    spacing = layout.spacing
-    for k in range(layout.behind.shape[0]):
-        x, y, heading = _slot_point(
-            trail, layout, k, leader_arc, anchor_x, anchor_y, frame_heading, narrowed
-        )
+    behind, beside, spacing = layout.behind, layout.beside, layout.spacing
+    for k in range(behind.shape[0]):
+        if layout.rigid:
+            x, y = _rigid_slot(behind[k], beside[k], anchor_x, anchor_y, cos_frame, sin_frame)
+            heading = frame_heading
+        else:
+            px, py, heading = trail_frame(trail, leader_arc - behind[k])
+            x = px - beside[k] * math.sin(heading)
+            y = py + beside[k] * math.cos(heading)
+        if narrowed < 1.0:
+            x, y, heading = _toward_single_file(
+                trail, layout.single_file[k], leader_arc, narrowed, x, y, heading
+            )
         if layout.safety and point_gap(x, y, world)[0] < layout.keep:
             x, y, heading = _squeeze(trail, world, layout, k, leader_arc, x, y, heading)
         if layout.rigid:
@@ -366,6 +394,7 @@ def _layout(setup: Setup) -> SlotLayout:
         frame_turn=turn_limit * setup.dt,
         max_speed=fish.max_speed,
         dt=setup.dt,
+        reach=reach if m else 0.0,
         narrows=bool(setup.safety and rigid and setup.scenario.simulation.narrowing and m),
         narrowing_step=setup.dt / narrowing_time if narrowing_time > 0.0 else 1.0,
         look_every=max(1, round(NARROWING_CHECK / setup.dt)),
