@@ -4,8 +4,6 @@ they move no faster than the narrowing's bound allows."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 
@@ -97,4 +95,5 @@ def test_other_wide_shapes_pass_the_gap_with_every_slot_clear(shape):
     sim, narrowed, clear = _run(_school(shape, 6, walls=True))
     assert sim.status == "completed" and not sim.result().collisions
     assert min(narrowed) < 1.0 and narrowed[-1] == 1.0 and all(clear)
-    assert math.isclose(max(narrowed), 1.0)
+    layout = next(stage for stage in sim.stages if stage.name == "slots").layout
+    assert np.max(np.abs(np.diff(narrowed))) <= layout.narrowing_step + 1e-12

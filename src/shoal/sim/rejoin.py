@@ -255,14 +255,26 @@ def _lost(
     if error <= rules.enter or error <= memory.best[k] - rules.closer:
         _start_waiting(k, x, y, error, memory)
         return False
-    memory.waited[k] += 1
-    if memory.waited[k] % rules.patience != 0:
+    moved = _moved_lately(k, x, y, rules, memory)
+    if moved < 0.0:
         return False
-    moved = math.hypot(x - memory.anchor[k, 0], y - memory.anchor[k, 1])
-    memory.anchor[k, 0], memory.anchor[k, 1] = x, y  # the next patience is judged from here
     return moved < rules.held or not _clear_line(
         x, y, slot[k, 0], slot[k, 1], rules.clearance, world
     )
+
+
+@numba.njit(cache=True)
+def _moved_lately(
+    k: int, x: float, y: float, rules: RejoinRules, memory: RejoinMemory
+) -> float:  # pragma: no cover - compiled
+    """Counts a step of follower ``k``'s wait; every ``patience`` steps, how far it has moved
+    from where the last ``patience`` began (which is then here), else -1 (not judged now)."""
+    memory.waited[k] += 1
+    if memory.waited[k] % rules.patience != 0:
+        return -1.0
+    moved = math.hypot(x - memory.anchor[k, 0], y - memory.anchor[k, 1])
+    memory.anchor[k, 0], memory.anchor[k, 1] = x, y  # the next patience is judged from here
+    return moved
 
 
 @numba.njit(cache=True)
@@ -273,12 +285,8 @@ def _held(
     last ``patience`` steps (judged every ``patience`` steps): whatever holds it (a neighbour,
     the barrier at an obstacle's corner between it and its aim) keeps it from the route it
     was given, and it wants one from where it is."""
-    memory.waited[k] += 1
-    if memory.waited[k] % rules.patience != 0:
-        return False
-    moved = math.hypot(x - memory.anchor[k, 0], y - memory.anchor[k, 1])
-    memory.anchor[k, 0], memory.anchor[k, 1] = x, y
-    return moved < rules.held
+    moved = _moved_lately(k, x, y, rules, memory)
+    return 0.0 <= moved < rules.held
 
 
 @numba.njit(cache=True, inline="always")
