@@ -196,6 +196,29 @@ def test_literal_reading_of_the_paper_signs_falls_apart():
     assert np.abs(e_distance[-50:, 0]).mean() > 1.0  # lost, many spacings away
 
 
+@pytest.mark.parametrize("kind", ["fuzzy", "l-psi"])
+@pytest.mark.parametrize(("shape", "followers"), [("line", 1), ("line", 2), ("wedge", 2)])
+def test_a_wide_school_starts_facing_one_way_and_no_follower_crosses_the_leader(
+    kind, shape, followers
+):
+    # the followers start at their slots beside the leader; facing the start (as they once did)
+    # a fuzzy follower of a line swam across the leader's bows and was held on the wrong side
+    scenario = dataclasses.replace(
+        _open_water(kind), formation=FormationSettings(shape=shape, followers=followers)
+    )
+    tour = plan_from_waypoints(scenario, PATHS["straight"])
+    sim = shoal.Simulation(scenario, tour)
+    start = sim.state.poses
+    assert np.allclose(start[1:, 2], start[0, 2])  # the line-up is straight back: one heading
+    side = np.sign(start[1:, 1] - start[0, 1])  # the path runs along y = 0: left or right
+    assert np.all(side != 0)
+    while not sim.done and sim.state.poses[0, 0] < 30.0:
+        poses = sim.step().poses
+        assert np.all(np.sign(poses[1:, 1] - poses[0, 1]) == side)
+    errors = sim.state.slot_errors
+    assert np.all(errors < 0.25 * fish_model(scenario).length)  # and holds its slot
+
+
 def _convergent_errors_in_numpy(observation, offset, centimetres):
     """The convergent reading as the controller's docstring defines it, in numpy."""
     reference, pose = observation.reference_pose, observation.pose

@@ -82,17 +82,13 @@ def _copy(rows: np.ndarray) -> np.ndarray:
     return _read_only(rows.copy())
 
 
-def _start_poses(trail: Trail, points: FloatArray) -> FloatArray:
-    """The leader at the start heading along the path; the followers at ``points``, each
-    heading for the start."""
-    heading = trail.start_heading
+def _start_poses(trail: Trail, points: FloatArray, headings: FloatArray) -> FloatArray:
+    """The leader at the start heading along the path; the followers at ``points`` with
+    ``headings``."""
     poses = np.zeros((len(points) + 1, 3))
-    poses[0] = (trail.points[0, 0], trail.points[0, 1], heading)
+    poses[0] = (trail.points[0, 0], trail.points[0, 1], trail.start_heading)
     poses[1:, :2] = points
-    to_start = trail.points[0] - points
-    poses[1:, 2] = np.where(
-        np.hypot(*to_start.T) > 1e-9, np.arctan2(to_start[:, 1], to_start[:, 0]), heading
-    )
+    poses[1:, 2] = headings
     return poses
 
 
@@ -166,13 +162,16 @@ class Simulation:
 
     def reset(self, poses: FloatArray | None = None) -> SimulationState:
         """Start again: the leader at the start heading along the path and the followers at
-        their parking places (their first slots where those are clear), or at ``poses``
-        ((n, 3): x, y, heading); every fish at rest."""
+        their parking places (their first slots where those are clear; a rigid shape's
+        followers there face the way the school does, the others head for the start), or at
+        ``poses`` ((n, 3): x, y, heading); every fish at rest."""
         setup = self.setup
         n = setup.n_fish
         self._record = Record.allocate(setup.n_steps, n, setup.dt)
         if poses is None:
-            start = _start_poses(setup.trail, self._slots.parking_places)
+            start = _start_poses(
+                setup.trail, self._slots.parking_places, self._slots.start_headings
+            )
         else:
             start = np.array(poses, dtype=float)
             if start.shape != (n, 3) or not np.all(np.isfinite(start)):

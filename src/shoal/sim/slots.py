@@ -402,13 +402,25 @@ def _layout(setup: Setup) -> SlotLayout:
     )
 
 
+def _start_headings(trail: Trail, layout: SlotLayout, first: SlotOutput) -> FloatArray:
+    """The heading each follower starts with: a rigid shape's follower waiting at its slot
+    faces the way its slot moves (the whole school facing one way, as the frame does at the
+    start); a follower parked elsewhere, or in a column, heads for the start (a column's slot
+    heading there)."""
+    to_start = trail.points[0] - layout.parking
+    far = np.hypot(to_start[:, 0], to_start[:, 1]) > 1e-9
+    toward = np.where(far, np.arctan2(to_start[:, 1], to_start[:, 0]), trail.start_heading)
+    at_slot = np.all(layout.parking == first.slot, axis=1)
+    return np.where(at_slot & layout.rigid, first.slot_heading, toward)
+
+
 class SlotStage:
     """Stage: this step's slots for every follower (:func:`formation_step`), laid on the
     followers' trail: the leader's with its hairpins cut where the way in and the way out would
     pass within two separations of each other (:func:`~shoal.sim.trail.followers_trail`).
 
-    ``parking``: where each follower waits at the start (see :func:`parking`), also where the
-    followers start by default.
+    ``parking_places``: where each follower waits at the start (see :func:`parking`), also where
+    the followers start by default, with ``start_headings``.
     """
 
     name = "slots"
@@ -441,6 +453,9 @@ class SlotStage:
                 )
             except ScenarioError as error:  # name the file, before any step
                 raise ScenarioError(f"{setup.scenario.source}: {error}") from None
+            self.start_headings = _start_headings(trail, layout, first)
+        else:
+            self.start_headings = np.zeros(0)
         self.reset(setup)
 
     @property
