@@ -210,6 +210,12 @@ def test_a_wide_school_starts_facing_one_way_and_no_follower_crosses_the_leader(
     sim = shoal.Simulation(scenario, tour)
     start = sim.state.poses
     assert np.allclose(start[1:, 2], start[0, 2])  # the line-up is straight back: one heading
+    # ... and each follower's controlled point on its first slot, its body behind it
+    (slots,) = (stage for stage in sim.stages if stage.name == "slots")
+    offset = sim.setup.fish.control_offset
+    heading = start[1:, 2]
+    points = start[1:, :2] + offset * np.column_stack([np.cos(heading), np.sin(heading)])
+    np.testing.assert_allclose(points, slots.parking_places, rtol=0, atol=1e-12)
     side = np.sign(start[1:, 1] - start[0, 1])  # the path runs along y = 0: left or right
     assert np.all(side != 0)
     while not sim.done and sim.state.poses[0, 0] < 30.0:

@@ -12,6 +12,7 @@ import shoal
 from conftest import EXAMPLES, REPO
 from shoal.errors import ScenarioError
 from shoal.fish import pku_fish, step
+from shoal.metrics import slot_errors
 from shoal.scenario import FishSettings, FormationSettings, Mission, Scenario, World, fish_model
 from shoal.sim.state import RECORD_FIELDS
 
@@ -61,11 +62,10 @@ def test_state_is_read_only_and_says_where_the_school_is():
     assert state.time == pytest.approx(50 * scenario.simulation.dt)
     with pytest.raises(ValueError):
         state.poses[0, 0] = 1.0
-    # the slot error is the distance from each follower's centre to its slot
+    # the slot error is the headline's: from each follower's controlled point to its slot,
+    # here directly, there from Desai's (l, psi) by the law of cosines
     assert state.slot_errors.shape == (2,)
-    np.testing.assert_allclose(
-        state.slot_errors, np.hypot(*(state.poses[1:, :2] - state.slots).T), rtol=0, atol=0
-    )
+    np.testing.assert_allclose(state.slot_errors, slot_errors(record)[-1], rtol=0, atol=1e-12)
     assert np.all(np.abs(state.bearing_errors) <= np.pi)
 
 

@@ -82,13 +82,19 @@ def _copy(rows: np.ndarray) -> np.ndarray:
     return _read_only(rows.copy())
 
 
-def _start_poses(trail: Trail, points: FloatArray, headings: FloatArray) -> FloatArray:
-    """The leader at the start heading along the path; the followers at ``points`` with
-    ``headings``."""
-    poses = np.zeros((len(points) + 1, 3))
+def _slots_so_far(rows: np.ndarray) -> np.ndarray:
+    """A read-only copy of a running record's slot ``rows``, the last (the step not yet taken)
+    those of the one before."""
+    rows = rows.copy()
+    rows[-1] = rows[-2]
+    return _read_only(rows)
+
+
+def _start_poses(trail: Trail, followers: FloatArray) -> FloatArray:
+    """The leader at the start heading along the path; the followers at ``followers``."""
+    poses = np.zeros((len(followers) + 1, 3))
     poses[0] = (trail.points[0, 0], trail.points[0, 1], trail.start_heading)
-    poses[1:, :2] = points
-    poses[1:, 2] = headings
+    poses[1:] = followers
     return poses
 
 
@@ -162,16 +168,14 @@ class Simulation:
 
     def reset(self, poses: FloatArray | None = None) -> SimulationState:
         """Start again: the leader at the start heading along the path and the followers at
-        their parking places (their first slots where those are clear; a rigid shape's
-        followers there face the way the school does, the others head for the start), or at
-        ``poses`` ((n, 3): x, y, heading); every fish at rest."""
+        their parking places (their first slots where those are clear, with their controlled
+        points there; a rigid shape's followers there face the way the school does, the others
+        head for the start), or at ``poses`` ((n, 3): x, y, heading); every fish at rest."""
         setup = self.setup
         n = setup.n_fish
         self._record = Record.allocate(setup.n_steps, n, setup.dt)
         if poses is None:
-            start = _start_poses(
-                setup.trail, self._slots.parking_places, self._slots.start_headings
-            )
+            start = _start_poses(setup.trail, self._slots.start_poses)
         else:
             start = np.array(poses, dtype=float)
             if start.shape != (n, 3) or not np.all(np.isfinite(start)):
@@ -310,8 +314,10 @@ class Simulation:
         end = self._last + 1 if self.done else self._k + 1
         record = self._record
         # an ended run's record is never written again (reset makes a new one): its rows are
-        # handed over as they are, read-only; a run still going is copied
+        # handed over as they are, read-only; a run still going is copied, its last row's
+        # slots (not yet found) those of the step before, as an ended run's are
         take = _read_only if self.done else _copy
+        slots = take if self.done or end < 2 else _slots_so_far
         return SimulationResult(
             times=take(record.times[:end]),
             poses=take(record.poses[:end]),
@@ -319,9 +325,9 @@ class Simulation:
             turn_rates=take(record.turn_rates[:end]),
             speed_gears=take(record.speed_gears[:end]),
             direction_gears=take(record.direction_gears[:end]),
-            reference_poses=take(record.reference_poses[:end]),
-            desired_distance=take(record.desired_distance[:end]),
-            desired_bearing=take(record.desired_bearing[:end]),
+            reference_poses=slots(record.reference_poses[:end]),
+            desired_distance=slots(record.desired_distance[:end]),
+            desired_bearing=slots(record.desired_bearing[:end]),
             status=self.status,
             collisions=list(self._contacts.collisions),
             target_times=self._leader.target_times.copy(),

@@ -402,16 +402,27 @@ def _layout(setup: Setup) -> SlotLayout:
     )
 
 
-def _start_headings(trail: Trail, layout: SlotLayout, first: SlotOutput) -> FloatArray:
-    """The heading each follower starts with: a rigid shape's follower waiting at its slot
-    faces the way its slot moves (the whole school facing one way, as the frame does at the
-    start); a follower parked elsewhere, or in a column, heads for the start (a column's slot
-    heading there)."""
+def _start_poses(
+    trail: Trail,
+    layout: SlotLayout,
+    first: SlotOutput,
+    world: ObstacleArrays,
+    offset: float,
+) -> FloatArray:
+    """Where each follower starts, (m, 3): one waiting at its slot has its controlled point
+    (``offset`` ahead of its centre) there, its body behind it where that water is clear, and a
+    rigid shape's faces the way its slot moves (the whole school facing one way, as the frame
+    does at the start); one parked elsewhere, or in a column, heads for the start (a column's
+    slot heading there), its centre at its parking place."""
     to_start = trail.points[0] - layout.parking
     far = np.hypot(to_start[:, 0], to_start[:, 1]) > 1e-9
     toward = np.where(far, np.arctan2(to_start[:, 1], to_start[:, 0]), trail.start_heading)
     at_slot = np.all(layout.parking == first.slot, axis=1)
-    return np.where(at_slot & layout.rigid, first.slot_heading, toward)
+    heading = np.where(at_slot & layout.rigid, first.slot_heading, toward)
+    behind = layout.parking - offset * np.column_stack([np.cos(heading), np.sin(heading)])
+    shift = at_slot & (world.gaps(behind)[0] >= layout.keep)
+    centre = np.where(shift[:, None], behind, layout.parking)
+    return np.column_stack([centre, heading])
 
 
 class SlotStage:
@@ -419,8 +430,8 @@ class SlotStage:
     followers' trail: the leader's with its hairpins cut where the way in and the way out would
     pass within two separations of each other (:func:`~shoal.sim.trail.followers_trail`).
 
-    ``parking_places``: where each follower waits at the start (see :func:`parking`), also where
-    the followers start by default, with ``start_headings``.
+    ``parking_places``: where each follower waits at the start (see :func:`parking`);
+    ``start_poses``: where the followers start by default (:func:`_start_poses`).
     """
 
     name = "slots"
@@ -453,9 +464,9 @@ class SlotStage:
                 )
             except ScenarioError as error:  # name the file, before any step
                 raise ScenarioError(f"{setup.scenario.source}: {error}") from None
-            self.start_headings = _start_headings(trail, layout, first)
+            self.start_poses = _start_poses(trail, layout, first, world, setup.fish.control_offset)
         else:
-            self.start_headings = np.zeros(0)
+            self.start_poses = np.zeros((0, 3))
         self.reset(setup)
 
     @property

@@ -443,7 +443,8 @@ class SimulationState:
     slots : (m, 2)
         Where each follower's slot was, the step just taken.
     slot_errors : (m,)
-        Distance from each follower's centre to its slot (world units).
+        Distance from each follower's controlled point to its slot (world units): the
+        headline's measure (:func:`shoal.metrics.slot_errors`).
     distance_errors, bearing_errors : (m,)
         l - l_d and psi - psi_d (rad, wrapped) from each follower's reference (Desai's l, psi).
     targets_reached : int
@@ -492,7 +493,10 @@ class SimulationState:
             distance, bearing, _ = relative_state(pose[1:], reference, setup.fish.control_offset)
             distance_error = distance - record.desired_distance[row]
             bearing_error = wrap_angle(bearing - record.desired_bearing[row])
-            slot_error = np.hypot(*(pose[1:, :2] - slots).T)
+            offset, heading = setup.fish.control_offset, pose[1:, 2]
+            point_x = pose[1:, 0] + offset * np.cos(heading)
+            point_y = pose[1:, 1] + offset * np.sin(heading)
+            slot_error = np.hypot(point_x - slots[:, 0], point_y - slots[:, 1])
         else:
             distance_error = bearing_error = slot_error = np.zeros(m)
         return cls(
