@@ -235,7 +235,9 @@ def _convergent_errors_in_numpy(observation, offset, centimetres):
     e_distance = ex * np.cos(heading) + ey * np.sin(heading)
     to_aim = np.arctan2(ey + lead * np.sin(heading), ex + lead * np.cos(heading)) - pose[:, 2]
     e_bearing = -(np.pi - np.mod(np.pi - to_aim, 2.0 * np.pi))
-    return np.stack([e_distance * centimetres, np.degrees(e_bearing)], axis=1)
+    e_distance = e_distance * centimetres
+    e_distance = np.where(e_distance > 0, e_distance * np.cos(e_bearing), e_distance)
+    return np.stack([e_distance, np.degrees(e_bearing)], axis=1)
 
 
 def test_fuzzy_controller_errors_rates_and_gears_are_their_definitions_bit_for_bit():
@@ -252,13 +254,19 @@ def test_fuzzy_controller_errors_rates_and_gears_are_their_definitions_bit_for_b
         desired_bearing=rng.uniform(-4, 4, m),
         desired_heading=rng.uniform(-7, 7, m),
     )
-    memory = rng.uniform(-40, 40, (m, 2))
+    memory = np.column_stack([rng.uniform(-40, 40, m), rng.uniform(-180, 180, m)])
     memory[::7] = np.nan  # no previous errors yet: rate 0
     offset = controller.fish.control_offset
     errors = _convergent_errors_in_numpy(observation, offset, 100.0)
     command, kept = controller(observation, memory, 0.1)
     assert np.array_equal(kept, errors)  # the new memory is these errors
-    rates = np.where(np.isnan(memory), 0.0, (errors - memory) / 0.1)
+    change = errors - memory
+    turned = change[:, 1]  # wrapped to (-180, 180]
+    change[:, 1] = np.where(
+        turned > 180, turned - 360, np.where(turned <= -180, turned + 360, turned)
+    )
+    rates = np.where(np.isnan(memory), 0.0, change / 0.1)
+    assert np.any(np.abs(errors[:, 1] - memory[:, 1]) > 180.0)  # some wrapped
     rows = np.empty((m, 2)), np.empty((m, 2))
     fuzzy_inputs(errors, memory, 0.1, *rows)  # what the two systems are given
     assert np.array_equal(rows[0], np.stack([errors[:, 0], rates[:, 0]], axis=1))

@@ -32,6 +32,12 @@ the reference fish) and the follower's controlled point P_f:
   slot distance ahead of the slot): positive when the follower must turn right. For a follower
   straight behind with the leader's heading, this is psi_d - psi to first order; unlike the
   bare bearing, it also tells a follower whose heading is off which way to turn.
+* A lagging follower's e_L (> 0) is multiplied by cos(e_psi): it speeds up only as far as it
+  faces its aim, and one facing away from it slows down to turn (unchanged within a few
+  degrees; without it, a follower that had overshot its slot at a hairpin, its slot swinging
+  round behind it, raced away at top gear).
+* The rate of e_psi is its change wrapped to (-180, 180] degrees: an aim passing behind the
+  fish is a small change, not a whole turn's.
 
 The literal reading (``"literal"``: e_L = l_d - l, e_psi = psi_d - psi) drives a lagging
 follower slower and falls apart; a test shows both.
@@ -198,9 +204,14 @@ def _bearing_errors(
     aim_angle: FloatArray, pose: FloatArray, errors: FloatArray
 ) -> None:  # pragma: no cover - compiled
     """e_psi [deg] into ``errors[:, 1]``: minus the aim point's angle (``aim_angle``, the
-    world's) from each follower's heading, positive when it must turn right."""
+    world's) from each follower's heading, positive when it must turn right; and a lagging
+    follower's e_L (> 0) scaled by the cosine of that angle, so that it speeds up only as far
+    as it faces its aim (one facing away slows down to turn)."""
     for k in range(pose.shape[0]):
-        errors[k, 1] = -wrap(aim_angle[k] - pose[k, 2]) * (180.0 / math.pi)
+        to_aim = wrap(aim_angle[k] - pose[k, 2])
+        errors[k, 1] = -to_aim * (180.0 / math.pi)
+        if errors[k, 0] > 0.0:
+            errors[k, 0] *= math.cos(to_aim)
 
 
 @numba.njit(cache=True)
@@ -212,12 +223,18 @@ def _inputs(
     direction_inputs: FloatArray,
 ) -> None:  # pragma: no cover - compiled
     """Each system's rows (error, rate): the rate from the ``previous`` errors (NaN: none yet,
-    taken as 0)."""
+    taken as 0); the bearing error's change wrapped to (-180, 180] degrees (an aim passing
+    behind the fish turns it by a little, not by a whole turn)."""
     for k in range(errors.shape[0]):
         for c, rows in ((0, speed_inputs), (1, direction_inputs)):
             rows[k, 0] = errors[k, c]
             before = previous[k, c]
-            rows[k, 1] = 0.0 if math.isnan(before) else (errors[k, c] - before) / dt
+            change = errors[k, c] - before
+            if c == 1 and change > 180.0:
+                change -= 360.0
+            elif c == 1 and change <= -180.0:
+                change += 360.0
+            rows[k, 1] = 0.0 if math.isnan(before) else change / dt
 
 
 @numba.njit(cache=True)
