@@ -3,10 +3,12 @@
 Run by hand::
 
     python benchmarks/bench_paper_spread.py [--draws 20] [--steering reactive barrier]
+        [--no-feedforward]
 
 The paper's two-fish mission (``examples/paper_2013.toml``), the follower started a little off
 its parking place (uniformly within 5% of a body length, heading within 3 degrees), ``--draws``
-times per safety layer. Prints, per layer, the follower's slot error RMS of the unperturbed
+times per safety layer (``--no-feedforward``: the fuzzy controller's rules alone, without its
+speed feed-forward). Prints, per layer, the follower's slot error RMS of the unperturbed
 run and the median, quartiles and range over the draws (world units: dm), and the median
 mission time.
 """
@@ -32,8 +34,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--draws", type=int, default=20)
     parser.add_argument("--steering", nargs="+", default=["reactive", "barrier"])
+    parser.add_argument(
+        "--no-feedforward", action="store_true", help="[controller] feedforward = false"
+    )
     args = parser.parse_args()
-    base = shoal.load_scenario(EXAMPLE)
+    base = shoal.load_scenario(EXAMPLE, {"controller.feedforward": not args.no_feedforward})
     tour = shoal.plan(base)
     length = fish_model(base).length
     print("| steering | unperturbed | median | quartiles | range | median mission |")

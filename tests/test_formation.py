@@ -20,7 +20,7 @@ from shoal.controllers.fuzzy import create_fuzzy_controller
 from shoal.controllers.lpsi import lpsi_law
 from shoal.fish import command_to_gears, gears_to_command, pku_fish, step
 from shoal.formation import build_formation
-from shoal.metrics import evaluate, formation_errors
+from shoal.metrics import evaluate, formation_errors, slot_errors
 from shoal.planning import plan_from_waypoints
 from shoal.scenario import (
     ControllerSettings,
@@ -240,11 +240,31 @@ def _convergent_errors_in_numpy(observation, offset, centimetres):
     return np.stack([e_distance, np.degrees(e_bearing)], axis=1)
 
 
-def test_fuzzy_controller_errors_rates_and_gears_are_their_definitions_bit_for_bit():
+def _feedforward_in_numpy(observation, memory, dt, speed_table):
+    """How many gears each slot runs above ME, as the controller's docstring defines it."""
+    reference = observation.reference_pose
+    angle = reference[:, 2] + observation.desired_bearing
+    lead = observation.desired_distance
+    slot_x = reference[:, 0] + lead * np.cos(angle)
+    slot_y = reference[:, 1] + lead * np.sin(angle)
+    heading = observation.desired_heading
+    dx, dy = slot_x - memory[:, 2], slot_y - memory[:, 3]
+    speed = (dx * np.cos(heading) + dy * np.sin(heading)) / dt
+    speed = np.where(np.isnan(memory[:, 2]), observation.reference_speed, speed)
+    speed = np.minimum(np.maximum(speed, 0.0), speed_table[-1])
+    g = np.maximum(np.searchsorted(speed_table, speed, side="left"), 1)
+    low, high = speed_table[g - 1], speed_table[g]
+    gear = g - 1 + (speed - low) / (high - low)
+    return np.column_stack([slot_x, slot_y]), gear - 8.0
+
+
+@pytest.mark.parametrize("feedforward", [True, False])
+def test_fuzzy_controller_errors_rates_and_gears_are_their_definitions_bit_for_bit(feedforward):
     scenario = _open_water("fuzzy")
-    controller = create_fuzzy_controller(scenario.controller, fish_model(scenario), 1.0)
+    settings = dataclasses.replace(scenario.controller, feedforward=feedforward)
+    controller = create_fuzzy_controller(settings, fish_model(scenario), 1.0)
     rng = np.random.default_rng(7)
-    m = 300
+    m, dt = 300, 0.1
     observation = Observation(
         pose=rng.uniform([-5, -5, -7], [5, 5, 7], (m, 3)),
         reference_pose=rng.uniform([-5, -5, -7], [5, 5, 7], (m, 3)),
@@ -254,33 +274,57 @@ def test_fuzzy_controller_errors_rates_and_gears_are_their_definitions_bit_for_b
         desired_bearing=rng.uniform(-4, 4, m),
         desired_heading=rng.uniform(-7, 7, m),
     )
-    memory = np.column_stack([rng.uniform(-40, 40, m), rng.uniform(-180, 180, m)])
-    memory[::7] = np.nan  # no previous errors yet: rate 0
+    speed_table = np.asarray(controller.fish.speed_gears)
+    slots, _ = _feedforward_in_numpy(observation, np.zeros((m, 4)), dt, speed_table)
+    moved = rng.uniform(-0.5, 0.5, (m, 2)) * dt  # where each slot was the step before
+    memory = np.column_stack([rng.uniform(-40, 40, m), rng.uniform(-180, 180, m), slots - moved])
+    memory[::7] = np.nan  # no previous errors yet: rate 0, the slot's speed its reference's
     offset = controller.fish.control_offset
     errors = _convergent_errors_in_numpy(observation, offset, 100.0)
-    command, kept = controller(observation, memory, 0.1)
-    assert np.array_equal(kept, errors)  # the new memory is these errors
-    change = errors - memory
+    command, kept = controller(observation, memory, dt)
+    assert np.array_equal(kept, np.hstack([errors, slots]))  # the new memory
+    change = errors - memory[:, :2]
     turned = change[:, 1]  # wrapped to (-180, 180]
     change[:, 1] = np.where(
         turned > 180, turned - 360, np.where(turned <= -180, turned + 360, turned)
     )
-    rates = np.where(np.isnan(memory), 0.0, change / 0.1)
+    rates = np.where(np.isnan(memory[:, :2]), 0.0, change / dt)
     assert np.any(np.abs(errors[:, 1] - memory[:, 1]) > 180.0)  # some wrapped
     rows = np.empty((m, 2)), np.empty((m, 2))
-    fuzzy_inputs(errors, memory, 0.1, *rows)  # what the two systems are given
+    fuzzy_inputs(errors, memory, dt, *rows)  # what the two systems are given
     assert np.array_equal(rows[0], np.stack([errors[:, 0], rates[:, 0]], axis=1))
     assert np.array_equal(rows[1], np.stack([errors[:, 1], rates[:, 1]], axis=1))
     speed = controller.speed_system.evaluate(np.stack([errors[:, 0], rates[:, 0]], axis=1))
     turn = controller.direction_system.evaluate(np.stack([errors[:, 1], rates[:, 1]], axis=1))
-    speed_gear = np.clip(np.rint(speed).astype(np.int64), 1, 15)
+    if feedforward:
+        _, shift = _feedforward_in_numpy(observation, memory, dt, speed_table)
+        speed_gear = np.clip(np.rint(speed + shift).astype(np.int64), 0, 15)
+        assert np.any(speed_gear == 0) and np.any(speed_gear == 15)
+    else:
+        speed_gear = np.clip(np.rint(speed).astype(np.int64), 1, 15)
     direction_gear = np.clip(np.rint(turn).astype(np.int64), -7, 7)
     assert np.array_equal(command.speed_gear, speed_gear)
     assert np.array_equal(command.direction_gear, direction_gear)
-    assert np.array_equal(command.speed, np.asarray(controller.fish.speed_gears)[speed_gear])
+    assert np.array_equal(command.speed, speed_table[speed_gear])
     turns = np.asarray(controller.fish.turn_gears)[direction_gear + 7]
     assert np.array_equal(command.turn_rate, turns)
     assert len(set(speed_gear)) > 5 and len(set(direction_gear)) > 5  # many gears met
+
+
+def test_the_speed_feed_forward_holds_the_paper_runs_follower_near_its_slot():
+    # at the second target's hairpin the follower's slot stands still for 3 s and then turns
+    # back: the rules alone (gear >= 1, no slot speed) overshoot it; with the feed-forward the
+    # follower stops and turns with it (measured 0.47 L RMS, 1.84 L without)
+    scenario = shoal.load_scenario(EXAMPLES / "paper_2013.toml")
+    tour = shoal.plan(scenario)
+    rms = {}
+    for feedforward in (True, False):
+        settings = dataclasses.replace(scenario.controller, feedforward=feedforward)
+        result = simulate(dataclasses.replace(scenario, controller=settings), tour)
+        assert result.status == "completed" and not result.collisions
+        errors = slot_errors(result)[:, 0] / fish_model(scenario).length
+        rms[feedforward] = float(np.sqrt(np.mean(errors**2)))
+    assert rms[True] < 0.6 and rms[False] > 1.0
 
 
 # --- collisions, determinism, metrics ----------------------------------------------------------
@@ -623,7 +667,6 @@ def test_paper_school_of_10_in_lateral_shapes_completes_untouched(shape):
 
 
 def test_slot_error_is_the_distance_from_the_followers_point_to_its_slot():
-    from shoal.metrics import slot_errors
 
     scenario = shoal.load_scenario(EXAMPLES / "paper_2013.toml").with_changes(
         {"formation.followers": 3, "formation.shape": "wedge", "planner.legs": "visibility"}
@@ -645,7 +688,7 @@ def test_slot_error_is_the_distance_from_the_followers_point_to_its_slot():
 
 
 def test_slots_in_open_water_are_those_whose_body_keeps_clear_of_everything():
-    from shoal.metrics import open_water_slots, slot_errors
+    from shoal.metrics import open_water_slots
     from shoal.scenario import safety_margin
 
     scenario = shoal.load_scenario(EXAMPLES / "narrow_gap.toml").with_changes(

@@ -286,6 +286,11 @@ class ControllerSettings:
         Of the fuzzy controller; the paper's maximum membership is ``"mom"`` (default).
     resolution : int
         Samples of the fuzzy output universes (default 101, as MATLAB evaluates).
+    feedforward : bool
+        The fuzzy controller's speed feed-forward (default true): its speed gear is moved by as
+        many gears as the follower's slot runs faster or slower than the middle gear ME, down
+        to a stop; false: the paper's rules alone (gears 1..15). See
+        :mod:`shoal.controllers.fuzzy`.
     """
 
     kind: ControllerKind = "fuzzy"
@@ -293,6 +298,7 @@ class ControllerSettings:
     bearing_gain: float = 0.5
     defuzzification: DefuzzificationName = "mom"
     resolution: int = 101
+    feedforward: bool = True
 
 
 @dataclass(frozen=True)
@@ -343,7 +349,7 @@ class SimulationSettings:
         the widest of its shape, 3/4, 1/2 and 1/4 of the way from single file, and single file
         whose slots all keep clear of everything there; it narrows to that at once and widens
         once three looks in a row have found a wider one clear, its slots moving no faster than
-        the fish's spare speed, top less cruise (:func:`shoal.sim.slots.narrowing`). Off, only
+        half the fish's spare speed, top less cruise (:func:`shoal.sim.slots.narrowing`). Off, only
         each slot that falls too close to something is squeezed, on its own. A column is not
         narrowed.
     steering : {"barrier", "reactive"}

@@ -637,6 +637,7 @@ def _read_controller(table: _Table) -> ControllerSettings:
         resolution=table.integer(
             "resolution", default.resolution, minimum=11, maximum=MAX_FUZZY_RESOLUTION
         ),
+        feedforward=table.boolean("feedforward", default.feedforward),
     )
     table.finish()
     return controller

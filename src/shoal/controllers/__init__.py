@@ -44,7 +44,9 @@ class Observation:
     desired_distance, desired_bearing : (m,)
         l_d and psi_d (radians) of each follower's slot, this step.
     desired_heading : (m,)
-        The direction the slot moves in (the leader's trail there), radians.
+        The direction the slot moves in, radians: the leader's trail there (a column), or the
+        way the slot moved since the step before (a rigid shape turned by its frame; its
+        frame's heading while the slot stands or jumps).
     """
 
     pose: FloatArray

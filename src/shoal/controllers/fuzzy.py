@@ -39,6 +39,15 @@ the reference fish) and the follower's controlled point P_f:
 * The rate of e_psi is its change wrapped to (-180, 180] degrees: an aim passing behind the
   fish is a small change, not a whole turn's.
 
+Speed feed-forward (``[controller] feedforward``, default on; not in the paper): the rules
+centre on ME, gear 8, the leader's cruise, so a slot running faster (the outer slots of a wide
+school in a turn, up to the top speed) or slower (the inner ones, a column's slot at a hairpin,
+standing still) than that was held only by a standing error, the rules needing e_L >= 20 cm for
+top gear. The speed gear is moved by the slot's own speed in gears less 8 (its speed along h_S
+since the step before, read between the gears' speeds), down to 0, a stop. Measured: the paper
+run's slot error 1.84 -> 0.47 dm, 10-fish wedges in open water 1.2 -> 0.5 L (see
+docs/benchmarks.md). Off, the gears are the rules' alone, 1..15, as the paper's.
+
 The literal reading (``"literal"``: e_L = l_d - l, e_psi = psi_d - psi) drives a lagging
 follower slower and falls apart; a test shows both.
 
@@ -182,16 +191,20 @@ def _slot_errors(
     centimetres: float,
     errors: FloatArray,
     aim: FloatArray,
+    slot: FloatArray,
 ) -> None:  # pragma: no cover - compiled
-    """The convergent reading's e_L [cm] into ``errors[:, 0]``, and the aim point A relative to
+    """The convergent reading's e_L [cm] into ``errors[:, 0]``, the slot S into ``slot``
+    (m, 2), and the aim point A relative to
     each follower's controlled point into ``aim`` (2, m): the slot S at (l_d, psi_d) from the
     reference, its error S - P_f along the slot's way h_S; A = S + l_d h_S (so that a follower
     in its slot aims straight ahead)."""
     for k in range(pose.shape[0]):
         slot_angle = reference[k, 2] + bearing[k]
-        ex = reference[k, 0] + lead[k] * math.cos(slot_angle) - pose[k, 0]
+        slot[k, 0] = reference[k, 0] + lead[k] * math.cos(slot_angle)
+        slot[k, 1] = reference[k, 1] + lead[k] * math.sin(slot_angle)
+        ex = slot[k, 0] - pose[k, 0]
         ex -= offset * math.cos(pose[k, 2])
-        ey = reference[k, 1] + lead[k] * math.sin(slot_angle) - pose[k, 1]
+        ey = slot[k, 1] - pose[k, 1]
         ey -= offset * math.sin(pose[k, 2])
         cos_h, sin_h = math.cos(heading[k]), math.sin(heading[k])
         errors[k, 0] = (ex * cos_h + ey * sin_h) * centimetres
@@ -238,8 +251,40 @@ def _inputs(
 
 
 @numba.njit(cache=True)
+def _slot_speed_gears(
+    slot: FloatArray,
+    previous: FloatArray,
+    heading: FloatArray,
+    reference_speed: FloatArray,
+    dt: float,
+    speed_table: FloatArray,
+    shift: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """How many speed gears each slot runs above or below the middle gear ME (8) into
+    ``shift``: its speed along its way, from where it was the step before (``previous[:, 2:]``;
+    NaN: its reference's speed), kept within the gears' speeds and read as a gear between the
+    table's entries."""
+    top = speed_table[speed_table.shape[0] - 1]
+    for k in range(slot.shape[0]):
+        if math.isnan(previous[k, 2]):
+            speed = reference_speed[k]
+        else:
+            dx, dy = slot[k, 0] - previous[k, 2], slot[k, 1] - previous[k, 3]
+            speed = (dx * math.cos(heading[k]) + dy * math.sin(heading[k])) / dt
+        speed = min(max(speed, 0.0), top)
+        gear = 0.0
+        for g in range(1, speed_table.shape[0]):
+            if speed <= speed_table[g]:
+                low, high = speed_table[g - 1], speed_table[g]
+                gear = g - 1 + (speed - low) / (high - low) if high > low else float(g)
+                break
+        shift[k] = gear - 8.0
+
+
+@numba.njit(cache=True)
 def _gears(
     speed_value: FloatArray,
+    shift: FloatArray,
     direction_value: FloatArray,
     speed_table: FloatArray,
     turn_table: FloatArray,
@@ -248,9 +293,11 @@ def _gears(
     speeds: FloatArray,
     turns: FloatArray,
 ) -> None:  # pragma: no cover - compiled
-    """The systems' crisp outputs rounded to gears 1..15 and -7..7, and those gears' (v, w)."""
+    """The systems' crisp outputs rounded to gears, the speed's moved by ``shift`` first (the
+    feed-forward; 0 without) and kept in 0..15 (the rules' alone give 1..15), the direction's in
+    -7..7; and those gears' (v, w)."""
     for k in range(speed_value.shape[0]):
-        speed_gear[k] = min(max(int(np.rint(speed_value[k])), 1), 15)
+        speed_gear[k] = min(max(int(np.rint(speed_value[k] + shift[k])), 0), 15)
         direction_gear[k] = min(max(int(np.rint(direction_value[k])), -7), 7)
         speeds[k] = speed_table[speed_gear[k]]
         turns[k] = turn_table[direction_gear[k] + 7]
@@ -261,14 +308,15 @@ _SLOT_ERRORS = FastKernel(_slot_errors)
 _BEARING_ERRORS = FastKernel(_bearing_errors)
 _INPUTS = FastKernel(_inputs)
 _GEARS = FastKernel(_gears)
+_SLOT_SPEED_GEARS = FastKernel(_slot_speed_gears)
 
 
 @dataclass(frozen=True)
 class FuzzyFormationController:
     """The two fuzzy systems driving the followers' gears.
 
-    ``memory`` holds each follower's previous (e_L, e_psi), NaN before the first step (the rates
-    are then taken as 0).
+    ``memory`` holds each follower's previous (e_L, e_psi, S_x, S_y), NaN before the first step
+    (the rates are then taken as 0, the slot's speed as its reference's).
     """
 
     speed_system: MamdaniSystem
@@ -276,9 +324,10 @@ class FuzzyFormationController:
     fish: FishParams
     centimetres_per_unit: float
     reading: Reading = "convergent"
+    feedforward: bool = True
 
     def initial_memory(self, followers: int) -> FloatArray:
-        return np.full((followers, 2), np.nan)
+        return np.full((followers, 4), np.nan)
 
     @functools.cached_property
     def _speed_table(self) -> FloatArray:
@@ -292,15 +341,22 @@ class FuzzyFormationController:
 
     def errors(self, observation: Observation) -> FloatArray:
         """(e_L [cm], e_psi [deg]) of each follower under this controller's reading."""
+        return self._errors_and_slots(observation)[0]
+
+    def _errors_and_slots(self, observation: Observation) -> tuple[FloatArray, FloatArray]:
+        """:meth:`errors` and each follower's slot point (m, 2)."""
         if self.reading == "literal":
             distance, bearing, _ = relative_state(
                 observation.pose, observation.reference_pose, self.fish.control_offset
             )
             e_distance = observation.desired_distance - distance
             e_bearing = wrap_angle(observation.desired_bearing - bearing)
-            return np.stack([e_distance * self.centimetres_per_unit, np.degrees(e_bearing)], axis=1)
+            errors = np.stack(
+                [e_distance * self.centimetres_per_unit, np.degrees(e_bearing)], axis=1
+            )
+            return errors, _slot_points(observation)
         m = len(observation.pose)
-        errors, aim = np.empty((m, 2)), np.empty((2, m))
+        errors, aim, slot = np.empty((m, 2)), np.empty((2, m)), np.empty((m, 2))
         pose = np.ascontiguousarray(observation.pose, dtype=float)
         _SLOT_ERRORS(
             pose,
@@ -312,27 +368,44 @@ class FuzzyFormationController:
             float(self.centimetres_per_unit),
             errors,
             aim,
+            slot,
         )
         # numpy's arctan2, not the compiled one: on some CPUs they differ in the last bits
         _BEARING_ERRORS(np.arctan2(aim[1], aim[0]), pose, errors)
-        return errors
+        return errors, slot
 
     def __call__(
         self, observation: Observation, memory: FloatArray, dt: float
     ) -> tuple[Command, FloatArray]:
-        errors = self.errors(observation)
+        errors, slot = self._errors_and_slots(observation)
         m = len(errors)
+        previous = np.ascontiguousarray(memory, dtype=float)
         speed_inputs, direction_inputs = np.empty((m, 2)), np.empty((m, 2))
-        _INPUTS(errors, np.ascontiguousarray(memory, dtype=float), float(dt), speed_inputs,
-                direction_inputs)  # fmt: skip
+        _INPUTS(errors, previous, float(dt), speed_inputs, direction_inputs)
         speed_value, direction_value = np.empty(m), np.empty(m)
         self.speed_system.evaluate_into(speed_inputs, speed_value)
         self.direction_system.evaluate_into(direction_inputs, direction_value)
+        shift = np.zeros(m)
+        if self.feedforward:
+            _SLOT_SPEED_GEARS(slot, previous,
+                              np.ascontiguousarray(observation.desired_heading, dtype=float),
+                              np.ascontiguousarray(observation.reference_speed, dtype=float),
+                              float(dt), self._speed_table, shift)  # fmt: skip
         speed_gear, direction_gear = np.empty(m, np.int64), np.empty(m, np.int64)
         speeds, turns = np.empty(m), np.empty(m)
-        _GEARS(speed_value, direction_value, self._speed_table, self._turn_table, speed_gear,
-               direction_gear, speeds, turns)  # fmt: skip
-        return Command(speeds, turns, speed_gear, direction_gear), errors
+        _GEARS(speed_value, shift, direction_value, self._speed_table, self._turn_table,
+               speed_gear, direction_gear, speeds, turns)  # fmt: skip
+        return Command(speeds, turns, speed_gear, direction_gear), np.hstack([errors, slot])
+
+
+def _slot_points(observation: Observation) -> FloatArray:
+    """Each follower's slot S, at (l_d, psi_d) from its reference, (m, 2)."""
+    reference = observation.reference_pose
+    angle = reference[:, 2] + observation.desired_bearing
+    lead = observation.desired_distance
+    return np.column_stack(
+        [reference[:, 0] + lead * np.cos(angle), reference[:, 1] + lead * np.sin(angle)]
+    )
 
 
 def create_fuzzy_controller(
@@ -344,4 +417,5 @@ def create_fuzzy_controller(
         direction_system=paper_direction_system(settings.defuzzification, settings.resolution),
         fish=fish,
         centimetres_per_unit=100.0 * metres_per_unit,
+        feedforward=settings.feedforward,
     )

@@ -43,7 +43,8 @@ _SQUEEZE = (0.75, 0.5, 0.25)  # fractions of the way from the trail to the nomin
 _NARROWED = (1.0, 0.75, 0.5, 0.25, 0.0)  # the school's shapes, from nominal to single file
 NARROWING_CHECK = 1.0  # s between two looks at the water ahead
 NARROWING_WIDEN = 3  # looks in a row that find the water clear for a wider shape before it widens
-NARROWING_SPEED = 1.0  # of the fish's spare speed (top less cruise): how fast slots may move
+NARROWING_SPEED = 0.5  # of the fish's spare speed (top less cruise): how fast slots may move
+# (half: the rest is the followers' margin to keep up, measured against all of it)
 
 
 class SlotLayout(NamedTuple):
@@ -103,7 +104,8 @@ class SlotLayout(NamedTuple):
 
 class SlotMemory(NamedTuple):
     """Kept from step to step: the followers' progress on their trail (1,), the rigid frame's
-    heading (1,), each virtual leader's heading the step before (m,); the school's narrowing
+    heading (1,), each virtual leader's heading (m,) and slot (m, 2) the step before; the school's
+    narrowing
     (1,: 1 its nominal shape, 0 single file), the narrowing it makes for (1,), steps since it
     last looked ahead (1,) and how many looks in a row found the water clear for a wider
     shape (1,) (:func:`narrowing`)."""
@@ -111,6 +113,7 @@ class SlotMemory(NamedTuple):
     progress: FloatArray
     frame: FloatArray
     previous_headings: FloatArray
+    previous_slots: FloatArray
     narrowing: FloatArray
     wanted: FloatArray
     since_look: IntArray
@@ -229,8 +232,8 @@ def narrowing(
     single file, single file) whose slots are all clear now and on along the trail
     (:func:`_clear_ahead`); it narrows towards a narrower one at once and widens to a wider
     one once ``NARROWING_WIDEN`` looks in a row have found it, moving by at most
-    ``narrowing_step`` a step either way (its slots then move no faster than the spare speed
-    allows). Each slot still unsafe is squeezed on its own (:func:`school_slots`)."""
+    ``narrowing_step`` a step either way (its slots then move no faster than ``NARROWING_SPEED``
+    of the spare speed). Each slot still unsafe is squeezed on its own (:func:`school_slots`)."""
     memory.since_look[0] += 1
     if memory.since_look[0] >= layout.look_every:
         memory.since_look[0] = 0
@@ -312,6 +315,25 @@ def school_slots(
 
 
 @numba.njit(cache=True)
+def _slot_ways(
+    slot: FloatArray, previous: FloatArray, first: bool, layout: SlotLayout, way: FloatArray
+) -> None:  # pragma: no cover - compiled
+    """A rigid frame's slots move the way the frame turns them, not the way it faces (an
+    inner slot of a wide school turning a corner slides sideways): each slot's ``way`` becomes
+    the direction it moved since the step before, where it moved at a speed a fish can swim
+    (between a tenth of the top speed and twice it: not standing, not jumping), and ``previous``
+    its place now."""
+    slowest = 0.1 * layout.max_speed * layout.dt
+    fastest = 2.0 * layout.max_speed * layout.dt
+    for k in range(slot.shape[0]):
+        dx, dy = slot[k, 0] - previous[k, 0], slot[k, 1] - previous[k, 1]
+        moved = math.hypot(dx, dy)
+        if not first and slowest < moved < fastest:
+            way[k] = math.atan2(dy, dx)
+        previous[k, 0], previous[k, 1] = slot[k, 0], slot[k, 1]
+
+
+@numba.njit(cache=True)
 def formation_step(
     trail: Trail,
     leader_breaks: FloatArray,
@@ -343,6 +365,8 @@ def formation_step(
     if layout.narrows:
         narrowed = narrowing(trail, world, layout, followers_arc, frame[0], memory)
     school_slots(trail, world, layout, followers_arc, frame[0], layout.safety, narrowed, out)
+    if layout.rigid:
+        _slot_ways(out.slot, memory.previous_slots, first, layout, out.slot_heading)
     slot, reference, previous = out.slot, out.reference, memory.previous_headings
     for k in range(slot.shape[0]):
         dx, dy = slot[k, 0] - reference[k, 0], slot[k, 1] - reference[k, 1]
@@ -375,12 +399,13 @@ def _layout(setup: Setup) -> SlotLayout:
     beside = np.ascontiguousarray(nominal[1:, 1])
     reach = float(np.max(np.hypot(behind, beside))) if m else 1.0
     cruise = fish.speed_gears[setup.scenario.simulation.leader_gear]
-    turn_limit = max(0.05, (fish.max_speed - cruise) / reach)
+    spare = max(fish.max_speed - cruise, 0.1 * fish.max_speed)  # (a leader at top speed: a tenth)
+    turn_limit = spare / reach  # the farthest slot swings round at the top speed
     single_file = np.ascontiguousarray(formation.trail_distances(), dtype=float)
     rigid = setup.scenario.formation.shape != "column"
     # the farthest any slot moves from the shape to single file, and how fast it may
     far = float(np.max(np.hypot(behind - single_file, beside))) if m else 0.0
-    slot_speed = NARROWING_SPEED * max(fish.max_speed - cruise, 0.1 * fish.max_speed)
+    slot_speed = NARROWING_SPEED * spare
     narrowing_time = far / slot_speed
     return SlotLayout(
         behind=behind,
@@ -480,6 +505,7 @@ class SlotStage:
             progress=np.zeros(1),
             frame=np.array([math.atan2(-trail.back[1], -trail.back[0])]),
             previous_headings=np.zeros(setup.formation.followers),
+            previous_slots=np.zeros((setup.formation.followers, 2)),
             narrowing=np.ones(1),
             wanted=np.ones(1),
             since_look=np.full(1, 10**9, dtype=np.int64),  # look at the first step
