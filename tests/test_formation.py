@@ -13,7 +13,7 @@ from PIL import Image
 
 import shoal
 from conftest import EXAMPLES, run_cli
-from shoal import Circle
+from shoal import Circle, Polygon
 from shoal.controllers import Observation, relative_state
 from shoal.controllers.fuzzy import _inputs as fuzzy_inputs
 from shoal.controllers.fuzzy import create_fuzzy_controller
@@ -513,6 +513,33 @@ def _school_run(path, kind=None, **formation):
     result = simulate(scenario, shoal.plan(scenario))
     assert result.status == "completed" and result.collisions == []
     return result, evaluate(result, scenario)
+
+
+def test_a_school_starting_in_a_bay_waits_in_view_of_the_start_not_behind_its_wall():
+    # a U-shaped bay opening east, the start inside it: the school lines up west, into the
+    # bay's back wall, and its followers once waited in the clear water behind that wall
+    bay = (
+        Polygon(((1.0, 8.1), (1.5, 8.1), (1.5, 11.2), (1.0, 11.2))),
+        Polygon(((1.0, 7.6), (5.0, 7.6), (5.0, 8.1), (1.0, 8.1))),
+        Polygon(((1.0, 11.2), (5.0, 11.2), (5.0, 11.7), (1.0, 11.7))),
+    )
+    scenario = Scenario(
+        world=World(bounds=(0.0, 0.0, 20.0, 20.0), obstacles=bay),
+        mission=Mission(start=(3.3, 9.9), targets=((16.8, 7.9),)),
+        formation=FormationSettings(followers=9),
+        controller=ControllerSettings(kind="l-psi"),
+    )
+    tour = plan_from_waypoints(scenario, np.array([[3.3, 9.9], [16.8, 7.9]]))
+    sim = shoal.Simulation(scenario, tour)
+    (slots,) = (stage for stage in sim.stages if stage.name == "slots")
+    walls = shapely.union_all([shapely.Polygon(o.vertices) for o in bay])
+    for x, y in slots.parking_places:
+        sight = shapely.LineString([(3.3, 9.9), (x, y)])
+        assert sight.distance(walls) >= sim.setup.keep - 1e-9, (x, y)
+    result = sim.run()
+    assert result.status == "completed" and not result.collisions
+    worst = max(shoal.evaluate(result, scenario).slot_error_rms) / fish_model(scenario).length
+    assert worst < 2.0  # waiting behind the wall, the last followers were 8 L from their slots
 
 
 def test_a_school_longer_than_half_the_tour_still_swims_it():

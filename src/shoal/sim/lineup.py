@@ -46,9 +46,10 @@ def parking(
     keep: float,
     spacing: float,
 ) -> FloatArray:
-    """Where each follower waits at the start: its first slot if that water is clear, else the
-    nearest clear point of a lattice around the start that keeps off the path and off the
-    fish already placed (followers placed in their order in the school).
+    """Where each follower waits at the start: its first slot if that water is clear and in
+    view of the start, else the nearest such point of a lattice around the start that keeps
+    off the path and off the fish already placed (followers placed in their order in the
+    school).
 
     The lattice is spaced by the formation's ``spacing``; where that leaves a follower without
     a place (a wide formation in narrow water), by the least separation of two fish. A school
@@ -68,6 +69,22 @@ def parking(
             "smaller spacing or more room around the start)"
         )
     return out
+
+
+def _in_view(
+    start: FloatArray, points: FloatArray, world: ObstacleArrays, keep: float
+) -> NDArray[np.bool_]:
+    """Whether each of ``points`` can be swum to from ``start`` in a straight line that keeps
+    ``keep`` from everything (sampled every quarter of ``keep``): a place behind a wall is clear
+    water but no place to wait (measured: a school lined up into the back of a bay was parked
+    behind it, and took 40 s round the bay to reach the path)."""
+    reach = float(np.max(np.hypot(*(points - start).T), initial=0.0))
+    samples = max(2, math.ceil(reach / (0.25 * keep)) + 1)
+    along = np.linspace(0.0, 1.0, samples)
+    line = start + along[None, :, None] * (points - start)[:, None, :]
+    gaps = world.gaps(line.reshape(-1, 2))[0].reshape(len(points), samples)
+    clear: NDArray[np.bool_] = np.all(gaps >= keep, axis=1)
+    return clear
 
 
 def _place(
@@ -91,8 +108,9 @@ def _place(
         else shapely.Point(trail.points[0])
     )
     off_path = shapely.distance(shapely.points(lattice), line) >= separation
-    candidates = lattice[off_path & (world.gaps(lattice)[0] >= keep)]
-    slot_clear = world.gaps(slots)[0] >= keep
+    clear = off_path & (world.gaps(lattice)[0] >= keep)
+    candidates = lattice[clear & _in_view(trail.points[0], lattice, world, keep)]
+    slot_clear = (world.gaps(slots)[0] >= keep) & _in_view(trail.points[0], slots, world, keep)
     # distance from each candidate, and from each slot, to the nearest fish placed so far
     to_candidates = np.hypot(*(candidates - trail.points[0]).T)
     to_slots = np.hypot(*(slots - trail.points[0]).T)

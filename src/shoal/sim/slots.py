@@ -82,6 +82,10 @@ class SlotLayout(NamedTuple):
     look_ahead : float
         How far along the trail ahead the school looks: as far as it swims while it narrows
         from its nominal shape to single file.
+    clear_back : float
+        How far behind the start the trail's extension (the line-up) keeps ``keep`` from
+        everything; a slot further back than that, before the start, is behind a wall from the
+        start and its follower waits at its parking place (inf: clear all the way).
     """
 
     behind: FloatArray
@@ -100,6 +104,7 @@ class SlotLayout(NamedTuple):
     narrowing_step: float
     look_every: int
     look_ahead: float
+    clear_back: float
 
 
 class SlotMemory(NamedTuple):
@@ -309,7 +314,8 @@ def school_slots(
             out.reference[k, 0], out.reference[k, 1], out.reference[k, 2] = trail_frame(
                 trail, leader_arc - layout.behind[k] + spacing
             )
-        if park and point_gap(x, y, world)[0] < layout.keep:
+        hidden = leader_arc - behind[k] < -layout.clear_back  # beyond the line-up's clear part
+        if park and (hidden or point_gap(x, y, world)[0] < layout.keep):
             x, y = layout.parking[k, 0], layout.parking[k, 1]
         out.slot[k, 0], out.slot[k, 1], out.slot_heading[k] = x, y, heading
 
@@ -424,7 +430,17 @@ def _layout(setup: Setup) -> SlotLayout:
         narrowing_step=setup.dt / narrowing_time if narrowing_time > 0.0 else 1.0,
         look_every=max(1, round(NARROWING_CHECK / setup.dt)),
         look_ahead=cruise * narrowing_time,
+        clear_back=_clear_back(setup.trail, setup.world, setup.keep, reach + fish.length),
     )
+
+
+def _clear_back(trail: Trail, world: ObstacleArrays, keep: float, reach: float) -> float:
+    """How far behind the start, up to ``reach``, the trail's extension keeps ``keep`` from
+    everything (sampled every quarter of ``keep``; inf if all of it does)."""
+    behind = np.arange(0.0, reach + 0.25 * keep, 0.25 * keep)
+    points = trail.points[0] + behind[:, None] * trail.back
+    blocked = np.flatnonzero(world.gaps(points)[0] < keep)
+    return math.inf if not len(blocked) else float(behind[max(blocked[0] - 1, 0)])
 
 
 def _start_poses(
