@@ -75,16 +75,28 @@ def _in_view(
     start: FloatArray, points: FloatArray, world: ObstacleArrays, keep: float
 ) -> NDArray[np.bool_]:
     """Whether each of ``points`` can be swum to from ``start`` in a straight line that keeps
-    ``keep`` from everything (sampled every quarter of ``keep``): a place behind a wall is clear
-    water but no place to wait (measured: a school lined up into the back of a bay was parked
-    behind it, and took 40 s round the bay to reach the path)."""
-    reach = float(np.max(np.hypot(*(points - start).T), initial=0.0))
-    samples = max(2, math.ceil(reach / (0.25 * keep)) + 1)
-    along = np.linspace(0.0, 1.0, samples)
-    line = start + along[None, :, None] * (points - start)[:, None, :]
-    gaps = world.gaps(line.reshape(-1, 2))[0].reshape(len(points), samples)
-    clear: NDArray[np.bool_] = np.all(gaps >= keep, axis=1)
+    ``keep`` from every obstacle (a place behind a wall is clear water but no place to wait:
+    measured, a school lined up into the back of a bay was parked behind it, and took 40 s
+    round the bay to reach the path). The walls need no check: both ends keep ``keep`` from
+    them, and so does every point between (the water less ``keep`` is a rectangle)."""
+    shapes = _obstacle_shapes(world)
+    if shapes is None:
+        return np.ones(len(points), dtype=bool)
+    ends = np.stack([np.broadcast_to(start, points.shape), points], axis=1)
+    clear: NDArray[np.bool_] = shapely.distance(shapely.linestrings(ends), shapes) >= keep
     return clear
+
+
+def _obstacle_shapes(world: ObstacleArrays) -> shapely.Geometry | None:
+    """The obstacles of ``world`` as one shapely geometry (circles as 128-gons inside them, a
+    few ten-thousandths of the radius short), or None if there are none."""
+    circles = [shapely.Point(x, y).buffer(r, quad_segs=32) for x, y, r in world.circles]
+    polygons = [
+        shapely.Polygon(world.edges[world.edge_owner == k, :2])
+        for k in range(len(world.polygon_index))
+    ]
+    shapes = circles + polygons
+    return shapely.union_all(shapes) if shapes else None
 
 
 def _place(
