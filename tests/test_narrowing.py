@@ -9,7 +9,7 @@ import pytest
 
 import shoal
 from shoal import Polygon
-from shoal.planning import plan_from_waypoints
+from shoal.planning import Plan, plan_from_waypoints
 from shoal.scenario import (
     FormationSettings,
     Mission,
@@ -39,7 +39,7 @@ def _school(shape: str, followers: int, walls: bool, narrowing: bool = True) -> 
     )
 
 
-def _line_tour() -> object:
+def _line_tour() -> Plan:
     return plan_from_waypoints(
         _school("line", 4, walls=False), np.array([[6.0, 10.0], [54.0, 10.0]])
     )

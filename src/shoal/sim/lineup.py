@@ -56,9 +56,10 @@ def parking(
     that still cannot be placed is refused before any step
     (:class:`~shoal.errors.ScenarioError`)."""
     least = 2 * fish.radius + 2 * (keep - fish.radius)
-    out, placed = _place(trail, slots, rank, world, keep, max(least, spacing))
+    shapes = _obstacle_shapes(world)
+    out, placed = _place(trail, slots, rank, world, shapes, keep, max(least, spacing))
     if not placed.all() and spacing > least:
-        out, placed = _place(trail, slots, rank, world, keep, least)
+        out, placed = _place(trail, slots, rank, world, shapes, keep, least)
     if not placed.all():
         k = int(np.flatnonzero(~placed)[0])
         x, y = slots[k]
@@ -72,14 +73,14 @@ def parking(
 
 
 def _in_view(
-    start: FloatArray, points: FloatArray, world: ObstacleArrays, keep: float
+    start: FloatArray, points: FloatArray, shapes: shapely.Geometry | None, keep: float
 ) -> NDArray[np.bool_]:
     """Whether each of ``points`` can be swum to from ``start`` in a straight line that keeps
-    ``keep`` from every obstacle (a place behind a wall is clear water but no place to wait:
-    measured, a school lined up into the back of a bay was parked behind it, and took 40 s
-    round the bay to reach the path). The walls need no check: both ends keep ``keep`` from
-    them, and so does every point between (the water less ``keep`` is a rectangle)."""
-    shapes = _obstacle_shapes(world)
+    ``keep`` from every obstacle (``shapes``, :func:`_obstacle_shapes`). A place behind a wall
+    is clear water but no place to wait: measured, a school lined up into the back of a bay
+    was parked behind it, and took 40 s round the bay to reach the path. The walls need no
+    check: both ends keep ``keep`` from them, and so does every point between (the water less
+    ``keep`` is a rectangle)."""
     if shapes is None:
         return np.ones(len(points), dtype=bool)
     ends = np.stack([np.broadcast_to(start, points.shape), points], axis=1)
@@ -104,6 +105,7 @@ def _place(
     slots: FloatArray,
     rank: IntArray,
     world: ObstacleArrays,
+    shapes: shapely.Geometry | None,
     keep: float,
     separation: float,
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
@@ -120,9 +122,12 @@ def _place(
         else shapely.Point(trail.points[0])
     )
     off_path = shapely.distance(shapely.points(lattice), line) >= separation
+    start = trail.points[0]
     clear = off_path & (world.gaps(lattice)[0] >= keep)
-    candidates = lattice[clear & _in_view(trail.points[0], lattice, world, keep)]
-    slot_clear = (world.gaps(slots)[0] >= keep) & _in_view(trail.points[0], slots, world, keep)
+    clear[clear] = _in_view(start, lattice[clear], shapes, keep)  # only clear water is looked at
+    candidates = lattice[clear]
+    slot_clear = world.gaps(slots)[0] >= keep
+    slot_clear[slot_clear] = _in_view(start, slots[slot_clear], shapes, keep)
     # distance from each candidate, and from each slot, to the nearest fish placed so far
     to_candidates = np.hypot(*(candidates - trail.points[0]).T)
     to_slots = np.hypot(*(slots - trail.points[0]).T)

@@ -109,11 +109,10 @@ class SlotLayout(NamedTuple):
 
 class SlotMemory(NamedTuple):
     """Kept from step to step: the followers' progress on their trail (1,), the rigid frame's
-    heading (1,), each virtual leader's heading (m,) and slot (m, 2) the step before; the school's
-    narrowing
-    (1,: 1 its nominal shape, 0 single file), the narrowing it makes for (1,), steps since it
-    last looked ahead (1,) and how many looks in a row found the water clear for a wider
-    shape (1,) (:func:`narrowing`)."""
+    heading (1,), each virtual leader's heading (m,) and slot (m, 2) the step before; the
+    school's narrowing (1,: 1 its nominal shape, 0 single file), the narrowing it makes for
+    (1,), steps since it last looked ahead (1,) and how many looks in a row found the water
+    clear for a wider shape (1,) (:func:`narrowing`)."""
 
     progress: FloatArray
     frame: FloatArray
