@@ -497,6 +497,70 @@ def test_followers_trail_leaves_a_straight_path_and_long_loops_alone():
     assert followers_trail(loop, 0.5, 100.0, always)[0] is loop
 
 
+def test_lay_lanes_moves_the_waiting_school_beside_the_leaders_way_back():
+    from shoal.sim.trail import followers_trail, lay_lanes
+
+    always = lambda p: np.ones(len(p), bool)  # noqa: E731
+    spur = _trail([[0.0, 0.0], [10.0, 0.0], [0.0, 0.0]])  # out and back along the x axis
+    cut, leader_arc, follower_arc = followers_trail(spur, 0.5, 8.0, always)
+    lane, school = 0.8, 2.0
+    laned, moved, lanes = lay_lanes(spur, cut, leader_arc, follower_arc, lane, school, always)
+    # the chord's end and everything after it stay; the school's stretch before the chord is
+    # a lane's width off the axis (the way back), after a ramp of four lanes that starts on it
+    begin, end = moved[1], moved[2]
+    waiting = np.array([laned.point(s) for s in np.linspace(begin - school, begin, 9)])
+    np.testing.assert_allclose(np.abs(waiting[:, 1]), lane, rtol=0, atol=1e-9)
+    assert np.all(np.sign(waiting[:, 1]) == np.sign(waiting[0, 1]))  # all on one side
+    np.testing.assert_allclose(laned.point(end), cut.point(follower_arc[2]), atol=1e-12)
+    np.testing.assert_allclose(laned.point(laned.length), [0.0, 0.0], atol=1e-12)
+    ramp_start = follower_arc[1] - school - 4.0 * lane
+    np.testing.assert_allclose(laned.point(ramp_start - 0.1), cut.point(ramp_start - 0.1))
+    # the breaks are the same points at their new arc lengths, and the lane runs from the
+    # ramp to the chord's end
+    np.testing.assert_allclose(laned.point(moved[1]) * [1, 0], cut.point(follower_arc[1]) * [1, 0])
+    assert moved[-1] == pytest.approx(laned.length) and np.all(np.diff(moved) >= 0)
+    np.testing.assert_allclose(lanes, [[ramp_start, end]], atol=1e-9)
+    # no lane where neither side is clear, and none without a cut
+    assert (
+        lay_lanes(spur, cut, leader_arc, follower_arc, lane, school, lambda p: p[:, 1] == 0)[0]
+        is cut
+    )
+    straight = _trail([[0.0, 0.0], [10.0, 0.0]])
+    same = lay_lanes(
+        straight, straight, np.array([0.0, 10.0]), np.array([0.0, 10.0]), 0.8, 2.0, always
+    )
+    assert same[0] is straight and same[2].shape == (0, 2)
+
+
+@pytest.mark.parametrize("kind", ["spur", "comb"])
+def test_a_cut_ends_where_the_way_out_leaves_its_start_and_lanes_only_beside_a_way_back(kind):
+    from shoal.studies.generate import generate
+
+    scenario = generate(kind, 4, targets=4 if kind == "comb" else 2)
+    scenario = dataclasses.replace(
+        scenario, formation=dataclasses.replace(scenario.formation, followers=9)
+    )
+    sim = shoal.Simulation(scenario, shoal.plan(scenario))
+    slots = next(stage for stage in sim.stages if stage.name == "slots")
+    separation = sim.setup.fish.radius + sim.setup.keep
+    leader, breaks = sim.setup.trail, slots.leader_breaks
+    assert len(breaks) > 2  # something was cut
+    for start, end in zip(breaks[1:-1:2], breaks[2:-1:2], strict=True):
+        # the way out, a sampling step past the cut's end, is out of the chord start's reach
+        past = leader.point(min(end + separation / 2, leader.length))
+        assert np.hypot(*(past - leader.point(start))) > 2 * separation
+    # a spur's way back runs along the waiting school: it waits in a lane a turning circle
+    # aside, a wide school in single file there; a comb's bays are Vs whose legs part
+    lanes, chords = slots.layout.lanes, slots.follower_breaks[1:-1:2]
+    assert len(lanes) == (len(chords) if kind == "spur" else 0)
+    turning = 2 * sim.setup.fish.max_speed / sim.setup.fish.max_turn_rate
+    path = shapely.LineString(leader.points)
+    for (begin, _), chord in zip(lanes, chords if len(lanes) else [], strict=True):
+        waiting = np.linspace(max(begin + 4 * turning, chord - 5.0), chord, 12)
+        gaps = [path.distance(shapely.Point(slots.trail.point(s))) for s in waiting]
+        np.testing.assert_allclose(gaps, turning, rtol=0.01)
+
+
 def _school_run(path, kind=None, **formation):
     """Simulate the example at ``path`` with its formation changed as given (and its
     controller, if ``kind``); the run must complete without a contact. Returns the result and

@@ -4,6 +4,8 @@ they move no faster than the narrowing's bound allows."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -18,7 +20,7 @@ from shoal.scenario import (
     World,
     fish_model,
 )
-from shoal.sim.slots import NARROWING_SPEED, _slot_ways
+from shoal.sim.slots import NARROWING_SPEED, _slot_ways, _still_waiting
 from shoal.sim.world import point_gap
 
 GAP = (29.0, 31.0, 9.0, 11.0)  # x0, x1, y0, y1: a 2 m gap in a wall across the water at x 29-31
@@ -140,9 +142,81 @@ def test_a_rigid_slot_moves_the_way_it_moved_unless_it_stood_or_jumped():
     previous = np.zeros((4, 2))
     slot = np.array([[0.5 * step, 0.5 * step], [0.01 * step, 0.0], [3.0 * step, 0.0], [step, 0.0]])
     way = np.zeros(4)
-    _slot_ways(slot, previous, False, layout, way)
+    _slot_ways(slot, previous, False, False, layout, way)
     np.testing.assert_allclose(way, [np.pi / 4, 0.0, 0.0, 0.0], rtol=0, atol=1e-15)
     np.testing.assert_array_equal(previous, slot)  # kept for the next step
     way[:] = 1.0
-    _slot_ways(slot + [[0.0, 0.5 * step]] * 4, previous, True, layout, way)  # the first step
+    _slot_ways(slot + [[0.0, 0.5 * step]] * 4, previous, True, False, layout, way)  # the first
     np.testing.assert_array_equal(way, 1.0)
+    # in single file the slots keep the trail's heading, and their places are kept
+    _slot_ways(slot + [[0.0, 0.5 * step]] * 4, previous, False, True, layout, way)
+    np.testing.assert_array_equal(way, 1.0)
+    np.testing.assert_array_equal(previous, slot + [[0.0, 0.5 * step]] * 4)
+
+
+def test_a_parked_follower_waits_until_its_slot_comes_by_in_reach():
+    # follower 0 waits at (20, 12); its slot runs east along y = 10: it waits while the slot
+    # comes nearer and joins the step after the nearest, when the slot moves away again
+    sim = shoal.Simulation(_school("line", 4, walls=True), _line_tour())
+    slots = next(stage for stage in sim.stages if stage.name == "slots")
+    layout = slots.layout._replace(parking=np.array([[20.0, 12.0]] * 4))
+    world = sim.setup.world
+    waiting = np.full(4, np.inf)
+    answers = [
+        _still_waiting(world, layout, 0, 0.0, x, 10.0, waiting) for x in np.arange(16, 24.1, 0.5)
+    ]
+    nearest = int(np.argmin(np.abs(np.arange(16, 24.1, 0.5) - 20.0)))
+    assert answers == [True] * (nearest + 1) + [False] * (len(answers) - nearest - 1)
+    assert waiting[0] == -1.0  # joined, for good
+    # a slot within the formation's spacing is joined at once
+    assert not _still_waiting(world, layout, 1, 0.0, 20.0, 12.0 - 0.9 * layout.spacing, waiting)
+    # a slot behind the wall of the gap (x 29-31) has not come by, however near
+    layout = layout._replace(parking=np.array([[28.5, 5.0]] * 4))
+    assert _still_waiting(world, layout, 2, 0.0, 31.5, 5.0, waiting)
+    assert waiting[2] == np.inf  # and nothing about it was kept
+    # ... while the school lines up: once the leader is a school's length on, it joins
+    school = max(layout.reach, float(np.max(layout.single_file)))
+    assert not _still_waiting(world, layout, 2, school, 31.5, 5.0, waiting)
+    assert waiting[2] == -1.0
+
+
+def test_segment_clear_agrees_with_the_exact_distance_to_the_obstacles():
+    import shapely
+
+    from shoal.sim.lineup import _obstacle_shapes
+    from shoal.sim.world import ObstacleArrays, segment_clear
+    from shoal.studies.generate import generate
+
+    scenario = generate("polygons", 3)
+    world = ObstacleArrays.build(scenario.world.bounds, scenario.world.obstacles)
+    shapes = _obstacle_shapes(world)
+    keep = 0.15
+    rng = np.random.default_rng(5)
+    ends = rng.uniform(1.0, 19.0, (400, 2, 2))
+    exact = shapely.distance(shapely.linestrings(ends), shapes)
+    walls = np.minimum(world.gaps(ends[:, 0])[0], world.gaps(ends[:, 1])[0])
+    inside = shapely.contains_xy(shapes, ends[:, 0, 0], ends[:, 0, 1])
+    least = np.where(inside, -1.0, np.minimum(exact, walls))  # the water less keep is convex
+    clear = np.array([segment_clear(*a, *b, keep, world) for a, b in ends])
+    sure = np.abs(least - keep) > keep / 16  # the walk may miss a pass closer by less
+    assert sure.sum() > 300 and 50 < clear.sum() < 350
+    np.testing.assert_array_equal(clear[sure], least[sure] >= keep)
+
+
+@pytest.mark.parametrize("shape", ["line", "wedge"])
+def test_a_school_starts_as_narrowed_as_its_first_look_makes_for(shape):
+    # a 10-fish school starting in a bay: it starts at the narrowing its first look ahead
+    # chooses (not at its whole shape, narrowing from there at the slots' speed), and every
+    # follower starts at its slot or waits at a parking place in clear water
+    from shoal.studies.generate import generate
+
+    scenario = generate("spur", 4, targets=1)
+    scenario = dataclasses.replace(scenario, formation=FormationSettings(shape=shape, followers=9))
+    sim = shoal.Simulation(scenario, shoal.plan(scenario))
+    slots = next(stage for stage in sim.stages if stage.name == "slots")
+    assert slots.start_narrowing < 1.0  # the bay is too narrow for the shape
+    state = sim.step()
+    assert slots.memory.wanted[0] == slots.start_narrowing  # the first look agrees
+    assert state.narrowing == slots.start_narrowing
+    keep, world = sim.setup.keep, sim.setup.world
+    assert all(point_gap(x, y, world)[0] >= keep for x, y in slots.parking_places)

@@ -24,8 +24,8 @@ from ..fish import wrap
 from .arrays import interpolate
 from .bundles import FloatArray, IntArray, SlotOutput
 from .lineup import parking
-from .trail import Trail, followers_trail, trail_frame, trail_point
-from .world import ObstacleArrays, point_gap
+from .trail import Trail, followers_trail, lay_lanes, trail_frame, trail_point
+from .world import ObstacleArrays, point_gap, segment_clear
 
 if TYPE_CHECKING:
     from .state import Setup, Step
@@ -82,6 +82,10 @@ class SlotLayout(NamedTuple):
     look_ahead : float
         How far along the trail ahead the school looks: as far as it swims while it narrows
         from its nominal shape to single file.
+    lanes : (K, 2)
+        Stretches of the followers' trail (from, to, in its arc length) where they pass a cut
+        hairpin in a lane beside the leader's way back (:func:`~shoal.sim.trail.lay_lanes`):
+        the school swims in single file while any of its slots is on one.
     clear_back : float
         How far behind the start the trail's extension (the line-up) keeps ``keep`` from
         everything; a slot further back than that, before the start, is behind a wall from the
@@ -104,12 +108,15 @@ class SlotLayout(NamedTuple):
     narrowing_step: float
     look_every: int
     look_ahead: float
+    lanes: FloatArray
     clear_back: float
 
 
 class SlotMemory(NamedTuple):
     """Kept from step to step: the followers' progress on their trail (1,), the rigid frame's
-    heading (1,), each virtual leader's heading (m,) and slot (m, 2) the step before; the
+    heading (1,), each virtual leader's heading (m,) and slot (m, 2) the step before, how far
+    each follower still waiting at its parking place was from its slot (m,: -1 once it has
+    joined, see :func:`_still_waiting`); the
     school's narrowing (1,: 1 its nominal shape, 0 single file), the narrowing it makes for
     (1,), steps since it last looked ahead (1,) and how many looks in a row found the water
     clear for a wider shape (1,) (:func:`narrowing`)."""
@@ -118,6 +125,7 @@ class SlotMemory(NamedTuple):
     frame: FloatArray
     previous_headings: FloatArray
     previous_slots: FloatArray
+    waiting: FloatArray
     narrowing: FloatArray
     wanted: FloatArray
     since_look: IntArray
@@ -223,6 +231,17 @@ def _clear_ahead(
 
 
 @numba.njit(cache=True)
+def _in_lane(layout: SlotLayout, leader_arc: float) -> bool:  # pragma: no cover - compiled
+    """Whether any slot of the school, from ``leader_arc`` back to its last place in single
+    file, or the trail ahead up to ``look_ahead``, is on one of ``layout.lanes``."""
+    tail = leader_arc - np.max(layout.single_file)
+    for q in range(layout.lanes.shape[0]):
+        if layout.lanes[q, 0] < leader_arc + layout.look_ahead and layout.lanes[q, 1] > tail:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
 def narrowing(
     trail: Trail,
     world: ObstacleArrays,
@@ -241,11 +260,12 @@ def narrowing(
     memory.since_look[0] += 1
     if memory.since_look[0] >= layout.look_every:
         memory.since_look[0] = 0
-        widest = 0.0
-        for fraction in _NARROWED:
-            if _clear_ahead(trail, world, layout, leader_arc, frame_heading, fraction):
-                widest = fraction
-                break
+        widest = 0.0  # single file: in a lane, or where nothing wider is clear
+        if not _in_lane(layout, leader_arc):
+            for fraction in _NARROWED:
+                if _clear_ahead(trail, world, layout, leader_arc, frame_heading, fraction):
+                    widest = fraction
+                    break
         if widest > memory.wanted[0]:  # wider: only after NARROWING_WIDEN looks in a row
             memory.clear_looks[0] += 1
             if memory.clear_looks[0] >= NARROWING_WIDEN:
@@ -258,6 +278,41 @@ def narrowing(
 
 
 @numba.njit(cache=True)
+def _still_waiting(
+    world: ObstacleArrays,
+    layout: SlotLayout,
+    k: int,
+    leader_arc: float,
+    x: float,
+    y: float,
+    waiting: FloatArray,
+) -> bool:  # pragma: no cover - compiled
+    """Whether follower ``k``, waiting at its parking place, waits on for its slot (x, y): until
+    the slot, in a straight swim's reach that keeps ``keep`` from everything, comes within
+    ``spacing`` of it or, having come nearest, moves away again; a slot out of reach, only while
+    the school lines up (the leader's progress ``leader_arc`` less than the school's length, in
+    its shape or in single file: after that the slot is on the path, and a follower that cannot
+    see it is rejoined round the obstacles). Then the follower joins, for good: ``waiting[k]``
+    becomes -1. A slot that appears far off and runs away along the trail would otherwise leave
+    its follower chasing it at the spare speed; measured, a wedge's followers parked at the back
+    of a bay were 2-4 L from their slots for 30 s."""
+    if waiting[k] < 0.0:
+        return False
+    px, py = layout.parking[k, 0], layout.parking[k, 1]
+    if not segment_clear(px, py, x, y, layout.keep, world):
+        if leader_arc < max(layout.reach, np.max(layout.single_file)):
+            return True  # a slot behind a wall has not come by
+        waiting[k] = -1.0
+        return False
+    gap = math.hypot(x - px, y - py)
+    if gap <= layout.spacing or gap > waiting[k]:
+        waiting[k] = -1.0
+        return False
+    waiting[k] = gap
+    return True
+
+
+@numba.njit(cache=True)
 def school_slots(
     trail: Trail,
     world: ObstacleArrays,
@@ -266,6 +321,7 @@ def school_slots(
     frame_heading: float,
     park: bool,
     narrowed: float,
+    waiting: FloatArray,
     out: SlotOutput,
 ) -> None:  # pragma: no cover - compiled
     """Each follower's slot, the way it moves, and the virtual leader it is kept from, into
@@ -285,7 +341,8 @@ def school_slots(
     the way from its place in single file to the shape's. With ``layout.safety``, a slot
     closer than ``keep`` to an obstacle or wall is squeezed further towards single file
     (:func:`_squeeze`); with ``park``, a slot still unsafe (before the
-    start, in a corner) is replaced by the follower's parking place. Each follower keeps its
+    start, in a corner), or not yet come by a follower that waits for it (``waiting``,
+    :func:`_still_waiting`), is replaced by the follower's parking place. Each follower keeps its
     slot from a virtual leader ``spacing`` ahead of the slot along the way the slot moves.
     """
     cos_frame, sin_frame = math.cos(frame_heading), math.sin(frame_heading)
@@ -305,35 +362,47 @@ def school_slots(
             )
         if layout.safety and point_gap(x, y, world)[0] < layout.keep:
             x, y, heading = _squeeze(trail, world, layout, k, leader_arc, x, y, heading)
-        if layout.rigid:
+        if layout.rigid and narrowed > 0.0:
             out.reference[k, 0] = x + spacing * math.cos(heading)
             out.reference[k, 1] = y + spacing * math.sin(heading)
             out.reference[k, 2] = heading
-        else:
+        else:  # on the trail (a column, or a school in single file)
+            along = layout.single_file[k] if layout.rigid else behind[k]
             out.reference[k, 0], out.reference[k, 1], out.reference[k, 2] = trail_frame(
-                trail, leader_arc - layout.behind[k] + spacing
+                trail, leader_arc - along + spacing
             )
-        hidden = leader_arc - behind[k] < -layout.clear_back  # beyond the line-up's clear part
-        if park and (hidden or point_gap(x, y, world)[0] < layout.keep):
+        depth = narrowed * behind[k] + (1.0 - narrowed) * layout.single_file[k]
+        hidden = leader_arc - depth < -layout.clear_back  # beyond the line-up's clear part
+        if park and (
+            hidden
+            or point_gap(x, y, world)[0] < layout.keep
+            or _still_waiting(world, layout, k, leader_arc, x, y, waiting)
+        ):
             x, y = layout.parking[k, 0], layout.parking[k, 1]
         out.slot[k, 0], out.slot[k, 1], out.slot_heading[k] = x, y, heading
 
 
 @numba.njit(cache=True)
 def _slot_ways(
-    slot: FloatArray, previous: FloatArray, first: bool, layout: SlotLayout, way: FloatArray
+    slot: FloatArray,
+    previous: FloatArray,
+    first: bool,
+    single_file: bool,
+    layout: SlotLayout,
+    way: FloatArray,
 ) -> None:  # pragma: no cover - compiled
     """A rigid frame's slots move the way the frame turns them, not the way it faces (an
     inner slot of a wide school turning a corner slides sideways): each slot's ``way`` becomes
     the direction it moved since the step before, where it moved at a speed a fish can swim
     (between a tenth of the top speed and twice it: not standing, not jumping), and ``previous``
-    its place now."""
+    its place now. In ``single_file`` the slots are a column's, on the trail, and keep its
+    heading (which turns ahead of a hairpin, as a column's does)."""
     slowest = 0.1 * layout.max_speed * layout.dt
     fastest = 2.0 * layout.max_speed * layout.dt
     for k in range(slot.shape[0]):
         dx, dy = slot[k, 0] - previous[k, 0], slot[k, 1] - previous[k, 1]
         moved = math.hypot(dx, dy)
-        if not first and slowest < moved < fastest:
+        if not first and not single_file and slowest < moved < fastest:
             way[k] = math.atan2(dy, dx)
         previous[k, 0], previous[k, 1] = slot[k, 0], slot[k, 1]
 
@@ -369,9 +438,13 @@ def formation_step(
     narrowed = 1.0
     if layout.narrows:
         narrowed = narrowing(trail, world, layout, followers_arc, frame[0], memory)
-    school_slots(trail, world, layout, followers_arc, frame[0], layout.safety, narrowed, out)
+    school_slots(
+        trail, world, layout, followers_arc, frame[0], layout.safety, narrowed, memory.waiting, out
+    )
     if layout.rigid:
-        _slot_ways(out.slot, memory.previous_slots, first, layout, out.slot_heading)
+        _slot_ways(
+            out.slot, memory.previous_slots, first, narrowed == 0.0, layout, out.slot_heading
+        )
     slot, reference, previous = out.slot, out.reference, memory.previous_headings
     for k in range(slot.shape[0]):
         dx, dy = slot[k, 0] - reference[k, 0], slot[k, 1] - reference[k, 1]
@@ -429,6 +502,7 @@ def _layout(setup: Setup) -> SlotLayout:
         narrowing_step=setup.dt / narrowing_time if narrowing_time > 0.0 else 1.0,
         look_every=max(1, round(NARROWING_CHECK / setup.dt)),
         look_ahead=cruise * narrowing_time,
+        lanes=np.zeros((0, 2)),
         clear_back=_clear_back(setup.trail, setup.world, setup.keep, reach + fish.length),
     )
 
@@ -440,6 +514,24 @@ def _clear_back(trail: Trail, world: ObstacleArrays, keep: float, reach: float) 
     points = trail.points[0] + behind[:, None] * trail.back
     blocked = np.flatnonzero(world.gaps(points)[0] < keep)
     return math.inf if not len(blocked) else float(behind[max(blocked[0] - 1, 0)])
+
+
+def _start_narrowing(
+    trail: Trail, world: ObstacleArrays, layout: SlotLayout, frame: float
+) -> float:
+    """How narrowed the school starts: as :func:`narrowing` would make for at its first look
+    (single file on a lane, else the widest of its shapes clear at the start and along the
+    trail ahead), not its whole shape narrowing from there at the slots' speed (measured: a
+    10-fish line in a bay took 88 s to reach single file, its outer followers' slots running
+    through the bay's walls meanwhile); 1 for a school that does not narrow."""
+    if not layout.narrows:
+        return 1.0
+    if _in_lane(layout, 0.0):
+        return 0.0
+    for fraction in _NARROWED:
+        if _clear_ahead(trail, world, layout, 0.0, frame, fraction):
+            return fraction
+    return 0.0
 
 
 def _start_poses(
@@ -468,7 +560,9 @@ def _start_poses(
 class SlotStage:
     """Stage: this step's slots for every follower (:func:`formation_step`), laid on the
     followers' trail: the leader's with its hairpins cut where the way in and the way out would
-    pass within two separations of each other (:func:`~shoal.sim.trail.followers_trail`).
+    pass within two separations of each other (:func:`~shoal.sim.trail.followers_trail`), and
+    the followers waiting there in a lane beside the leader's way back, a turning circle (at
+    the top speed) or two separations aside (:func:`~shoal.sim.trail.lay_lanes`).
 
     ``parking_places``: where each follower waits at the start (see :func:`parking`);
     ``start_poses``: where the followers start by default (:func:`_start_poses`).
@@ -488,10 +582,24 @@ class SlotStage:
             2.0 * float(np.max(layout.single_file, initial=0.0)) + 4.0 * separation,
             lambda line: world.gaps(line)[0] >= setup.keep,
         )
+        school = float(np.max(layout.single_file, initial=0.0)) + layout.spacing
+        turning_circle = 2.0 * setup.fish.max_speed / setup.fish.max_turn_rate
+        self.trail, self.follower_breaks, lanes = lay_lanes(
+            trail,
+            self.trail,
+            self.leader_breaks,
+            self.follower_breaks,
+            max(2.0 * separation, turning_circle),
+            school,
+            lambda line: world.gaps(line)[0] >= setup.keep,
+        )
+        self.layout = layout = layout._replace(lanes=np.ascontiguousarray(lanes))
         if setup.formation.followers:  # where the followers wait at the start
             first = slot_output(setup.formation.followers)
             frame = math.atan2(-trail.back[1], -trail.back[0])
-            school_slots(trail, world, layout, 0.0, frame, False, 1.0, first)
+            self.start_narrowing = _start_narrowing(self.trail, world, layout, frame)
+            narrowed = self.start_narrowing
+            school_slots(trail, world, layout, 0.0, frame, False, narrowed, np.zeros(0), first)
             try:
                 layout.parking[:] = parking(
                     trail,
@@ -505,8 +613,11 @@ class SlotStage:
             except ScenarioError as error:  # name the file, before any step
                 raise ScenarioError(f"{setup.scenario.source}: {error}") from None
             self.start_poses = _start_poses(trail, layout, first, world, setup.fish.control_offset)
+            self._parked = ~np.all(layout.parking == first.slot, axis=1)
         else:
             self.start_poses = np.zeros((0, 3))
+            self._parked = np.zeros(0, dtype=bool)
+            self.start_narrowing = 1.0
         self.reset(setup)
 
     @property
@@ -521,8 +632,9 @@ class SlotStage:
             frame=np.array([math.atan2(-trail.back[1], -trail.back[0])]),
             previous_headings=np.zeros(setup.formation.followers),
             previous_slots=np.zeros((setup.formation.followers, 2)),
-            narrowing=np.ones(1),
-            wanted=np.ones(1),
+            waiting=np.where(self._parked, np.inf, -1.0),
+            narrowing=np.full(1, self.start_narrowing),
+            wanted=np.full(1, self.start_narrowing),
             since_look=np.full(1, 10**9, dtype=np.int64),  # look at the first step
             clear_looks=np.zeros(1, dtype=np.int64),
         )

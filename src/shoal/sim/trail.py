@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from ..planning import Plan
 from .arrays import search_left, search_right
 
-__all__ = ["Trail", "followers_trail", "trail_frame", "trail_point", "trail_project"]
+__all__ = ["Trail", "followers_trail", "lay_lanes", "trail_frame", "trail_point", "trail_project"]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -150,6 +150,17 @@ class Trail(NamedTuple):
         return trail_frame(self, s)[2]
 
 
+def _way_out_of_reach(samples: FloatArray, i: int, j: int, width: float) -> int:
+    """The last sample from ``j`` on while the way out is still within ``width`` of sample
+    ``i``: a cut limited by its window would otherwise end part of the way out of the water the
+    way in crossed, and the followers' trail kink back into it (measured: at a comb's first bay
+    the trail went 0.3 m up into the bay and back, and a follower swam up it behind the bay's
+    wall)."""
+    while j + 1 < len(samples) and np.hypot(*(samples[j + 1] - samples[i])) <= width:
+        j += 1
+    return j
+
+
 def followers_trail(
     trail: Trail,
     width: float,
@@ -167,7 +178,8 @@ def followers_trail(
     trail and a little more: longer ones are never occupied at both ends at once) and than half
     the trail (a school as long as the mission would otherwise cut the whole tour, from the
     start straight back to it), longer than twice their chord, are cut, and only where the
-    chord is clear (``is_clear`` of points along it).
+    chord is clear (``is_clear`` of points along it); a cut then ends where the way out leaves
+    ``width`` of the chord's start (:func:`_way_out_of_reach`).
 
     Returns the followers' trail and the map from the leader's arc length to theirs, as
     breakpoints (leader's, followers') of a piecewise linear function: while the leader swims
@@ -189,6 +201,7 @@ def followers_trail(
         if i < position:
             continue
         for j in sorted(pairs[pairs[:, 0] == i, 1], reverse=True):
+            j = _way_out_of_reach(samples, i, j, width)
             line = samples[i] + np.linspace(0.0, 1.0, 16)[:, None] * (samples[j] - samples[i])
             if np.all(is_clear(line)):
                 cuts.append((float(arcs[i]), float(arcs[j])))
@@ -225,3 +238,100 @@ def followers_trail(
         delta=trail.delta,
     )
     return cut, np.asarray(leader_breaks), np.asarray(follower_breaks)
+
+
+def _offset_stretch(
+    trail: Trail, arcs: FloatArray, offsets: FloatArray, reach: float
+) -> FloatArray:
+    """The points of ``trail`` at ``arcs``, each moved ``offsets`` along the path's left
+    normal there (negative: to the right), the normal from the chord ``reach`` either side
+    that stays within ``arcs`` ahead (not round the hairpin that follows)."""
+    last = float(arcs[-1])
+    here = np.array([trail_point(trail, s) for s in arcs]).reshape(-1, 2)
+    ahead = np.array([trail_point(trail, min(s + reach, last)) for s in arcs]).reshape(-1, 2)
+    behind = np.array([trail_point(trail, s - reach) for s in arcs]).reshape(-1, 2)
+    along = ahead - behind
+    normal = np.column_stack([-along[:, 1], along[:, 0]])
+    normal /= np.maximum(np.hypot(normal[:, 0], normal[:, 1]), 1e-12)[:, None]
+    moved: FloatArray = here + offsets[:, None] * normal
+    return moved
+
+
+def _nearest(a: FloatArray, b: FloatArray) -> float:
+    """The least distance between a point of ``a`` and a point of ``b``."""
+    return float(scipy.spatial.cKDTree(b).query(a)[0].min())
+
+
+def lay_lanes(
+    leader: Trail,
+    followers: Trail,
+    leader_breaks: FloatArray,
+    follower_breaks: FloatArray,
+    lane: float,
+    school: float,
+    is_clear: Callable[[FloatArray], NDArray[np.bool_]],
+) -> tuple[Trail, FloatArray, FloatArray]:
+    """The followers' trail with a lane beside the leader's way back at each cut hairpin.
+
+    At a cut detour (:func:`followers_trail`) the followers wait, their slots on the stretch
+    of their trail before the chord, ``school`` long, until the leader comes back out, within
+    a chord of them. Where its way back runs along that stretch, within ``lane`` of at least
+    half of it (an out-and-back along one line, where it would swim back through the waiting
+    school; not a V whose legs part), the stretch is moved aside by ``lane``, to the side
+    where it is clear
+    (``is_clear``) and further from the leader's way out, over a ramp four lanes long before
+    it: the school waits in a lane beside the leader's way back, lets it by, and turns in
+    behind it through the chord, as a column follows the leader round a hairpin (``lane``
+    should be at least the fish's turning circle: measured, a lane of two separations was too
+    tight a turn for a fuzzy follower at speed, which swung 1 m wide).
+
+    Returns the trail, the new ``follower_breaks`` (the same points of it, at their new arc
+    lengths) and the lanes as (K, 2) intervals of the followers' arc length, from where each
+    ramp begins to the chord's far end (a wide school swims in single file while any of it is
+    there).
+    """
+    step = lane / 4.0
+    ramp = 4.0 * lane
+    vertices, old_arcs = list(followers.points), list(followers.arc)
+    lanes: list[tuple[float, float]] = []
+    done = 0.0
+    for cut in range(1, len(leader_breaks) - 1, 2):
+        begin, end = follower_breaks[cut], follower_breaks[cut + 1]
+        leader_end = leader_breaks[cut + 1]
+        first = max(done, begin - school - ramp)
+        done = end
+        if begin - first < 2.0 * step:
+            continue
+        arcs = np.append(np.arange(first, begin, step), begin)
+        share = np.clip((arcs - first) / ramp, 0.0, 1.0)
+        lift = lane * share * share * (3.0 - 2.0 * share)  # smooth in and out of the ramp
+        way_out = np.array(
+            [
+                trail_point(leader, s)
+                for s in np.arange(leader_end, leader_end + school + ramp, step)
+            ]
+        ).reshape(-1, 2)
+        waiting = arcs >= begin - school
+        here = _offset_stretch(followers, arcs, 0.0 * lift, lane)[waiting]
+        if np.mean(scipy.spatial.cKDTree(way_out).query(here)[0] < lane) < 0.5:
+            continue  # the way back leaves the waiting school (a V): no lane
+        best, best_gap = None, -1.0
+        for side in (1.0, -1.0):
+            points = _offset_stretch(followers, arcs, side * lift, lane)
+            gap = _nearest(points[waiting], way_out)
+            if np.all(is_clear(points)) and gap > best_gap:
+                best, best_gap = points, gap
+        if best is None:
+            continue
+        keep = [k for k, s in enumerate(old_arcs) if not first <= s <= begin]
+        vertices = [vertices[k] for k in keep] + list(best)
+        old_arcs = [old_arcs[k] for k in keep] + list(arcs)
+        lanes.append((first, end))
+    if not lanes:
+        return followers, follower_breaks, np.zeros((0, 2))
+    order = np.argsort(old_arcs, kind="stable")
+    points = np.asarray(vertices, dtype=float)[order]
+    old = np.asarray(old_arcs)[order]
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(points, axis=0).T))])
+    laned = followers._replace(points=points, arc=arc)
+    return laned, np.interp(follower_breaks, old, arc), np.interp(np.asarray(lanes), old, arc)

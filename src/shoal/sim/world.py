@@ -160,6 +160,27 @@ def point_gap(x: float, y: float, world: ObstacleArrays) -> tuple[float, int]:  
 
 
 @numba.njit(cache=True)
+def segment_clear(
+    x0: float, y0: float, x1: float, y1: float, keep: float, world: ObstacleArrays
+) -> bool:  # pragma: no cover - compiled
+    """Whether the segment from (x0, y0) to (x1, y1) keeps ``keep`` from everything in
+    ``world``, looked at by sphere tracing: from a point ``gap`` from the nearest thing, the
+    next ``gap - keep`` of the segment is clear (the distance field is 1-Lipschitz), and the
+    walk steps at least a quarter of ``keep`` (so a stretch passing closer than that by less
+    than a sixteenth of ``keep`` may be missed)."""
+    length = math.hypot(x1 - x0, y1 - y0)
+    done = 0.0
+    while True:
+        t = min(done / length, 1.0) if length > 0.0 else 1.0
+        gap = point_gap(x0 + t * (x1 - x0), y0 + t * (y1 - y0), world)[0]
+        if gap < keep:
+            return False
+        if t >= 1.0:
+            return True
+        done += max(gap - keep, 0.25 * keep)
+
+
+@numba.njit(cache=True)
 def gap_gradient(
     x: float, y: float, here: float, step: float, world: ObstacleArrays
 ) -> tuple[float, float]:  # pragma: no cover - compiled
