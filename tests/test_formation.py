@@ -532,6 +532,25 @@ def test_lay_lanes_moves_the_waiting_school_beside_the_leaders_way_back():
     assert same[0] is straight and same[2].shape == (0, 2)
 
 
+def test_a_lane_is_only_laid_where_it_runs_alongside_the_trail():
+    from shoal.sim.trail import _parallel
+
+    # an L turning left at (4, 0): moved 1 aside to the right (outside the corner) every point
+    # stays 1 away; to the left (inside), points near the corner come back within 1 of the
+    # other leg, and the line folds
+    corner = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 4.0]])
+    stretch = np.array(
+        [*np.linspace(corner[0], corner[1], 9), *np.linspace(corner[1], corner[2], 9)[1:]]
+    )
+    ways = np.array([[1.0, 0.0]] * 9 + [[0.0, 1.0]] * 8)
+    right = np.column_stack([ways[:, 1], -ways[:, 0]])
+    lift = np.ones(len(stretch))
+    outside = stretch + right
+    assert not _parallel(stretch - right, stretch, lift)  # inside the corner
+    outside[8] = corner[1] + np.array([1.0, -1.0]) / np.sqrt(2)  # the corner, moved outward
+    assert _parallel(outside, stretch, lift)
+
+
 @pytest.mark.parametrize("kind", ["spur", "comb"])
 def test_a_cut_ends_where_the_way_out_leaves_its_start_and_lanes_only_beside_a_way_back(kind):
     from shoal.studies.generate import generate

@@ -15,6 +15,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 import scipy.spatial
+import shapely
 from numpy.typing import NDArray
 
 from ..planning import Plan
@@ -257,6 +258,17 @@ def _offset_stretch(
     return moved
 
 
+def _parallel(points: FloatArray, stretch: FloatArray, lift: FloatArray) -> bool:
+    """Whether ``points``, the polyline ``stretch`` moved ``lift`` aside point by point, is a
+    lane alongside it: a simple line, each point at least nine tenths of its lift from the
+    stretch (moved aside on the inside of a corner, a point comes back near the stretch and the
+    line folds over itself; measured, at the paper's hairpin such a loop led the follower 5 body
+    lengths astray)."""
+    line = shapely.LineString(points)
+    away = shapely.distance(shapely.points(points), shapely.LineString(stretch))
+    return bool(line.is_simple and np.all(away >= 0.9 * lift - 1e-9))
+
+
 def _nearest(a: FloatArray, b: FloatArray) -> float:
     """The least distance between a point of ``a`` and a point of ``b``."""
     return float(scipy.spatial.cKDTree(b).query(a)[0].min())
@@ -312,14 +324,14 @@ def lay_lanes(
             ]
         ).reshape(-1, 2)
         waiting = arcs >= begin - school
-        here = _offset_stretch(followers, arcs, 0.0 * lift, lane)[waiting]
-        if np.mean(scipy.spatial.cKDTree(way_out).query(here)[0] < lane) < 0.5:
+        stretch = np.array([trail_point(followers, s) for s in arcs]).reshape(-1, 2)
+        if np.mean(scipy.spatial.cKDTree(way_out).query(stretch[waiting])[0] < lane) < 0.5:
             continue  # the way back leaves the waiting school (a V): no lane
         best, best_gap = None, -1.0
         for side in (1.0, -1.0):
             points = _offset_stretch(followers, arcs, side * lift, lane)
             gap = _nearest(points[waiting], way_out)
-            if np.all(is_clear(points)) and gap > best_gap:
+            if gap > best_gap and _parallel(points, stretch, lift) and np.all(is_clear(points)):
                 best, best_gap = points, gap
         if best is None:
             continue
