@@ -61,7 +61,11 @@ def test_shoal_paper_writes_everything(tmp_path):
     assert walks["mean"][-1] > 2 * best[-1] and walks["best"][-1] > best[-1]
     episodes = numbers["bearing_episodes"]
     assert abs(episodes["max_deg"]) == pytest.approx(numbers["fuzzy"]["bearing_error_max"][0])
-    assert episodes["rms_deg_outside"] < episodes["rms_deg"]
+    if episodes["episodes"]:  # the follower was on the wrong side of its reference for a while
+        assert episodes["rms_deg_outside"] < episodes["rms_deg"]
+    else:
+        assert episodes["rms_deg_outside"] == episodes["rms_deg"]
+        assert np.abs(episodes["max_deg"]) <= 90.0
     assert np.all(np.diff(data["plan"]["history"]["best"]) <= 1e-12)
     assert numbers["default_planner"]["gap_percent"] <= 1.0
     report = (out / "report.md").read_text()
@@ -69,6 +73,7 @@ def test_shoal_paper_writes_everything(tmp_path):
     assert "41" in report and "49" in report  # the paper's numbers beside shoal's
     assert "## The follower's errors" in report and "wrong side of its reference" in report
     assert f"{abs(episodes['max_deg']):.0f} deg at t = {episodes['max_time']:.1f} s" in report
+    assert ("never on the wrong side" in report) == (not episodes["episodes"])
 
 
 def test_builtin_scenario_is_the_shipped_example():

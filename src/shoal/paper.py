@@ -127,20 +127,27 @@ def bearing_episodes(result: SimulationResult, tour: Plan, scenario: Scenario) -
     wrong = np.abs(e) > WRONG_SIDE
     edges = np.flatnonzero(np.diff(np.r_[0, wrong.astype(int), 0]))
     points = [int(i) for i in tour.order[1:]]
-    episodes = []
-    for start, stop in zip(edges[::2], edges[1::2], strict=True):
-        t0, t1 = float(result.times[start]), float(result.times[stop - 1])
+
+    def last_reached(t0: float) -> tuple[float, int]:
         passed = [
             (float(t), j) for t, j in zip(result.target_times, points, strict=False) if t <= t0
         ]
-        last_time, last_point = passed[-1] if passed else (0.0, 0)
+        return passed[-1] if passed else (0.0, 0)
+
+    episodes = []
+    for start, stop in zip(edges[::2], edges[1::2], strict=True):
+        t0, t1 = float(result.times[start]), float(result.times[stop - 1])
+        last_time, last_point = last_reached(t0)
         episodes.append(
             {"start": t0, "end": t1, "after_point": last_point, "after_time": last_time}
         )
     dt = float(result.times[1] - result.times[0])
+    max_after_time, max_after_point = last_reached(float(result.times[k]))
     return {
         "max_deg": float(np.degrees(e[k])),
         "max_time": float(result.times[k]),
+        "max_after_time": max_after_time,
+        "max_after_point": max_after_point,
         "distance": float(distance[k]),
         "desired_distance": float(result.desired_distance[k, 0]),
         "slot_error": float(slot[k]),
@@ -193,6 +200,8 @@ def _errors_figure(result: SimulationResult, scenario: Scenario, tour: Plan) -> 
 
 def _explain_bearing(b: dict[str, Any]) -> str:
     """The report's paragraph on the bearing error's maximum."""
+    if not b["episodes"]:
+        return _explain_bearing_near(b)
     unit = b["unit"]
     around = next(
         (e for e in b["episodes"] if e["start"] <= b["max_time"] <= e["end"] + 1e-9), None
@@ -229,6 +238,29 @@ def _explain_bearing(b: dict[str, Any]) -> str:
         f"{b['rms_deg']:.1f}. The slot error, which does not blow up when the follower is near "
         f"its reference, is {b['slot_error_rms']:.2f} {unit} RMS and {b['slot_error_max']:.2f} "
         f"{unit} at most (`follower_errors.png`)."
+    )
+
+
+def _explain_bearing_near(b: dict[str, Any]) -> str:
+    """The paragraph on the bearing error's maximum where the follower never gets on the
+    wrong side of its reference."""
+    unit = b["unit"]
+    since = (
+        f"{b['max_time'] - b['max_after_time']:.1f} s after the leader reached "
+        + ("the start" if b["max_after_point"] == 0 else f"target {b['max_after_point']}")
+        if b["max_after_time"] > 0
+        else "as the school sets off"
+    )
+    nearer = "nearer to" if b["distance"] < b["desired_distance"] else "further from"
+    return (
+        f"The follower's largest bearing error, {b['max_deg']:.0f} deg at t = "
+        f"{b['max_time']:.1f} s ({since}), comes with the follower {b['distance']:.2f} {unit} "
+        f"from its reference, {nearer} it than the slot asks ({b['desired_distance']:.2f}), "
+        f"and {b['slot_error']:.2f} {unit} ({b['slot_error'] / b['fish_length']:.1f} body "
+        f"lengths) from its slot. It is never on the wrong side of its reference (the bearing "
+        f"error stays within 90 deg; RMS {b['rms_deg']:.1f} deg). The slot error is "
+        f"{b['slot_error_rms']:.2f} {unit} RMS and {b['slot_error_max']:.2f} {unit} at most "
+        f"(`follower_errors.png`)."
     )
 
 
