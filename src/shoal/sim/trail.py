@@ -8,6 +8,7 @@ whole; it has a few Python conveniences besides.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from typing import NamedTuple
@@ -269,9 +270,15 @@ def _parallel(points: FloatArray, stretch: FloatArray, lift: FloatArray) -> bool
     return bool(line.is_simple and np.all(away >= 0.9 * lift - 1e-9))
 
 
-def _nearest(a: FloatArray, b: FloatArray) -> float:
-    """The least distance between a point of ``a`` and a point of ``b``."""
-    return float(scipy.spatial.cKDTree(b).query(a)[0].min())
+def _densify(points: FloatArray, step: float) -> FloatArray:
+    """The polyline ``points`` sampled at most ``step`` apart along every segment (its
+    vertices kept), for a clearance check that sees between them."""
+    out = [points[:1]]
+    for a, b in itertools.pairwise(points):
+        n = max(1, math.ceil(float(np.hypot(*(b - a))) / step))
+        out.append(a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a))
+    dense: FloatArray = np.concatenate(out)
+    return dense
 
 
 def lay_lanes(
@@ -290,9 +297,11 @@ def lay_lanes(
     a chord of them. Where its way back runs along that stretch, within ``lane`` of at least
     half of it (an out-and-back along one line, where it would swim back through the waiting
     school; not a V whose legs part), the stretch is moved aside by ``lane``, to the side
-    where it is clear
-    (``is_clear``) and further from the leader's way out, over a ramp four lanes long before
-    it: the school waits in a lane beside the leader's way back, lets it by, and turns in
+    where it and the chord from it are clear (``is_clear``, looked at every sixteenth of a
+    lane) and where each of its points keeps nine tenths of the way it was moved from the
+    leader's way out (the further if both do; a lane that bends back to the way out is none),
+    over a ramp four lanes long
+    before it: the school waits in a lane beside the leader's way back, lets it by, and turns in
     behind it through the chord, as a column follows the leader round a hairpin (``lane``
     should be at least the fish's turning circle: measured, a lane of two separations was too
     tight a turn for a fuzzy follower at speed, which swung 1 m wide).
@@ -327,12 +336,16 @@ def lay_lanes(
         stretch = np.array([trail_point(followers, s) for s in arcs]).reshape(-1, 2)
         if np.mean(scipy.spatial.cKDTree(way_out).query(stretch[waiting])[0] < lane) < 0.5:
             continue  # the way back leaves the waiting school (a V): no lane
+        chord_end = np.array(trail_point(followers, end))
         best, best_gap = None, -1.0
         for side in (1.0, -1.0):
             points = _offset_stretch(followers, arcs, side * lift, lane)
-            gap = _nearest(points[waiting], way_out)
-            if gap > best_gap and _parallel(points, stretch, lift) and np.all(is_clear(points)):
-                best, best_gap = points, gap
+            away = scipy.spatial.cKDTree(way_out).query(points[waiting])[0]
+            lane_and_chord = _densify(np.vstack([points, chord_end]), step / 4.0)
+            aside = bool(np.all(away >= 0.9 * lift[waiting]))
+            if aside and away.min() > best_gap and _parallel(points, stretch, lift):
+                if np.all(is_clear(lane_and_chord)):
+                    best, best_gap = points, float(away.min())
         if best is None:
             continue
         keep = [k for k, s in enumerate(old_arcs) if not first <= s <= begin]
