@@ -174,10 +174,17 @@ def test_a_parked_follower_waits_until_its_slot_comes_by_in_reach():
     layout = layout._replace(parking=np.array([[28.5, 5.0]] * 4))
     assert _still_waiting(world, layout, 2, 0.0, 31.5, 5.0, waiting)
     assert waiting[2] == np.inf  # and nothing about it was kept
-    # ... while the school lines up: once the leader is a school's length on, it joins
-    school = max(layout.reach, float(np.max(layout.single_file)))
-    assert not _still_waiting(world, layout, 2, school, 31.5, 5.0, waiting)
+    # ... until the slot has got further along the trail than the parking place is from the
+    # start (and a spacing): then it joins, whatever it sees
+    layout.waits_until[:] = 3.0
+    assert _still_waiting(world, layout, 2, 3.0, 31.5, 5.0, waiting)
+    assert not _still_waiting(world, layout, 2, 3.01, 31.5, 5.0, waiting)
     assert waiting[2] == -1.0
+    # a slot in view coming nearer is waited for on the path, and swum to at once in the
+    # line-up behind the start
+    fresh = np.full(4, np.inf)
+    assert _still_waiting(world, layout, 3, 0.5, 26.0, 5.0, fresh) and fresh[3] == 2.5
+    assert not _still_waiting(world, layout, 3, -0.5, 26.0, 5.0, np.full(4, np.inf))
 
 
 def test_segment_clear_agrees_with_the_exact_distance_to_the_obstacles():

@@ -58,6 +58,10 @@ class SlotLayout(NamedTuple):
         How far behind the leader on the trail when squeezed to single file.
     parking : (m, 2)
         Where each follower waits while its slot is not clear (before the start).
+    waits_until :
+        How far along the trail a parked follower's slot gets before the follower joins it
+        whatever it sees (:func:`_still_waiting`): its parking place's distance from the start
+        and a spacing.
     keep : float
         The least distance a slot keeps from obstacles and walls (fish radius + safety margin).
     safety : bool
@@ -96,6 +100,7 @@ class SlotLayout(NamedTuple):
     beside: FloatArray
     single_file: FloatArray
     parking: FloatArray
+    waits_until: FloatArray
     keep: float
     safety: bool
     spacing: float
@@ -282,30 +287,33 @@ def _still_waiting(
     world: ObstacleArrays,
     layout: SlotLayout,
     k: int,
-    leader_arc: float,
+    along: float,
     x: float,
     y: float,
     waiting: FloatArray,
 ) -> bool:  # pragma: no cover - compiled
-    """Whether follower ``k``, waiting at its parking place, waits on for its slot (x, y): until
-    the slot, in a straight swim's reach that keeps ``keep`` from everything, comes within
-    ``spacing`` of it or, having come nearest, moves away again; a slot out of reach, only while
-    the school lines up (the leader's progress ``leader_arc`` less than the school's length, in
-    its shape or in single file: after that the slot is on the path, and a follower that cannot
-    see it is rejoined round the obstacles). Then the follower joins, for good: ``waiting[k]``
-    becomes -1. A slot that appears far off and runs away along the trail would otherwise leave
-    its follower chasing it at the spare speed; measured, a wedge's followers parked at the back
-    of a bay were 2-4 L from their slots for 30 s."""
+    """Whether follower ``k``, waiting at its parking place, waits on for its slot (x, y), whose
+    place on the trail is ``along``: while the slot is out of a straight swim's reach that keeps
+    ``keep`` from everything, or, on the path (not in the line-up behind the start, where the
+    follower swims to it), comes nearer, until it comes within ``spacing`` or, having come
+    nearest, moves away again; and only until the slot has got further along the trail than
+    ``waits_until[k]`` (the parking place's distance from the start and a spacing: then it has
+    passed by, and a follower that cannot see it is rejoined round the obstacles; a slot coming
+    round a loop towards the start would otherwise keep its follower waiting all the mission).
+    Then the follower joins, for good: ``waiting[k]`` becomes -1. A slot that appears far off
+    and runs away along the trail would otherwise leave its follower chasing it at the spare
+    speed; measured, a wedge's followers parked at the back of a bay were 2-4 L from their
+    slots for 30 s."""
     if waiting[k] < 0.0:
+        return False
+    if along > layout.waits_until[k]:
+        waiting[k] = -1.0
         return False
     px, py = layout.parking[k, 0], layout.parking[k, 1]
     if not segment_clear(px, py, x, y, layout.keep, world):
-        if leader_arc < max(layout.reach, np.max(layout.single_file)):
-            return True  # a slot behind a wall has not come by
-        waiting[k] = -1.0
-        return False
+        return True  # a slot behind a wall has not come by
     gap = math.hypot(x - px, y - py)
-    if gap <= layout.spacing or gap > waiting[k]:
+    if along < 0.0 or gap <= layout.spacing or gap > waiting[k]:
         waiting[k] = -1.0
         return False
     waiting[k] = gap
@@ -376,7 +384,7 @@ def school_slots(
         if park and (
             hidden
             or point_gap(x, y, world)[0] < layout.keep
-            or _still_waiting(world, layout, k, leader_arc, x, y, waiting)
+            or _still_waiting(world, layout, k, leader_arc - depth, x, y, waiting)
         ):
             x, y = layout.parking[k, 0], layout.parking[k, 1]
         out.slot[k, 0], out.slot[k, 1], out.slot_heading[k] = x, y, heading
@@ -490,6 +498,7 @@ def _layout(setup: Setup) -> SlotLayout:
         beside=beside,
         single_file=single_file,
         parking=np.zeros((m, 2)),
+        waits_until=np.zeros(m),
         keep=setup.keep,
         safety=setup.safety,
         spacing=float(np.min(formation.distance)) if m else 0.0,
@@ -614,6 +623,8 @@ class SlotStage:
                 raise ScenarioError(f"{setup.scenario.source}: {error}") from None
             self.start_poses = _start_poses(trail, layout, first, world, setup.fish.control_offset)
             self._parked = ~np.all(layout.parking == first.slot, axis=1)
+            from_start = layout.parking - trail.points[0]
+            layout.waits_until[:] = np.hypot(from_start[:, 0], from_start[:, 1]) + layout.spacing
         else:
             self.start_poses = np.zeros((0, 3))
             self._parked = np.zeros(0, dtype=bool)
