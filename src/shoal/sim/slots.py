@@ -6,8 +6,9 @@ with it; other shapes sit in a rigid frame that turns slowly. A rigid school nar
 water too cluttered for its shape (:func:`narrowing`): every slot moves part of the way, or all
 of it, to the follower's place in single file on the trail, which keeps the path's clearance,
 and widens again once the water ahead is clear; a slot still too close to something is squeezed
-towards single file on its own. Before the start, each follower waits at a parking place clear
-of the path.
+towards single file on its own; at a cut hairpin whose way back runs along the waiting school,
+it waits in a lane beside it, in single file. Before the start, each follower whose slot is not
+clear or not in view waits at a parking place clear of the path until its slot comes by.
 """
 
 from __future__ import annotations
