@@ -248,6 +248,21 @@ def _in_lane(layout: SlotLayout, leader_arc: float) -> bool:  # pragma: no cover
 
 
 @numba.njit(cache=True)
+def _widest_clear(
+    trail: Trail, world: ObstacleArrays, layout: SlotLayout, leader_arc: float, frame: float
+) -> float:  # pragma: no cover - compiled
+    """The widest of the school's shapes (nominal, 3/4, 1/2, 1/4 of the way from single file)
+    whose slots are all clear now and on along the trail (:func:`_clear_ahead`); single file
+    (0) on a lane, or where nothing wider is."""
+    if _in_lane(layout, leader_arc):
+        return 0.0
+    for fraction in _NARROWED:
+        if _clear_ahead(trail, world, layout, leader_arc, frame, fraction):
+            return fraction
+    return 0.0
+
+
+@numba.njit(cache=True)
 def narrowing(
     trail: Trail,
     world: ObstacleArrays,
@@ -257,21 +272,15 @@ def narrowing(
     memory: SlotMemory,
 ) -> float:  # pragma: no cover - compiled
     """The school's narrowing this step, in ``memory`` and returned: every ``look_every``
-    steps it looks for the widest of its shapes (nominal, 3/4, 1/2, 1/4 of the way from
-    single file, single file) whose slots are all clear now and on along the trail
-    (:func:`_clear_ahead`); it narrows towards a narrower one at once and widens to a wider
-    one once ``NARROWING_WIDEN`` looks in a row have found it, moving by at most
+    steps it looks for the widest of its shapes whose slots are all clear now and on along
+    the trail (:func:`_widest_clear`); it narrows towards a narrower one at once and widens
+    to a wider one once ``NARROWING_WIDEN`` looks in a row have found it, moving by at most
     ``narrowing_step`` a step either way (its slots then move no faster than ``NARROWING_SPEED``
     of the spare speed). Each slot still unsafe is squeezed on its own (:func:`school_slots`)."""
     memory.since_look[0] += 1
     if memory.since_look[0] >= layout.look_every:
         memory.since_look[0] = 0
-        widest = 0.0  # single file: in a lane, or where nothing wider is clear
-        if not _in_lane(layout, leader_arc):
-            for fraction in _NARROWED:
-                if _clear_ahead(trail, world, layout, leader_arc, frame_heading, fraction):
-                    widest = fraction
-                    break
+        widest = _widest_clear(trail, world, layout, leader_arc, frame_heading)
         if widest > memory.wanted[0]:  # wider: only after NARROWING_WIDEN looks in a row
             memory.clear_looks[0] += 1
             if memory.clear_looks[0] >= NARROWING_WIDEN:
@@ -534,14 +543,7 @@ def _start_narrowing(
     trail ahead), not its whole shape narrowing from there at the slots' speed (measured: a
     10-fish line in a bay took 88 s to reach single file, its outer followers' slots running
     through the bay's walls meanwhile); 1 for a school that does not narrow."""
-    if not layout.narrows:
-        return 1.0
-    if _in_lane(layout, 0.0):
-        return 0.0
-    for fraction in _NARROWED:
-        if _clear_ahead(trail, world, layout, 0.0, frame, fraction):
-            return fraction
-    return 0.0
+    return _widest_clear(trail, world, layout, 0.0, frame) if layout.narrows else 1.0
 
 
 def _start_poses(

@@ -242,21 +242,16 @@ def followers_trail(
     return cut, np.asarray(leader_breaks), np.asarray(follower_breaks)
 
 
-def _offset_stretch(
-    trail: Trail, arcs: FloatArray, offsets: FloatArray, reach: float
-) -> FloatArray:
-    """The points of ``trail`` at ``arcs``, each moved ``offsets`` along the path's left
-    normal there (negative: to the right), the normal from the chord ``reach`` either side
+def _left_normals(trail: Trail, arcs: FloatArray, reach: float) -> FloatArray:
+    """The path's unit left normal at each of ``arcs``, from the chord ``reach`` either side
     that stays within ``arcs`` ahead (not round the hairpin that follows)."""
     last = float(arcs[-1])
-    here = np.array([trail_point(trail, s) for s in arcs]).reshape(-1, 2)
     ahead = np.array([trail_point(trail, min(s + reach, last)) for s in arcs]).reshape(-1, 2)
     behind = np.array([trail_point(trail, s - reach) for s in arcs]).reshape(-1, 2)
     along = ahead - behind
-    normal = np.column_stack([-along[:, 1], along[:, 0]])
+    normal: FloatArray = np.column_stack([-along[:, 1], along[:, 0]])
     normal /= np.maximum(np.hypot(normal[:, 0], normal[:, 1]), 1e-12)[:, None]
-    moved: FloatArray = here + offsets[:, None] * normal
-    return moved
+    return normal
 
 
 def _parallel(points: FloatArray, stretch: FloatArray, lift: FloatArray) -> bool:
@@ -334,13 +329,15 @@ def lay_lanes(
         ).reshape(-1, 2)
         waiting = arcs >= begin - school
         stretch = np.array([trail_point(followers, s) for s in arcs]).reshape(-1, 2)
-        if np.mean(scipy.spatial.cKDTree(way_out).query(stretch[waiting])[0] < lane) < 0.5:
+        way_back = scipy.spatial.cKDTree(way_out)
+        if np.mean(way_back.query(stretch[waiting])[0] < lane) < 0.5:
             continue  # the way back leaves the waiting school (a V): no lane
         chord_end = np.array(trail_point(followers, end))
+        normal = _left_normals(followers, arcs, lane)
         best, best_gap = None, -1.0
         for side in (1.0, -1.0):
-            points = _offset_stretch(followers, arcs, side * lift, lane)
-            away = scipy.spatial.cKDTree(way_out).query(points[waiting])[0]
+            points = stretch + (side * lift)[:, None] * normal
+            away = way_back.query(points[waiting])[0]
             lane_and_chord = _densify(np.vstack([points, chord_end]), step / 4.0)
             aside = bool(np.all(away >= 0.9 * lift[waiting]))
             if aside and away.min() > best_gap and _parallel(points, stretch, lift):
