@@ -276,6 +276,33 @@ def _densify(points: FloatArray, step: float) -> FloatArray:
     return dense
 
 
+def _lane_side(
+    stretch: FloatArray,
+    normal: FloatArray,
+    lift: FloatArray,
+    waiting: NDArray[np.bool_],
+    way_back: scipy.spatial.cKDTree,
+    chord_end: FloatArray,
+    step: float,
+    is_clear: Callable[[FloatArray], NDArray[np.bool_]],
+) -> FloatArray | None:
+    """The lane of :func:`lay_lanes`: ``stretch`` moved ``lift`` along ``normal`` to the left
+    or to the right, whichever keeps its ``waiting`` points further from the leader's way back
+    (``way_back``) while every one keeps nine tenths of its lift from it, runs alongside the
+    stretch (:func:`_parallel`) and is clear with its chord to ``chord_end`` (looked at every
+    ``step``); None if neither side is."""
+    best, best_gap = None, -1.0
+    for side in (1.0, -1.0):
+        points = stretch + (side * lift)[:, None] * normal
+        away = way_back.query(points[waiting])[0]
+        lane_and_chord = _densify(np.vstack([points, chord_end]), step)
+        aside = bool(np.all(away >= 0.9 * lift[waiting]))
+        if aside and away.min() > best_gap and _parallel(points, stretch, lift):
+            if np.all(is_clear(lane_and_chord)):
+                best, best_gap = points, float(away.min())
+    return best
+
+
 def lay_lanes(
     leader: Trail,
     followers: Trail,
@@ -334,15 +361,7 @@ def lay_lanes(
             continue  # the way back leaves the waiting school (a V): no lane
         chord_end = np.array(trail_point(followers, end))
         normal = _left_normals(followers, arcs, lane)
-        best, best_gap = None, -1.0
-        for side in (1.0, -1.0):
-            points = stretch + (side * lift)[:, None] * normal
-            away = way_back.query(points[waiting])[0]
-            lane_and_chord = _densify(np.vstack([points, chord_end]), step / 4.0)
-            aside = bool(np.all(away >= 0.9 * lift[waiting]))
-            if aside and away.min() > best_gap and _parallel(points, stretch, lift):
-                if np.all(is_clear(lane_and_chord)):
-                    best, best_gap = points, float(away.min())
+        best = _lane_side(stretch, normal, lift, waiting, way_back, chord_end, step / 4, is_clear)
         if best is None:
             continue
         keep = [k for k, s in enumerate(old_arcs) if not first <= s <= begin]
