@@ -5,8 +5,10 @@ Run by hand (scikit-fuzzy's control API needs networkx, in the ``bench`` extra):
     python benchmarks/bench_fuzzy.py [--repeats 7]
 
 Times are medians over ``--repeats`` rounds, each timing many calls; numba compilation is
-excluded by a warm-up. scikit-fuzzy's control API runs the same rules and sets on the same
-output universe, in the same process, as the reference point.
+excluded by a warm-up. The batch of 100,000 runs on every core; the batch of 99 (what the fuzzy
+controller infers at each step of a 100-fish school) on one. scikit-fuzzy's control API runs
+the same rules and sets on the same output universe, in the same process, as the reference
+point.
 """
 
 from __future__ import annotations
@@ -83,6 +85,17 @@ def main() -> None:
         system.evaluate(batch)
         times.append((time.perf_counter() - started) / len(batch))
     rows.append(("shoal MamdaniSystem, batch of 100,000, per input", statistics.median(times)))
+    step = batch[:99].copy()  # a step of a 100-fish school: one serial batch
+    out = np.empty(len(step))
+    times = []
+    for _ in range(args.repeats):
+        started = time.perf_counter()
+        for _ in range(1000):
+            system.evaluate_into(step, out)
+        times.append((time.perf_counter() - started) / (1000 * len(step)))
+    rows.append(
+        ("shoal MamdaniSystem, batch of 99 (one step), per input", statistics.median(times))
+    )
     try:
         reference = skfuzzy_controller(system)
         rows.append(

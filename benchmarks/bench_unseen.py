@@ -3,7 +3,7 @@
 Run by hand::
 
     python benchmarks/bench_unseen.py [--instances 5] [--shapes column wedge] [--sizes 2 5 10]
-        [--controller fuzzy] [--spurs] [--first-seed 2000] [--dt 0.05]
+        [--controller fuzzy] [--spurs] [--first-seed 2000] [--dt 0.05] [--digest FILE]
 
 The five kinds of random scenario of ``bench_plan_quality.py`` (open water; a wall with a
 narrow gap; a concave U; a field of 30 circles; polygons) and, with ``--spurs``, the formation
@@ -11,7 +11,8 @@ issue's two more (``spur``: the start in a bay, targets out and back along one l
 a dead-end bay per target), drawn fresh per seed (seeds 2000 on, not those the examples were
 tuned on), with the default fish, controller and safety layer. Prints, per kind, shape and
 school size, how many runs completed without a collision, and the collisions, timeouts and
-stalls of the rest.
+stalls of the rest. ``--digest FILE`` also writes one line per run with a SHA-256 of its whole
+record (as ``bench_collisions.py --digest`` does), to show a change left every run as it was.
 """
 
 from __future__ import annotations
@@ -19,7 +20,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import statistics
+from pathlib import Path
 
+from bench_collisions import _digest
 from bench_plan_quality import KINDS, random_scenario
 from shoal import plan
 from shoal.metrics import evaluate
@@ -55,7 +58,9 @@ def main() -> None:
         action="store_true",
         help="also the median worst slot error RMS (L), guard interventions, median mission time",
     )
+    parser.add_argument("--digest", type=Path, help="write a SHA-256 of every run's record here")
     args = parser.parse_args()
+    digests: list[str] = []
     extra = " worst slot error | guard | mission |" if args.slot_errors else ""
     print("| kind | shape | fish | clean runs | collisions | timeouts | stalls |" + extra)
     print("|---|---|---|---|---|---|---|" + "---|---|---|" * args.slot_errors)
@@ -81,6 +86,7 @@ def main() -> None:
                         ),
                     )
                     result = simulate(variant, tour)
+                    digests.append(f"{label} {scenario.name} {shape} {n} {_digest(result)}")
                     if args.slot_errors:
                         numbers = evaluate(result, variant)
                         length = fish_model(variant).length
@@ -101,6 +107,8 @@ def main() -> None:
                         f"| {statistics.median(times):.0f} s |"
                     )
                 print(row, flush=True)
+    if args.digest is not None:
+        args.digest.write_text("\n".join(digests) + "\n")
 
 
 if __name__ == "__main__":
