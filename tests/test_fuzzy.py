@@ -245,6 +245,45 @@ def test_paper_systems_equal_the_definition(method):
         np.testing.assert_allclose(system.evaluate(x), _reference_inference(system, x), atol=1e-12)
 
 
+@pytest.mark.parametrize("method", ["mom", "som", "lom"])
+def test_maxima_by_runs_equal_the_scan_bit_for_bit(method):
+    """The maxima found as runs of rising-then-falling output sets (bisection) against the scan
+    of every sample the kernel keeps for other sets (``crests`` -1): the same bits, on the
+    paper's systems at three resolutions and on inputs at the sets' corners and ties."""
+    from shoal.fuzzy.inference import infer
+
+    for make in (paper_speed_system, paper_direction_system):
+        for resolution in (37, 101, 1001):
+            system = make(method, resolution)
+            tables = system.tables()
+            crests = tables[13]
+            assert np.all(crests >= 0)  # triangles: every set rises, then falls
+            scan = (*tables[:13], np.full_like(crests, -1), *tables[14:])
+            low = np.array([v.range[0] for v in system.inputs])
+            high = np.array([v.range[1] for v in system.inputs])
+            x = low + (high - low) * np.random.default_rng(5).uniform(-0.1, 1.1, (3000, 2))
+            x[:300] = np.round(x[:300])
+            x[300:400] = 0.0
+            by_runs, by_scan = np.empty(len(x)), np.empty(len(x))
+            infer(x, tables, by_runs)
+            infer(x, scan, by_scan)
+            assert by_runs.tobytes() == by_scan.tobytes()
+
+
+def test_crests_only_for_sets_that_rise_then_fall():
+    from shoal.fuzzy.system import _crests
+
+    curves = np.array(
+        [
+            [0.0, 0.5, 1.0, 0.5, 0.0],  # a triangle: its top
+            [0.0, 1.0, 1.0, 1.0, 0.0],  # a plateau: its first top
+            [1.0, 0.5, 0.0, 0.0, 0.0],  # falling only
+            [0.5, 1.0, 0.2, 0.9, 0.0],  # two humps: none
+        ]
+    )
+    assert _crests(curves).tolist() == [2, 1, 0, -1]
+
+
 def _paper_fis(tmp_path):
     path = tmp_path / "speed.fis"
     write_fis(paper_speed_system("centroid", 101), path)

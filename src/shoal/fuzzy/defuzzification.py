@@ -35,7 +35,8 @@ def defuzzify_curve(
     """
     k = universe.shape[0]
     if method != 1:
-        return defuzzify_range(universe, curve, method, 0, k - 1)
+        # int64: a literal 0 would have numba compile defuzzify_range a second time
+        return defuzzify_range(universe, curve, method, np.int64(0), k - 1)  # type: ignore[arg-type]
     total = 0.0
     for i in range(k - 1):
         total += 0.5 * (universe[i + 1] - universe[i]) * (curve[i] + curve[i + 1])

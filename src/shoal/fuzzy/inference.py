@@ -22,7 +22,14 @@ from numpy.typing import NDArray
 from .defuzzification import defuzzify_curve, defuzzify_range
 from .membership import membership
 
-__all__ = ["infer", "infer_parallel", "infer_range", "scalar_function"]
+__all__ = [
+    "infer",
+    "infer_curve",
+    "infer_maxima",
+    "infer_parallel",
+    "infer_range",
+    "scalar_function",
+]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -127,11 +134,37 @@ def _aggregate_rows(
 
 
 @numba.njit(cache=True, inline="always")
+def _reach_above(
+    curve: FloatArray, crest: int, level: float, first: int, last: int
+) -> tuple[int, int]:  # pragma: no cover - compiled
+    """The first and last samples of ``curve`` at or above ``level`` (0 < level <= its top),
+    for a curve that rises to its top at ``crest`` and falls after it: they are one run, found
+    by bisection on each side (``first``, ``last``: its samples above zero)."""
+    low, high = first, crest  # the first sample >= level on the rise
+    while low < high:
+        middle = (low + high) // 2
+        if curve[middle] >= level:
+            high = middle
+        else:
+            low = middle + 1
+    start = low
+    low, high = crest, last  # the last sample >= level on the fall
+    while low < high:
+        middle = (low + high + 1) // 2
+        if curve[middle] >= level:
+            low = middle
+        else:
+            high = middle - 1
+    return start, low
+
+
+@numba.njit(cache=True, inline="always")
 def _maxima_rows(
     strength: FloatArray,
     curves: FloatArray,
     support: IntArray,
     heights: FloatArray,
+    crests: IntArray,
     universe: FloatArray,
     method: int,
     out: FloatArray,
@@ -141,12 +174,15 @@ def _maxima_rows(
 
     The aggregated curve's peak is the largest of min(strength_c, height_c) over the firing
     sets (``heights``: each sampled set's highest value; maxima and minima commute); only the
-    sets that reach it can be at the peak, so only the samples between their supports are
-    compared with it, in order, and only through those sets: the same samples, in the same
-    order, as a scan of the whole aggregated curve."""
+    sets that reach it can be at the peak, and set c is at the peak exactly where its curve is
+    at or above it. For a set that rises and then falls (``crests[c]`` >= 0) those samples are
+    one run, found by bisection; the maxima are the samples of the union of the runs, read in
+    order: the same samples, summed in the same order, as a scan of the whole aggregated
+    curve, which is what a row with another set at the peak gets."""
     n_out, k = curves.shape
     middle = 0.5 * (universe[0] + universe[k - 1])
     peaking = np.empty(n_out, np.int64)  # the sets that reach the peak
+    runs = np.empty((n_out, 2), np.int64)  # where each is at the peak, by start
     for row in range(strength.shape[0]):
         peak = 0.0
         for c in range(n_out):
@@ -155,27 +191,60 @@ def _maxima_rows(
         if peak <= 0.0:
             out[row] = middle
             continue
-        low, high, n_peaking = k, -1, 0
+        low, high, n_peaking, runs_known = k, -1, 0, True
         for c in range(n_out):
             if strength[row, c] > 0.0 and min(strength[row, c], heights[c]) == peak:
                 low, high = min(low, support[c, 0]), max(high, support[c, 1])
                 peaking[n_peaking] = c
                 n_peaking += 1
+                runs_known = runs_known and crests[c] >= 0
         total, count, smallest, largest = 0.0, 0, np.inf, -np.inf
-        for j in range(low, high + 1):
-            # the aggregated curve is at the peak here if one of the sets reaching it is
-            at_peak = False
-            for q in range(n_peaking):
+        if runs_known:
+            for q in range(n_peaking):  # each set's run, kept in order of start
                 c = peaking[q]
-                at_peak = at_peak or min(strength[row, c], curves[c, j]) == peak
-            if at_peak:
-                total += universe[j]
-                count += 1
-                smallest, largest = min(smallest, universe[j]), max(largest, universe[j])
+                start, end = _reach_above(curves[c], crests[c], peak, support[c, 0], support[c, 1])
+                at = q
+                while at > 0 and runs[at - 1, 0] > start:
+                    runs[at, 0], runs[at, 1] = runs[at - 1, 0], runs[at - 1, 1]
+                    at -= 1
+                runs[at, 0], runs[at, 1] = start, end
+            done = -1  # the last sample summed
+            for q in range(n_peaking):
+                for j in range(max(runs[q, 0], done + 1), runs[q, 1] + 1):
+                    total += universe[j]
+                    count += 1
+                    smallest, largest = min(smallest, universe[j]), max(largest, universe[j])
+                done = max(done, runs[q, 1])
+        else:
+            for j in range(low, high + 1):
+                # the aggregated curve is at the peak here if one of the sets reaching it is
+                at_peak = False
+                for q in range(n_peaking):
+                    c = peaking[q]
+                    at_peak = at_peak or min(strength[row, c], curves[c, j]) == peak
+                if at_peak:
+                    total += universe[j]
+                    count += 1
+                    smallest, largest = min(smallest, universe[j]), max(largest, universe[j])
         if method == _MEAN_OF_MAXIMA:
             out[row] = total / count
         else:
             out[row] = smallest if method == _SMALLEST_OF_MAXIMA else largest
+
+
+@numba.njit(cache=True)
+def _firing(rows: FloatArray, tables: tuple[Any, ...]) -> FloatArray:  # pragma: no cover
+    """The rules' strengths for each row of a batch, (N, n_output_sets): its input sets'
+    degrees (:func:`_degrees`), then the rules fired (:func:`_strengths`)."""
+    low, high, kinds, params, antecedents, consequents, weights, product = tables[:8]
+    curves, group_start, group_order = tables[9], tables[14], tables[15]
+    degrees = np.zeros((rows.shape[0], rows.shape[1], kinds.shape[1]))
+    strength = np.empty((rows.shape[0], curves.shape[0]))
+    _degrees(rows, low, high, kinds, params, degrees)
+    _strengths(
+        degrees, antecedents, consequents, weights, product, group_start, group_order, strength
+    )
+    return strength
 
 
 @numba.njit(cache=True)
@@ -185,40 +254,38 @@ def infer_range(
     """Mamdani inference for rows ``start..stop`` of a batch, with their own work space.
 
     ``tables`` = (low, high, kinds, params, antecedents, consequents, weights, product,
-    universe, output_curves, method, support): the input ranges, the input sets as
-    (n_inputs, max_sets) kinds and (n_inputs, max_sets, 4) parameters, the rules, the output
-    sets sampled on ``universe`` as (n_output_sets, K), the defuzzification method, each
-    output set's first and last sample above zero (n_output_sets, 2) and its highest sample,
-    and the rules grouped by their set of the first input (see :func:`_strengths`).
+    universe, output_curves, method, support, heights, crests, group_start, group_order): the
+    input ranges, the input sets as (n_inputs, max_sets) kinds and (n_inputs, max_sets, 4)
+    parameters, the rules, the output sets sampled on ``universe`` as (n_output_sets, K), the
+    defuzzification method, each output set's first and last sample above zero
+    (n_output_sets, 2), its highest sample and where a rising-then-falling one peaks (-1: it
+    does not; see :func:`_maxima_rows`), and the rules grouped by their set of the first input
+    (see :func:`_strengths`).
     """
-    (
-        low,
-        high,
-        kinds,
-        params,
-        antecedents,
-        consequents,
-        weights,
-        product,
-        universe,
-        curves,
-        method,
-        support,
-        heights,
-        group_start,
-        group_order,
-    ) = tables
-    rows = inputs[start:stop]
-    degrees = np.zeros((rows.shape[0], rows.shape[1], kinds.shape[1]))
-    strength = np.empty((rows.shape[0], curves.shape[0]))
-    _degrees(rows, low, high, kinds, params, degrees)
-    _strengths(
-        degrees, antecedents, consequents, weights, product, group_start, group_order, strength
-    )
+    universe, curves, method, support, heights, crests = tables[8:14]
+    strength = _firing(inputs[start:stop], tables)
     if method >= _MEAN_OF_MAXIMA:
-        _maxima_rows(strength, curves, support, heights, universe, method, out[start:stop])
+        _maxima_rows(strength, curves, support, heights, crests, universe, method, out[start:stop])
     else:
         _aggregate_rows(strength, curves, support, universe, method, out[start:stop])
+
+
+@numba.njit(cache=True)
+def infer_maxima(inputs: FloatArray, tables: tuple[Any, ...], out: FloatArray) -> None:
+    """:func:`infer` for a system defuzzified by its maxima (mean, smallest or largest): only
+    that phase is compiled (a run needs one kind of system)."""
+    universe, curves, method, support, heights, crests = tables[8:14]  # pragma: no cover
+    strength = _firing(inputs, tables)
+    _maxima_rows(strength, curves, support, heights, crests, universe, method, out)
+
+
+@numba.njit(cache=True)
+def infer_curve(inputs: FloatArray, tables: tuple[Any, ...], out: FloatArray) -> None:
+    """:func:`infer` for a system defuzzified from its aggregated curve (centroid, bisector):
+    only that phase is compiled."""
+    universe, curves, method, support = tables[8:12]  # pragma: no cover - compiled
+    strength = _firing(inputs, tables)
+    _aggregate_rows(strength, curves, support, universe, method, out)
 
 
 @numba.njit(cache=True)

@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 from ..compiling import FastKernel
 from ..errors import ScenarioError
 from .defuzzification import DEFUZZIFICATION_METHODS, Defuzzification
-from .inference import infer, infer_parallel, scalar_function
+from .inference import infer_curve, infer_maxima, infer_parallel, scalar_function
 from .membership import SHAPES, FuzzyVariable
 
 __all__ = ["AndMethod", "MamdaniSystem", "QueryTable", "Rule"]
@@ -42,6 +42,17 @@ def _supports(curves: FloatArray) -> NDArray[np.int64]:
         if above.size:
             support[c] = above[0], above[-1]
     return support
+
+
+def _crests(curves: FloatArray) -> NDArray[np.int64]:
+    """Each sampled curve's first highest sample where the curve rises to it and falls after
+    it (never down, then never up: a triangle, a trapezoid, a bell), else -1."""
+    crests = np.full(len(curves), -1, dtype=np.int64)
+    for c, curve in enumerate(curves):
+        top = int(np.argmax(curve))
+        if np.all(np.diff(curve[: top + 1]) >= 0.0) and np.all(np.diff(curve[top:]) <= 0.0):
+            crests[c] = top
+    return crests
 
 
 def _rule_groups(rules: Sequence[Rule], n_sets: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
@@ -158,6 +169,7 @@ class MamdaniSystem:
                 DEFUZZIFICATION_METHODS.index(self.defuzzification),
                 _supports(curves),
                 np.ascontiguousarray(curves.max(axis=1)),
+                _crests(curves),
                 *_rule_groups(self.rules, len(self.inputs[0].sets)),
             )
             self._compiled["arrays"] = cached
@@ -187,8 +199,10 @@ class MamdaniSystem:
             infer_parallel(inputs, self.tables(), out)
         else:
             serial = self._compiled.get("serial")
-            if serial is None:
-                serial = self._compiled["serial"] = FastKernel(infer)
+            if serial is None:  # the kernel of this system's defuzzification alone
+                by_maxima = self.defuzzification in ("mom", "som", "lom")
+                serial = FastKernel(infer_maxima if by_maxima else infer_curve)
+                self._compiled["serial"] = serial
             cast(FastKernel, serial)(inputs, self.tables(), out)
 
     def __call__(self, *values: float) -> float:
