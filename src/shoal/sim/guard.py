@@ -536,8 +536,18 @@ def _begin(
     moving = rules.holding.shape[0] > 0
     if moving:  # every fish holding its place from now, sampled (farthest grows as they decide)
         for i in range(n):
+            # (a bool, not the literal True: numba would compile _plan_holding twice)
             left = _plan_holding(
-                i, school, 0.0, 0.0, True, fish, rules, work.drift[i], work.plans[i], work.travel[i]
+                i,
+                school,
+                0.0,
+                0.0,
+                moving,
+                fish,
+                rules,
+                work.drift[i],
+                work.plans[i],
+                work.travel[i],
             )
             work.left[i], work.planned[i] = left, True
             brief[_REACH, i] = _extent(work.plans[i], work.travel[i], left)
@@ -862,7 +872,8 @@ def guard(
             i, v[i] <= 0.0 and not commands.held[i], commands.held[i], memory, escape_steps
         )
         if find_way_out:
-            turn_away = _way_out(i, -2, pose, sweep, step, world)
+            # int64: a literal would have numba compile _way_out a second time
+            turn_away = _way_out(i, np.int64(-2), pose, sweep, step, world)  # type: ignore[arg-type]
             memory.escape_turn[i] = turn_away
         for option in range(_OPTIONS):
             valid, speed_gear, direction_gear, cv, cw = _option(

@@ -132,7 +132,8 @@ def pursue(
     if distance < 1e-12:
         return 0.0, 0.0
     alpha = wrap(math.atan2(dy, dx) - heading)
-    v, w = pursuit_command(alpha, distance, speed, True, 0.0, max_turn)
+    # (np.bool_, as every caller passes: a literal would have pursuit_command compiled again)
+    v, w = pursuit_command(alpha, distance, speed, np.bool_(True), 0.0, max_turn)  # type: ignore[arg-type]
     return v, min(max(w, -max_turn), max_turn)
 
 
@@ -209,7 +210,14 @@ def _moving_water_command(
     course, speed = crab(current, dx / distance, dy / distance, rules.top_speed, rules.top_speed)
     if speed <= 0.0:
         return 0.0, 0.0
-    v, w = pursuit_command(wrap(course - heading), distance, speed, False, speed, rules.max_turn)
+    v, w = pursuit_command(
+        wrap(course - heading),
+        distance,
+        speed,
+        np.bool_(False),  # type: ignore[arg-type]
+        speed,
+        rules.max_turn,
+    )
     return v, min(max(w, -rules.max_turn), rules.max_turn)
 
 
