@@ -378,8 +378,12 @@ def school_slots(
             x, y, heading = _toward_single_file(
                 trail, layout.single_file[k], leader_arc, narrowed, x, y, heading
             )
-        if layout.safety and point_gap(x, y, world)[0] < layout.keep:
-            x, y, heading = _squeeze(trail, world, layout, k, leader_arc, x, y, heading)
+        gap = np.nan  # the slot's gap from everything, once it is known
+        if layout.safety:
+            gap = point_gap(x, y, world)[0]
+            if gap < layout.keep:
+                x, y, heading = _squeeze(trail, world, layout, k, leader_arc, x, y, heading)
+                gap = np.nan  # moved
         if layout.rigid and narrowed > 0.0:
             out.reference[k, 0] = x + spacing * math.cos(heading)
             out.reference[k, 1] = y + spacing * math.sin(heading)
@@ -391,10 +395,15 @@ def school_slots(
             )
         depth = narrowed * behind[k] + (1.0 - narrowed) * layout.single_file[k]
         hidden = leader_arc - depth < -layout.clear_back  # beyond the line-up's clear part
+        if park and math.isnan(gap):
+            gap = point_gap(x, y, world)[0]
         if park and (
             hidden
-            or point_gap(x, y, world)[0] < layout.keep
-            or _still_waiting(world, layout, k, leader_arc - depth, x, y, waiting)
+            or gap < layout.keep
+            or (
+                waiting[k] >= 0.0
+                and _still_waiting(world, layout, k, leader_arc - depth, x, y, waiting)
+            )
         ):
             x, y = layout.parking[k, 0], layout.parking[k, 1]
         out.slot[k, 0], out.slot[k, 1], out.slot_heading[k] = x, y, heading
