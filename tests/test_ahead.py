@@ -38,7 +38,7 @@ def signatures():
 report = {}
 for path, changes in json.loads(sys.argv[1]):
     scenario = shoal.load_scenario(path).with_changes(changes)
-    ahead.helper_compile(scenario, ahead.HELPER_STAGES)
+    ahead.compile_stages(ahead.alone(scenario), only=ahead.HELPER_STAGES)
     ahead.compile_stages(scenario, skip=ahead.HELPER_STAGES)
     before = signatures()
     shoal.simulate(scenario, shoal.plan(scenario))
@@ -68,7 +68,7 @@ def test_compiling_ahead_compiles_the_kernels_each_run_calls_and_no_others():
         used = [name for name, sigs in after.items() if sigs]
         assert {"guard", "contacts", "lead", "slots", "advance"} <= set(used), case
         fuzzy = {"fuzzy_errors", "fuzzy_gears", "infer"}
-        assert "lpsi" in used or fuzzy <= set(used), case  # the controller's, compiled ahead
+        assert "lpsi" in used or fuzzy <= set(used), case  # the controller's too
     river = report[str(EXAMPLES / "river.toml") + "{}"][1]
     assert river["make_good"] and river["barrier"]  # a current: the fallback, and the barrier
 

@@ -289,8 +289,12 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
     say = progress or (lambda message: None)
 
     ahead = compile_ahead(scenario)
-    say("planning with the paper's ant colonies")
+    say("planning with the paper's ant colonies, and with shoal's default planner")
     paper_plan = plan(scenario)
+    default = dataclasses.replace(
+        scenario, planner=PlannerSettings(clearance=scenario.planner.clearance)
+    )
+    default_plan = plan(default)  # (here: while the kernels compile, after an install)
     ahead.finish()
     say("simulating two fish in column formation (fuzzy control)")
     paper_run = _simulate(scenario, paper_plan)
@@ -346,10 +350,6 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
     write_replay(load_run(out), out / "replay.html")
 
     say("beyond the paper: shoal's default planner, the l-psi controller, five fish")
-    default = dataclasses.replace(
-        scenario, planner=PlannerSettings(clearance=scenario.planner.clearance)
-    )
-    default_plan = plan(default)
     lpsi = dataclasses.replace(
         scenario, controller=dataclasses.replace(scenario.controller, kind="l-psi")
     )

@@ -4,8 +4,8 @@ install.
 numba compiles each kernel the first time it runs and caches it on disk; on a fresh install
 that is most of the first run's time, and it is done on one core. :func:`compile_ahead` starts
 a helper process that compiles about half of them (the guard, the safety layer, the contact
-checks, the leader's steering and the formation controller: :data:`HELPER_STAGES`) into
-numba's cache while this process goes on (planning, say);
+checks and the leader's steering: :data:`HELPER_STAGES`) into numba's cache while this process
+goes on (planning, say);
 :meth:`KernelsAhead.finish` then compiles the other stages here and waits for the helper, so
 that the run that follows loads every kernel from the cache. Each stage is compiled by one
 step of a throwaway :class:`~shoal.sim.Simulation` whose step is only the stages named, for the
@@ -31,28 +31,19 @@ from typing import IO, Any, cast
 import numpy as np
 
 from ..config import FormationSettings
-from ..controllers import CONTROLLERS, Observation
 from ..planning import plan_from_waypoints
-from ..scenario import Scenario, check_scenario, fish_model
+from ..scenario import Scenario, check_scenario
 from .loop import Simulation
 
-__all__ = [
-    "HELPER_STAGES",
-    "KernelsAhead",
-    "compile_ahead",
-    "compile_controller",
-    "compile_stages",
-    "helper_compile",
-]
+__all__ = ["HELPER_STAGES", "KernelsAhead", "compile_ahead", "compile_stages"]
 
-HELPER_STAGES = frozenset(
-    {"guard", "barrier", "reactive", "fallback", "contacts", "leader", "controller"}
-)
+HELPER_STAGES = frozenset({"guard", "barrier", "reactive", "fallback", "contacts", "leader"})
 """The stages whose kernels the helper process compiles: the guard, the safety layer, the
-contact checks, the leader's steering and the formation controller (about half of the compile
-time of a two-fish run; the guard and the safety layer alone, a third, left this process the
-longer of the two by some 10 s); this process compiles the others, the slots and the rejoin
-stage among them, which need the school."""
+contact checks and the leader's steering, which need no followers (about half of the compile
+time of a two-fish run: the share that made the first `shoal paper` the shortest, measured
+against the guard and the safety layer alone, against the contact checks without the leader's
+steering, and against the formation controller instead of both; earlier, against the rejoin
+stage and against a second helper); this process compiles the others."""
 
 _WORKER = "from shoal.sim.ahead import serve; serve()"
 
@@ -71,36 +62,6 @@ def compile_stages(
     sim.step()
 
 
-def compile_controller(scenario: Scenario) -> None:
-    """Compile the kernels of ``scenario``'s formation controller by one command, for one
-    follower a body length behind its reference and facing its way, with arrays of the types
-    the controller stage passes (C-contiguous float rows). The command is thrown away."""
-    fish = fish_model(scenario)
-    controller = CONTROLLERS[scenario.controller.kind](
-        scenario.controller, fish, scenario.world.metres_per_unit
-    )
-    school = np.array([[0.0, 0.0, 0.0], [-fish.length, 0.0, 0.0]])  # the stage: rows 1..m
-    observation = Observation(
-        pose=school[1:],
-        reference_pose=np.zeros((1, 3)),
-        reference_speed=np.zeros(1),
-        reference_turn_rate=np.zeros(1),
-        desired_distance=np.full(1, fish.length),
-        desired_bearing=np.full(1, np.pi),
-        desired_heading=np.zeros(1),
-    )
-    controller(observation, controller.initial_memory(1), float(scenario.simulation.dt))
-
-
-def helper_compile(scenario: Scenario, names: Collection[str]) -> None:
-    """What the helper compiles for ``scenario``: the stages ``names`` for its leader alone
-    (:func:`alone`), and with ``"controller"`` among them the formation controller
-    (:func:`compile_controller`: that stage does nothing without followers)."""
-    compile_stages(alone(scenario), names)
-    if "controller" in names and scenario.formation.followers:
-        compile_controller(scenario)
-
-
 def alone(scenario: Scenario) -> Scenario:
     """``scenario`` with its leader alone: the same kernels' types (they do not depend on the
     school's size), without the slots' work that setting up a school compiles (the helper
@@ -112,7 +73,7 @@ def serve(source: IO[bytes] | None = None) -> None:
     """The helper process: read a pickled (scenario, stage names) from stdin and compile."""
     stream = source if source is not None else sys.stdin.buffer
     scenario, names = pickle.load(stream)
-    helper_compile(scenario, names)
+    compile_stages(scenario, names)
 
 
 def _cores() -> int:
@@ -160,7 +121,7 @@ def compile_ahead(scenario: Scenario, stages: Collection[str] = HELPER_STAGES) -
     if not wanted or _cores() < 2 or _cached():
         return KernelsAhead(checked, names, None)
     try:
-        payload = pickle.dumps((checked, names))
+        payload = pickle.dumps((alone(checked), names))
     except (pickle.PicklingError, TypeError, AttributeError):  # e.g. a current given as code
         return KernelsAhead(checked, names, None)
     helper = subprocess.Popen(
