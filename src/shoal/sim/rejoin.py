@@ -119,7 +119,7 @@ class RejoinMemory(NamedTuple):
     route_next: IntArray
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def pursue(
     x: float, y: float, heading: float, aim_x: float, aim_y: float, speed: float, max_turn: float
 ) -> tuple[float, float]:  # pragma: no cover - compiled
@@ -137,7 +137,7 @@ def pursue(
     return v, min(max(w, -max_turn), max_turn)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _turn_left_over(
     x: float, y: float, heading: float, turn: float, rules: RejoinRules, world: ObstacleArrays
 ) -> float:  # pragma: no cover - compiled
@@ -155,7 +155,7 @@ def _turn_left_over(
     return 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _turn_in_place(
     x: float, y: float, heading: float, alpha: float, rules: RejoinRules, world: ObstacleArrays
 ) -> float:  # pragma: no cover - compiled
@@ -171,7 +171,7 @@ def _turn_in_place(
     return -short if _turn_left_over(x, y, heading, long_way, rules, world) < short_left else short
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _still_water_command(
     x: float,
     y: float,
@@ -189,7 +189,7 @@ def _still_water_command(
     return v, w
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _moving_water_command(
     x: float,
     y: float,
@@ -221,7 +221,7 @@ def _moving_water_command(
     return v, min(max(w, -rules.max_turn), rules.max_turn)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _clear_line(
     x0: float, y0: float, x1: float, y1: float, clearance: float, world: ObstacleArrays
 ) -> bool:  # pragma: no cover - compiled
@@ -244,7 +244,7 @@ def _start_waiting(
     memory.anchor[k, 0], memory.anchor[k, 1] = x, y
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _lost(
     k: int,
     x: float,
@@ -271,7 +271,7 @@ def _lost(
     )
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _moved_lately(
     k: int, x: float, y: float, rules: RejoinRules, memory: RejoinMemory
 ) -> float:  # pragma: no cover - compiled
@@ -285,7 +285,7 @@ def _moved_lately(
     return moved
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _held(
     k: int, x: float, y: float, rules: RejoinRules, memory: RejoinMemory
 ) -> bool:  # pragma: no cover - compiled
@@ -311,7 +311,7 @@ def _within_lookahead(
     return x + dx * lookahead / distance, y + dy * lookahead / distance
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _aim(
     k: int, x: float, y: float, goal: float, trail: Trail, rules: RejoinRules, memory: RejoinMemory
 ) -> tuple[float, float]:  # pragma: no cover - compiled

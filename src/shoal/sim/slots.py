@@ -199,7 +199,7 @@ def _toward_single_file(
     return x, y, trail_heading if narrowed < 0.5 else heading
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _clear_ahead(
     trail: Trail,
     world: ObstacleArrays,
@@ -236,7 +236,7 @@ def _clear_ahead(
     return True
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _in_lane(layout: SlotLayout, leader_arc: float) -> bool:  # pragma: no cover - compiled
     """Whether any slot of the school, from ``leader_arc`` back to its last place in single
     file, or the trail ahead up to ``look_ahead``, is on one of ``layout.lanes``."""
@@ -262,7 +262,7 @@ def _widest_clear(
     return 0.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def narrowing(
     trail: Trail,
     world: ObstacleArrays,
@@ -409,7 +409,7 @@ def school_slots(
         out.slot[k, 0], out.slot[k, 1], out.slot_heading[k] = x, y, heading
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def _slot_ways(
     slot: FloatArray,
     previous: FloatArray,
