@@ -159,6 +159,72 @@ def _reach_above(
 
 
 @numba.njit(cache=True, inline="always")
+def _peak_runs(
+    curves: FloatArray,
+    support: IntArray,
+    crests: IntArray,
+    peaking: IntArray,
+    n_peaking: int,
+    peak: float,
+    runs: IntArray,
+) -> None:  # pragma: no cover - compiled
+    """Where each of the sets ``peaking[:n_peaking]`` (each rising then falling) is at or above
+    ``peak``: its run of samples (:func:`_reach_above`), into ``runs`` in order of start."""
+    for q in range(n_peaking):
+        c = peaking[q]
+        start, end = _reach_above(curves[c], crests[c], peak, support[c, 0], support[c, 1])
+        at = q
+        while at > 0 and runs[at - 1, 0] > start:
+            runs[at, 0], runs[at, 1] = runs[at - 1, 0], runs[at - 1, 1]
+            at -= 1
+        runs[at, 0], runs[at, 1] = start, end
+
+
+@numba.njit(cache=True, inline="always")
+def _sum_runs(
+    runs: IntArray, n_runs: int, universe: FloatArray
+) -> tuple[float, int, float, float]:  # pragma: no cover - compiled
+    """The sum, count, smallest and largest of ``universe`` over the union of the first
+    ``n_runs`` runs (sorted by start), each sample once, in order."""
+    total, count, smallest, largest = 0.0, 0, np.inf, -np.inf
+    done = -1  # the last sample summed
+    for q in range(n_runs):
+        for j in range(max(runs[q, 0], done + 1), runs[q, 1] + 1):
+            total += universe[j]
+            count += 1
+            smallest, largest = min(smallest, universe[j]), max(largest, universe[j])
+        done = max(done, runs[q, 1])
+    return total, count, smallest, largest
+
+
+@numba.njit(cache=True, inline="always")
+def _scan_peak(
+    strength: FloatArray,
+    curves: FloatArray,
+    peaking: IntArray,
+    n_peaking: int,
+    peak: float,
+    low: int,
+    high: int,
+    universe: FloatArray,
+) -> tuple[float, int, float, float]:  # pragma: no cover - compiled
+    """The sum, count, smallest and largest of ``universe`` over the samples ``low..high``
+    where one of the sets ``peaking[:n_peaking]``, clipped at its ``strength``, is at
+    ``peak``: a scan, for sets that do not simply rise and fall."""
+    total, count, smallest, largest = 0.0, 0, np.inf, -np.inf
+    for j in range(low, high + 1):
+        at_peak = False
+        for q in range(n_peaking):
+            c = peaking[q]
+            at_peak = at_peak or min(strength[c], curves[c, j]) == peak
+        if at_peak:
+            total += universe[j]
+            count += 1
+            smallest, largest = min(smallest, universe[j]), max(largest, universe[j])
+    return total, count, smallest, largest
+
+
+@numba.njit(cache=True, inline="always")
 def _maxima_rows(
     strength: FloatArray,
     curves: FloatArray,
@@ -198,34 +264,13 @@ def _maxima_rows(
                 peaking[n_peaking] = c
                 n_peaking += 1
                 runs_known = runs_known and crests[c] >= 0
-        total, count, smallest, largest = 0.0, 0, np.inf, -np.inf
         if runs_known:
-            for q in range(n_peaking):  # each set's run, kept in order of start
-                c = peaking[q]
-                start, end = _reach_above(curves[c], crests[c], peak, support[c, 0], support[c, 1])
-                at = q
-                while at > 0 and runs[at - 1, 0] > start:
-                    runs[at, 0], runs[at, 1] = runs[at - 1, 0], runs[at - 1, 1]
-                    at -= 1
-                runs[at, 0], runs[at, 1] = start, end
-            done = -1  # the last sample summed
-            for q in range(n_peaking):
-                for j in range(max(runs[q, 0], done + 1), runs[q, 1] + 1):
-                    total += universe[j]
-                    count += 1
-                    smallest, largest = min(smallest, universe[j]), max(largest, universe[j])
-                done = max(done, runs[q, 1])
+            _peak_runs(curves, support, crests, peaking, n_peaking, peak, runs)
+            total, count, smallest, largest = _sum_runs(runs, n_peaking, universe)
         else:
-            for j in range(low, high + 1):
-                # the aggregated curve is at the peak here if one of the sets reaching it is
-                at_peak = False
-                for q in range(n_peaking):
-                    c = peaking[q]
-                    at_peak = at_peak or min(strength[row, c], curves[c, j]) == peak
-                if at_peak:
-                    total += universe[j]
-                    count += 1
-                    smallest, largest = min(smallest, universe[j]), max(largest, universe[j])
+            total, count, smallest, largest = _scan_peak(
+                strength[row], curves, peaking, n_peaking, peak, low, high, universe
+            )
         if method == _MEAN_OF_MAXIMA:
             out[row] = total / count
         else:
