@@ -198,7 +198,7 @@ def _sum_runs(
 
 
 @numba.njit(cache=True, inline="always")
-def _scan_peak(
+def _scan_runs(
     strength: FloatArray,
     curves: FloatArray,
     peaking: IntArray,
@@ -206,22 +206,23 @@ def _scan_peak(
     peak: float,
     low: int,
     high: int,
-    universe: FloatArray,
-) -> tuple[float, int, float, float]:  # pragma: no cover - compiled
-    """The sum, count, smallest and largest of ``universe`` over the samples ``low..high``
-    where one of the sets ``peaking[:n_peaking]``, clipped at its ``strength``, is at
-    ``peak``: a scan, for sets that do not simply rise and fall."""
-    total, count, smallest, largest = 0.0, 0, np.inf, -np.inf
+    runs: IntArray,
+) -> int:  # pragma: no cover - compiled
+    """The runs of samples ``low..high`` where one of the sets ``peaking[:n_peaking]``, clipped
+    at its ``strength``, is at ``peak``, into ``runs`` in order; returns how many. A scan, for
+    sets that do not simply rise and fall."""
+    n_runs = 0
     for j in range(low, high + 1):
         at_peak = False
         for q in range(n_peaking):
             c = peaking[q]
             at_peak = at_peak or min(strength[c], curves[c, j]) == peak
-        if at_peak:
-            total += universe[j]
-            count += 1
-            smallest, largest = min(smallest, universe[j]), max(largest, universe[j])
-    return total, count, smallest, largest
+        if at_peak and n_runs > 0 and runs[n_runs - 1, 1] == j - 1:
+            runs[n_runs - 1, 1] = j  # the run goes on
+        elif at_peak:
+            runs[n_runs, 0], runs[n_runs, 1] = j, j
+            n_runs += 1
+    return n_runs
 
 
 @numba.njit(cache=True, inline="always")
@@ -244,11 +245,11 @@ def _maxima_rows(
     at or above it. For a set that rises and then falls (``crests[c]`` >= 0) those samples are
     one run, found by bisection; the maxima are the samples of the union of the runs, read in
     order: the same samples, summed in the same order, as a scan of the whole aggregated
-    curve, which is what a row with another set at the peak gets."""
+    curve, which is how a row with another set at the peak finds its runs."""
     n_out, k = curves.shape
     middle = 0.5 * (universe[0] + universe[k - 1])
     peaking = np.empty(n_out, np.int64)  # the sets that reach the peak
-    runs = np.empty((n_out, 2), np.int64)  # where each is at the peak, by start
+    runs = np.empty((max(n_out, k), 2), np.int64)  # the runs of samples at the peak, by start
     for row in range(strength.shape[0]):
         peak = 0.0
         for c in range(n_out):
@@ -264,13 +265,12 @@ def _maxima_rows(
                 peaking[n_peaking] = c
                 n_peaking += 1
                 runs_known = runs_known and crests[c] >= 0
+        n_runs = n_peaking
         if runs_known:
             _peak_runs(curves, support, crests, peaking, n_peaking, peak, runs)
-            total, count, smallest, largest = _sum_runs(runs, n_peaking, universe)
         else:
-            total, count, smallest, largest = _scan_peak(
-                strength[row], curves, peaking, n_peaking, peak, low, high, universe
-            )
+            n_runs = _scan_runs(strength[row], curves, peaking, n_peaking, peak, low, high, runs)
+        total, count, smallest, largest = _sum_runs(runs, n_runs, universe)
         if method == _MEAN_OF_MAXIMA:
             out[row] = total / count
         else:
