@@ -400,7 +400,8 @@ def school_slots(
         if park and (
             hidden
             or gap < layout.keep
-            or (
+            or (  # (tested here too: the call alone, even inlined, costs its bundles'
+                # reference counts, 20 us a step with 100 fish)
                 waiting[k] >= 0.0
                 and _still_waiting(world, layout, k, leader_arc - depth, x, y, waiting)
             )
