@@ -15,11 +15,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import RegularGridInterpolator
+
+if TYPE_CHECKING:  # imported where a grid is built: scipy.interpolate is 0.6 s of an import
+    from scipy.interpolate import RegularGridInterpolator
 
 __all__ = ["CurrentField", "GriddedCurrent", "ShearCurrent", "Tide", "UniformCurrent", "Vortex"]
 
@@ -104,6 +106,8 @@ class GriddedCurrent:
     interpolate: RegularGridInterpolator = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        from scipy.interpolate import RegularGridInterpolator
+
         stacked = np.stack([self.u.T, self.v.T], axis=-1)  # (nx, ny, 2)
         interpolate = RegularGridInterpolator((self.x, self.y), stacked, method="linear")
         object.__setattr__(self, "interpolate", interpolate)

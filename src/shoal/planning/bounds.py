@@ -18,7 +18,6 @@ from __future__ import annotations
 import numba
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import linear_sum_assignment
 
 from .order import open_path_penalty, open_to_closed
 
@@ -121,6 +120,8 @@ def held_karp_bound(
 
 def assignment_bound(costs: FloatArray) -> float:
     """The assignment lower bound of the closed tour on ``costs`` (any matrix)."""
+    from scipy.optimize import linear_sum_assignment  # here: scipy.optimize is 0.5 s to import
+
     matrix = np.array(costs, dtype=float)
     finite = matrix[np.isfinite(matrix)]
     big = 2.0 * (np.abs(finite).sum() + 1.0)  # no point its own successor, no infinite edge
