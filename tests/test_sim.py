@@ -198,6 +198,41 @@ def test_stepping_an_ended_run_is_an_error():
         simulation.step()
 
 
+def test_the_front_door_names_an_argument_of_the_wrong_kind():
+    """Arguments swapped or missing: a one-line error naming the argument and both types,
+    before any work (not an AttributeError from deep inside)."""
+    scenario, tour = _lone_fish(safety=False)
+    result = shoal.simulate(scenario, tour)
+    calls = [
+        (lambda: shoal.simulate(tour, scenario), "^scenario: expected a Scenario, got Plan$"),
+        (lambda: shoal.Simulation(scenario, None), "^plan: expected a Plan, got NoneType$"),
+        (lambda: shoal.plan("open_water.toml"), "^scenario: expected a Scenario, got str$"),
+        (
+            lambda: shoal.evaluate(scenario, result),
+            "^evaluate: result: expected a SimulationResult, got Scenario$",
+        ),
+        (
+            lambda: shoal.evaluate(result, tour),
+            "^evaluate: scenario: expected a Scenario, got Plan$",
+        ),
+        (lambda: shoal.plan(scenario, rng="x"), "^plan: rng: expected a seed >= 0 or a Generator"),
+        (lambda: shoal.plan(scenario, rng=-1), "^plan: rng: expected a seed >= 0 .*, got -1$"),
+        (lambda: shoal.load_scenario(None), "^load_scenario: path: expected a path, got NoneType$"),
+        (lambda: shoal.load_run(5), "^load_run: directory: expected a path, got int$"),
+        (lambda: scenario.with_changes("x"), "^with_changes: changes: expected a mapping"),
+        (lambda: shoal.scenario_to_dict(tour), "^scenario_to_dict: scenario: expected a Scenario"),
+        (lambda: shoal.Simulation(scenario, tour, controller=5), "^controller: expected a Contr"),
+        (lambda: shoal.Simulation(scenario, tour).run(progress=5), "^run: progress: expected a f"),
+        (lambda: shoal.Simulation(scenario, tour).add_stage(5), "^add_stage: expected a stage"),
+    ]
+    for call, message in calls:
+        with pytest.raises(shoal.ArgumentError, match=message) as caught:
+            call()
+        assert isinstance(caught.value, TypeError) and isinstance(caught.value, shoal.ShoalError)
+    with pytest.raises(shoal.ShoalError, match=r"^reset: poses must be 2 rows of numbers"):
+        shoal.Simulation(scenario, tour).reset("abc")
+
+
 def test_readme_python_api_example_runs():
     readme = (REPO / "README.md").read_text()
     section = readme.split("## Python API", 1)[1]

@@ -18,7 +18,7 @@ Colony Algorithm and Fuzzy Control Mechanism", Scientific Journal of Control Eng
 
 from __future__ import annotations
 
-from .errors import InfeasibleMissionError, ScenarioError, ShoalError
+from .errors import ArgumentError, InfeasibleMissionError, ScenarioError, ShoalError
 from .geometry import Circle, Polygon
 from .metrics import Metrics, evaluate
 from .planning import Plan, plan
@@ -28,6 +28,7 @@ from .sim import Simulation, SimulationResult, SimulationState, Stage, Step, sim
 from .version import __version__
 
 __all__ = [
+    "ArgumentError",
     "Circle",
     "InfeasibleMissionError",
     "Metrics",

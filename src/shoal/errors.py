@@ -6,7 +6,16 @@ command line can print it as it is, without a traceback.
 
 from __future__ import annotations
 
-__all__ = ["InfeasibleMissionError", "OutputError", "ScenarioError", "ShoalError"]
+from typing import Any
+
+__all__ = [
+    "ArgumentError",
+    "InfeasibleMissionError",
+    "OutputError",
+    "ScenarioError",
+    "ShoalError",
+    "check_argument",
+]
 
 
 class ShoalError(Exception):
@@ -32,3 +41,23 @@ class OutputError(ShoalError, OSError):
     read-only or full file system)."""
 
     exit_code = 2
+
+
+class ArgumentError(ShoalError, TypeError):
+    """A function of the Python API was given the wrong kind of object (a plan where the
+    scenario goes, say)."""
+
+    exit_code = 2
+
+
+def check_argument(
+    value: Any, expected: type | tuple[type, ...], where: str, what: str | None = None
+) -> None:
+    """Raise :class:`ArgumentError` unless ``value`` is an ``expected`` (a type or a tuple of
+    them); ``where`` names the function and the argument (``"evaluate: result"``), ``what`` the
+    kind expected in words (by default the type's name)."""
+    if not isinstance(value, expected):
+        if what is None:
+            names = expected if isinstance(expected, tuple) else (expected,)
+            what = "a " + " or ".join(t.__name__ for t in names)
+        raise ArgumentError(f"{where}: expected {what}, got {type(value).__name__}")

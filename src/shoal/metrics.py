@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .controllers import relative_state
+from .errors import check_argument
 from .fish import wrap_angle
 from .scenario import Scenario, safety_margin
 from .sim import SimulationResult, obstacle_distances
@@ -149,6 +150,8 @@ def _rms(values: FloatArray) -> float:
 
 def evaluate(result: SimulationResult, scenario: Scenario) -> Metrics:
     """The metrics of ``result`` (a run of ``scenario``)."""
+    check_argument(result, SimulationResult, "evaluate: result")
+    check_argument(scenario, Scenario, "evaluate: scenario")
     times = result.times
     dt = float(times[1] - times[0]) if len(times) > 1 else scenario.simulation.dt
     e_distance, e_bearing = formation_errors(result)

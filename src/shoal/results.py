@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .errors import ShoalError
+from .errors import ShoalError, check_argument
 from .io import atomic_path, write_json
 from .metrics import Metrics, formation_errors
 from .planning import Plan
@@ -411,6 +412,7 @@ def load_run(directory: str | Path) -> Run:
     """
     import pandas as pd
 
+    check_argument(directory, (str, os.PathLike), "load_run: directory", "a path")
     directory = Path(directory)
     path = directory / "result.json"
     try:

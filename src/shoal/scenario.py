@@ -70,7 +70,7 @@ from .config import (
     World,
 )
 from .currents import GriddedCurrent, read_current_grid
-from .errors import ScenarioError
+from .errors import ScenarioError, check_argument
 from .fish import FishParams, pku_fish
 from .formation import Formation, build_formation, check_formation
 from .geometry import inflate_obstacle
@@ -961,7 +961,11 @@ def load_scenario(
     ScenarioError
         If the file cannot be read, is not valid TOML (line and column given), or describes an
         invalid scenario (with the changes made).
+    ArgumentError
+        If ``path`` is not a path or ``changes`` not a mapping.
     """
+    check_argument(path, (str, os.PathLike), "load_scenario: path", "a path")
+    check_argument(changes, (Mapping, type(None)), "load_scenario: changes", "a mapping")
     path = Path(path)
     data = read_scenario_data(path)
     source = str(path)
@@ -989,6 +993,7 @@ def with_changes(
     ScenarioError
         One line naming the dotted key, as for a file.
     """
+    check_argument(changes, Mapping, "with_changes: changes", "a mapping of dotted keys")
     if source is None:
         mark = " (with changes)"
         source = scenario.source + ("" if scenario.source.endswith(mark) else mark)
@@ -1037,7 +1042,10 @@ def check_scenario(scenario: Scenario) -> Scenario:
     ------
     ScenarioError
         On the first problem, naming the scenario's source and the dotted key.
+    ArgumentError
+        When ``scenario`` is not a :class:`Scenario` at all.
     """
+    check_argument(scenario, Scenario, "scenario")
     scenario_from_dict(scenario_to_dict(scenario), source=scenario.source)
     return scenario
 
@@ -1070,6 +1078,7 @@ def _plain(value: Any) -> Any:
 
 def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     """The scenario as plain data; ``scenario_from_dict`` of it gives the same scenario back."""
+    check_argument(scenario, Scenario, "scenario_to_dict: scenario")
     return cast(dict[str, Any], _plain(scenario))
 
 

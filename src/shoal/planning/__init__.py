@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from ..config import EXACT_MAX_POINTS
 from ..currents import current_field, path_time
-from ..errors import InfeasibleMissionError
+from ..errors import ArgumentError, InfeasibleMissionError, check_argument
 from ..geometry import FreeSpace, build_free_space, path_clearance
 from ..scenario import Scenario, check_scenario, fish_model, grid_spacing, leader_clearance
 from .bounds import tour_lower_bound
@@ -390,6 +390,11 @@ def plan(scenario: Scenario, rng: np.random.Generator | int | None = None) -> Pl
         If a target cannot be reached from the start.
     """
     check_scenario(scenario)
+    if rng is not None:
+        seed_or_generator = "a seed >= 0 or a Generator"
+        check_argument(rng, (int, np.integer, np.random.Generator), "plan: rng", seed_or_generator)
+        if isinstance(rng, bool) or (not isinstance(rng, np.random.Generator) and rng < 0):
+            raise ArgumentError(f"plan: rng: expected {seed_or_generator}, got {rng!r}")
     if rng is None:
         legs_rng, order_rng = planner_rng(scenario)
     else:

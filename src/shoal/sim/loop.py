@@ -42,7 +42,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..controllers import Controller
-from ..errors import ShoalError
+from ..errors import ArgumentError, ShoalError, check_argument
 from ..planning import Plan
 from ..scenario import Scenario, check_scenario
 from .avoid import ReactiveStage
@@ -127,7 +127,16 @@ class Simulation:
     """
 
     def __init__(self, scenario: Scenario, plan: Plan, controller: Controller | None = None):
-        self.setup = setup = Setup.build(check_scenario(scenario), plan)
+        checked = check_scenario(scenario)
+        check_argument(plan, Plan, "plan")
+        if controller is not None and not (
+            callable(controller) and hasattr(controller, "initial_memory")
+        ):
+            raise ArgumentError(
+                f"controller: expected a Controller (callable, with initial_memory), got "
+                f"{type(controller).__name__}"
+            )
+        self.setup = setup = Setup.build(checked, plan)
         self._contacts = ContactStage(setup)
         self._leader = LeaderStage(setup)
         self._slots = SlotStage(setup)
@@ -161,6 +170,10 @@ class Simulation:
 
     def add_stage(self, stage: Stage, after: str = "fish") -> None:
         """Put ``stage`` in the step right after the stage named ``after``."""
+        if not callable(stage) or not isinstance(getattr(stage, "name", None), str):
+            raise ArgumentError(
+                f"add_stage: expected a stage (callable, with a name), got {type(stage).__name__}"
+            )
         names = [s.name for s in self.stages]
         if after not in names:
             raise ShoalError(f"add_stage: no stage {after!r}; the stages are {names}")
@@ -177,7 +190,12 @@ class Simulation:
         if poses is None:
             start = _start_poses(setup.trail, self._slots.start_poses)
         else:
-            start = np.array(poses, dtype=float)
+            try:
+                start = np.array(poses, dtype=float)
+            except (TypeError, ValueError):
+                raise ShoalError(
+                    f"reset: poses must be {n} rows of numbers (x, y, heading)"
+                ) from None
             if start.shape != (n, 3) or not np.all(np.isfinite(start)):
                 raise ShoalError(
                     f"reset: poses must be {n} finite rows (x, y, heading), got shape {start.shape}"
@@ -296,6 +314,10 @@ class Simulation:
     def run(self, progress: Callable[[float], None] | None = None) -> SimulationResult:
         """Step until the run ends, and return it whole. ``progress`` is called now and then
         with the fraction done (by the leader's progress along the path)."""
+        if progress is not None and not callable(progress):
+            raise ArgumentError(
+                f"run: progress: expected a function, got {type(progress).__name__}"
+            )
         length = max(self.setup.trail.length, 1e-12)
         reported = -1.0
         while not self.done:
