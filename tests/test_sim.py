@@ -363,3 +363,45 @@ def test_the_leader_eases_off_while_its_follower_lags(behind, expected_gear):
     simulation.step({1: (0, 0)})
     state = simulation.step({1: (0, 0)})
     assert state.speed_gears[0] == expected_gear
+
+
+def test_the_leader_takes_no_progress_from_the_far_side_of_a_wall() -> None:
+    """A leader pushed beside a wall, the path running on along the wall's other side (from a
+    gap): the nearest point of the path is behind the wall, so it is not progress (else the
+    leader follows the path's far side along the wall and stalls at its end)."""
+    from shoal.geometry import Polygon
+    from shoal.sim.leader import lead
+    from shoal.sim.trail import trail_point, trail_project
+    from shoal.sim.world import segment_clear
+
+    walls = (
+        Polygon(((9.8, 0.0), (10.2, 0.0), (10.2, 4.4), (9.8, 4.4))),
+        Polygon(((9.8, 5.6), (10.2, 5.6), (10.2, 20.0), (9.8, 20.0))),
+    )
+    scenario = Scenario(
+        world=World(bounds=(0.0, 0.0, 20.0, 20.0), obstacles=walls),
+        mission=Mission(start=(5.0, 5.0), targets=((10.6, 15.0),)),
+        formation=FormationSettings(followers=0),
+    )
+    scenario = dataclasses.replace(
+        scenario, simulation=dataclasses.replace(scenario.simulation, lookahead=1.0)
+    )
+    simulation = shoal.Simulation(scenario, shoal.plan(scenario))
+    setup, pursuit = simulation.setup, simulation._leader.pursuit
+    trail = setup.trail
+    arcs = np.linspace(0.0, trail.length, 2001)
+    at_gap = float(arcs[np.argmin([abs(trail_point(trail, a)[0] - 10.0) for a in arcs])])
+    leader = np.array([9.5, 6.2, np.pi / 2])  # west of the wall, beside the path's far side
+    nearest = trail_project(trail, leader[0], leader[1], at_gap, 2.0 + 1e-9)
+    far_side = trail_point(trail, nearest)
+    assert far_side[0] > 10.2  # the nearest point of the path is on the wall's other side
+    assert not segment_clear(*leader[:2], *far_side, pursuit.sight, setup.world)
+    _, progress, v, w = lead(leader, trail, pursuit, 0, at_gap, np.zeros(2), setup.world)
+    assert progress == at_gap  # no progress from behind the wall
+    # its aim further on is out of view too: it turns back (right, from facing north) towards
+    # the path at the gap, south-east of it, instead of swimming on north along the wall
+    aim = trail_point(trail, at_gap + pursuit.lookahead)
+    assert not segment_clear(*leader[:2], *aim, pursuit.sight, setup.world)
+    assert v > 0.0 and w < 0.0
+    result = simulation.run()
+    assert result.status == "completed" and not result.collisions

@@ -13,6 +13,7 @@ from ..fish import wrap
 from .bundles import FloatArray
 from .state import Overpowered, Setup, Step
 from .trail import Trail, trail_point, trail_project
+from .world import ObstacleArrays, segment_clear
 
 __all__ = ["LeaderStage", "Pursuit", "lead", "pursuit_command"]
 
@@ -35,6 +36,9 @@ class Pursuit(NamedTuple):
     top_speed : float
         Its speed at gear 15, which it swims at where cruise speed makes no headway against
         the current.
+    sight : float
+        A point of the path counts as in view when the line to it keeps this far from every
+        obstacle and wall (half the fish's radius).
     """
 
     targets: FloatArray
@@ -43,6 +47,7 @@ class Pursuit(NamedTuple):
     cruise: float
     max_turn: float
     top_speed: float
+    sight: float
 
 
 @numba.njit(cache=True)
@@ -89,6 +94,30 @@ def pursuit_command(
 
 
 @numba.njit(cache=True)
+def _aim_in_view(
+    x: float,
+    y: float,
+    trail: Trail,
+    progress_arc: float,
+    lookahead: float,
+    limit: float,
+    pursuit: Pursuit,
+    world: ObstacleArrays,
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """The point of the path ``lookahead`` on from ``progress_arc`` (no further than
+    ``limit``), or, where a corner hides it from (x, y), the furthest of 3/4, 1/2 and 1/4 of
+    the way there in view (the line to it clear of ``world`` by ``pursuit.sight``); the point
+    at ``progress_arc`` itself when none is (a leader pushed behind a wall swims back to the
+    path instead of after a point it cannot reach)."""
+    for quarters in (4, 3, 2, 1):
+        arc = min(progress_arc + 0.25 * quarters * lookahead, limit)
+        aim_x, aim_y = trail_point(trail, arc)
+        if segment_clear(x, y, aim_x, aim_y, pursuit.sight, world):
+            return aim_x, aim_y
+    return trail_point(trail, progress_arc)
+
+
+@numba.njit(cache=True)
 def lead(
     pose: FloatArray,
     trail: Trail,
@@ -96,20 +125,24 @@ def lead(
     next_target: int,
     progress_arc: float,
     current: FloatArray,
+    world: ObstacleArrays,
 ) -> tuple[int, float, float, float]:  # pragma: no cover - compiled
     """The leader's next target, its progress along the path and its command (v, w); a
     command speed below 0 means that the current overpowers it.
 
     Targets count in order once the leader is within ``target_radius`` of them. Its progress is
     the arc length of the nearest point of the path within ``2 lookahead`` of the last, never
-    past the next target; it aims ``lookahead`` further on (no further than that target) by
-    pure pursuit: along the arc through the aim tangent to its heading, at ``cruise`` speed,
-    slowing to turn when the aim is far off the bow (``w = 2 v sin(alpha) / distance``; beyond
-    90 degrees it turns at ``max_turn`` at a fifth of cruise). Once every target is reached
-    the command is (0, 0). In a ``current`` (the water's velocity at the leader, (2,)) it
-    steers for the crab heading that holds its course to the aim over the ground
-    (:func:`crab`) and keeps its water speed through turns: slowing down in moving water does
-    not slow the fish over the ground, it hands it to the current (measured: on the vortex
+    past the next target, and only a point in view (the line to it clear of ``world`` by
+    ``pursuit.sight``: a stretch of the path on the far side of a wall is not progress, else a
+    leader pushed off its path beside a wall follows the path's far side along it); it aims
+    ``lookahead`` further on (no further than that target; nearer where a corner hides that:
+    :func:`_aim_in_view`) by pure pursuit: along the arc through the aim tangent to its heading, at
+    ``cruise`` speed, slowing to turn when the aim is far off the bow (``w = 2 v sin(alpha) /
+    distance``; beyond 90 degrees it turns at ``max_turn`` at a fifth of cruise). Once every
+    target is reached the command is (0, 0). In a ``current`` (the water's velocity at the
+    leader, (2,)) it steers for the crab heading that holds its course to the aim over the
+    ground (:func:`crab`) and keeps its water speed through turns: slowing down in moving water
+    does not slow the fish over the ground, it hands it to the current (measured: on the vortex
     example the slowed turns took the run 19% over its planned time, at full speed 4%). If even
     its top speed makes no headway there, the speed is -1.
     """
@@ -123,8 +156,12 @@ def lead(
     if next_target == targets.shape[0]:
         return next_target, progress_arc, 0.0, 0.0
     limit = trail.visit_arc[next_target]
-    progress_arc = min(trail_project(trail, x, y, progress_arc, 2 * lookahead + 1e-9), limit)
-    aim_x, aim_y = trail_point(trail, min(progress_arc + lookahead, limit))
+    nearest = min(trail_project(trail, x, y, progress_arc, 2 * lookahead + 1e-9), limit)
+    if nearest != progress_arc:  # a stretch of the path behind a wall is not progress
+        near_x, near_y = trail_point(trail, nearest)
+        if segment_clear(x, y, near_x, near_y, pursuit.sight, world):
+            progress_arc = nearest
+    aim_x, aim_y = _aim_in_view(x, y, trail, progress_arc, lookahead, limit, pursuit, world)
     dx, dy = aim_x - x, aim_y - y
     distance = math.hypot(dx, dy)
     if distance < 1e-12:
@@ -165,6 +202,7 @@ class LeaderStage:
             cruise=fish.speed_gears[settings.leader_gear],
             max_turn=fish.max_turn_rate,
             top_speed=fish.max_speed,
+            sight=0.5 * fish.radius,
         )
         self._still = np.zeros(2)
         self.ease_off = settings.ease_off
@@ -185,6 +223,7 @@ class LeaderStage:
             self.next_target,
             self.progress,
             current,
+            self.setup.world,
         )
         self.target_times[self.next_target : reached] = step.time
         self.next_target = reached
