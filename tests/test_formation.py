@@ -580,6 +580,37 @@ def test_a_cut_ends_where_the_way_out_leaves_its_start_and_lanes_only_beside_a_w
         np.testing.assert_allclose(gaps, turning, rtol=0.01)
 
 
+def test_a_spur_entered_through_a_gap_is_cut_where_the_legs_part_not_in_the_gap():
+    """A target beyond a wall's gap, reached and left through it (draw 2143 of
+    bench_random_draws.py): the way in and the way out run together through the gap and part
+    beyond it, a V. The cut begins where they part, so no follower waits on the leader's way
+    back (it waited in the gap, the leader could not get back out: stalled), and the run
+    completes."""
+    from shoal.studies.generate import generate
+
+    scenario = generate("narrow-gap", 2143, targets=2).with_changes(
+        {"formation.followers": 13, "formation.shape": "wedge"}
+    )
+    sim = shoal.Simulation(scenario, shoal.plan(scenario))
+    slots = next(stage for stage in sim.stages if stage.name == "slots")
+    separation = sim.setup.fish.radius + sim.setup.keep
+    leader, breaks = sim.setup.trail, slots.leader_breaks
+    assert len(breaks) == 4  # one cut: the spur through the gap
+    end = breaks[2]
+    school = float(slots.layout.single_file.max()) + slots.layout.spacing
+    way_back = shapely.LineString(
+        [leader.point(s) for s in np.linspace(end, min(end + school, leader.length), 50)]
+    )
+    waiting = [
+        slots.trail.point(s)
+        for s in np.linspace(slots.follower_breaks[1] - school, slots.follower_breaks[1], 30)
+    ]
+    gaps = [way_back.distance(shapely.Point(p)) for p in waiting]
+    assert min(gaps) >= 1.5 * separation  # nobody waits on the leader's way back (it was 0)
+    result = sim.run()
+    assert result.status == "completed" and result.collisions == []
+
+
 def _school_run(path, kind=None, **formation):
     """Simulate the example at ``path`` with its formation changed as given (and its
     controller, if ``kind``); the run must complete without a contact. Returns the result and

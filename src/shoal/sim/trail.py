@@ -163,6 +163,38 @@ def _way_out_of_reach(samples: FloatArray, i: int, j: int, width: float) -> int:
     return j
 
 
+def _chord_clear(
+    samples: FloatArray, cut: tuple[int, int], is_clear: Callable[[FloatArray], NDArray[np.bool_]]
+) -> bool:
+    """Whether the chord between the samples of ``cut`` is clear (``is_clear`` at 16 points)."""
+    a, b = samples[cut[0]], samples[cut[1]]
+    return bool(np.all(is_clear(a + np.linspace(0.0, 1.0, 16)[:, None] * (b - a))))
+
+
+def _where_the_legs_part(
+    samples: FloatArray, arcs: FloatArray, i: int, j: int, width: float, first: int, reach: float
+) -> tuple[int, int]:
+    """A cut (``i``, ``j``) moved back along the way in, and on along the way out, for as long
+    as the two legs run within ``width`` of each other (no further back than sample ``first``):
+    to where the legs part, when they part within ``reach`` of arc length before ``i`` and no
+    nearer than two widths (a V whose shared stretch, a corridor, the window left uncut, as a
+    spur entered through a gap: the school would wait in the gap, on the leader's way back out
+    of it, and no lane fits there; measured, moving the cut of a V's tip by a sample or two
+    lost the lane the tip's cut had). Legs
+    still together after ``reach``, or back to ``first``, are an out-and-back along one line:
+    (``i``, ``j``) as they were, the lanes' case (:func:`lay_lanes`)."""
+    start, end = i, j
+    while start - 1 >= first and arcs[i] - arcs[start - 1] <= reach:
+        ahead = samples[end:]
+        near = np.hypot(*(ahead - samples[start - 1]).T)
+        if near.min() > width:  # parted: a shared stretch of two widths or more is a corridor
+            if arcs[i] - arcs[start] < 2.0 * width:
+                return i, j  # (a V's tip: the window's cut, and its lane, as they were)
+            return start, _way_out_of_reach(samples, start, end, width)
+        start, end = start - 1, end + int(np.argmin(near))
+    return i, j
+
+
 def followers_trail(
     trail: Trail,
     width: float,
@@ -181,7 +213,9 @@ def followers_trail(
     the trail (a school as long as the mission would otherwise cut the whole tour, from the
     start straight back to it), longer than twice their chord, are cut, and only where the
     chord is clear (``is_clear`` of points along it); a cut then ends where the way out leaves
-    ``width`` of the chord's start (:func:`_way_out_of_reach`).
+    ``width`` of the chord's start (:func:`_way_out_of_reach`), and where the legs run on
+    together before it and part within half a window, it begins and ends where they part
+    (:func:`_where_the_legs_part`, if that chord is clear too).
 
     Returns the followers' trail and the map from the leader's arc length to theirs, as
     breakpoints (leader's, followers') of a piecewise linear function: while the leader swims
@@ -204,10 +238,11 @@ def followers_trail(
             continue
         for j in sorted(pairs[pairs[:, 0] == i, 1], reverse=True):
             j = _way_out_of_reach(samples, i, j, width)
-            line = samples[i] + np.linspace(0.0, 1.0, 16)[:, None] * (samples[j] - samples[i])
-            if np.all(is_clear(line)):
-                cuts.append((float(arcs[i]), float(arcs[j])))
-                position = j
+            wider = _where_the_legs_part(samples, arcs, i, j, width, position, 0.5 * window)
+            chord = next((c for c in (wider, (i, j)) if _chord_clear(samples, c, is_clear)), None)
+            if chord is not None:
+                cuts.append((float(arcs[chord[0]]), float(arcs[chord[1]])))
+                position = chord[1]
                 break
     if not cuts:
         identity = np.array([0.0, max(trail.length, 1e-9)])
