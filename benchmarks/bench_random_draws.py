@@ -57,7 +57,8 @@ def draw(seed: int, still: bool) -> tuple[str, int, dict[str, Any]]:
         "controller.kind": str(rng.choice(["fuzzy", "l-psi"])),
         "simulation.steering": str(rng.choice(["barrier", "reactive"])),
     }
-    current = 0 if still else int(rng.integers(0, 4))
+    current = int(rng.integers(0, 4))  # drawn with --still too: the same draws, in still water
+    current = 0 if still else current
     if current == 1:
         angle, speed = rng.uniform(0.0, 2.0 * np.pi), rng.uniform(0.0, 0.06)
         changes["current.kind"] = "uniform"
