@@ -368,3 +368,29 @@ def test_the_number_of_targets_has_a_limit_checked_at_load():
     with pytest.raises(ScenarioError, match=f"planner.cost: .* at most {MAX_TIME_COST_TARGETS}"):
         scenario_from_dict(scenario(MAX_TIME_COST_TARGETS + 1, "time"))
     assert len(scenario_from_dict(scenario(MAX_TIME_COST_TARGETS, "time")).mission.targets)
+
+
+def test_a_spacing_or_slot_distance_beyond_the_worlds_diagonal_is_refused_at_load():
+    """A spacing of 1e9 m asked numpy for 199 GiB of slot samples (an ArrayMemoryError and a
+    traceback); now one line names the key and the world's diagonal, before any work."""
+
+    def scenario(formation: dict) -> dict:
+        return {
+            "world": {"bounds": [0.0, 0.0, 30.0, 40.0]},  # a diagonal of 50 m
+            "mission": {"start": [5.0, 5.0], "targets": [[25.0, 35.0]]},
+            "formation": formation,
+        }
+
+    for formation, key in [
+        ({"shape": "line", "followers": 2, "spacing": 1e9}, r"formation\.spacing"),
+        (
+            {"shape": "custom", "slots": [{"reference": 0, "distance": 51.0, "bearing": 180.0}]},
+            r"formation\.slots\[0\]\.distance",
+        ),
+    ]:
+        with pytest.raises(
+            ScenarioError, match=rf"{key}: must be at most the world's diagonal \(50 m\)"
+        ):
+            scenario_from_dict(scenario(formation))
+    kept = scenario_from_dict(scenario({"shape": "line", "followers": 2, "spacing": 50.0}))
+    assert kept.formation.spacing == 50.0  # the diagonal itself is allowed

@@ -258,7 +258,8 @@ class FormationSettings:
     followers : int
         Number of followers (the school is followers + 1 fish); default 1. Ignored for custom.
     spacing : float, optional
-        l_d between neighbours, in world units; default 1.5 body lengths.
+        l_d between neighbours, in world units; default 1.5 body lengths; at most the world's
+        diagonal (so is a custom slot's ``distance``).
     angle : float
         Half-angle of the wedge, degrees from straight behind (default 35).
     slots : list of {reference, distance, bearing}

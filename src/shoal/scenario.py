@@ -842,6 +842,23 @@ def _check_reach(scenario: Scenario, root: _Table) -> None:
         )
 
 
+def _check_school_size(scenario: Scenario, table: _Table) -> None:
+    """The formation's spacing, and a custom slot's distance, at most the world's diagonal (a
+    follower further from its neighbour than that has its slot off the map at every step; the
+    slots' lanes and looks would be laid along that length)."""
+    xmin, ymin, xmax, ymax = scenario.world.bounds
+    diagonal = math.hypot(xmax - xmin, ymax - ymin)
+    formation, unit = scenario.formation, scenario.world.unit
+    lengths = [("formation.spacing", formation.spacing)] + [
+        (f"formation.slots[{k}].distance", slot.distance) for k, slot in enumerate(formation.slots)
+    ]
+    for key, length in lengths:
+        if length is not None and length > diagonal:
+            table.fail(
+                f"must be at most the world's diagonal ({diagonal:g} {unit}), got {length:g}", key
+            )
+
+
 def _check_points(scenario: Scenario, table: _Table) -> None:
     """Every mission point must lie in the water, clear of the walls and inflated obstacles."""
     world, mission = scenario.world, scenario.mission
@@ -921,6 +938,7 @@ def scenario_from_dict(
     )
     root.finish()
     _check_costs(scenario, root)
+    _check_school_size(scenario, root)
     _check_points(scenario, root)
     check_formation(
         school_formation(scenario), fish_model(scenario).radius, safety_margin(scenario), source
