@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import re
 import textwrap
 import tomllib
 from pathlib import Path
@@ -10,8 +11,22 @@ from pathlib import Path
 import pytest
 
 from conftest import EXAMPLES, MINIMAL, run_cli
-from shoal import Circle, Polygon, ScenarioError, load_scenario, scenario_from_dict
-from shoal.scenario import ColonySettings, PlannerSettings, scenario_to_dict
+from shoal import (
+    Circle,
+    Polygon,
+    ScenarioError,
+    Simulation,
+    load_scenario,
+    plan,
+    scenario_from_dict,
+)
+from shoal.scenario import (
+    ColonySettings,
+    PlannerSettings,
+    Scenario,
+    check_for_simulation,
+    scenario_to_dict,
+)
 
 # Each case: (a change to the minimal scenario, words the one-line error must contain).
 BAD_INPUTS = [
@@ -394,3 +409,98 @@ def test_a_spacing_or_slot_distance_beyond_the_worlds_diagonal_is_refused_at_loa
             scenario_from_dict(scenario(formation))
     kept = scenario_from_dict(scenario({"shape": "line", "followers": 2, "spacing": 50.0}))
     assert kept.formation.spacing == 50.0  # the diagonal itself is allowed
+
+
+def test_a_fish_too_long_for_the_default_target_radius_is_refused_before_a_run():
+    """With no target_radius a target counts as reached within half a fish length; a fish of
+    1e6 m took in every target from the start and the run "completed" in 0 s. A plan alone
+    never uses the radius, so it is checked where a run starts, naming fish.length."""
+
+    def scenario(fish_length: float, radius: float | None = None) -> Scenario:
+        simulation = {} if radius is None else {"target_radius": radius}
+        return scenario_from_dict(
+            {
+                "world": {"bounds": [0.0, 0.0, 30.0, 30.0]},
+                # the closest two mission points: the target at (9, 5), 4 m from the start
+                "mission": {"start": [5.0, 5.0], "targets": [[9.0, 5.0], [25.0, 25.0]]},
+                "fish": {"length": fish_length},
+                "simulation": simulation,
+            }
+        )
+
+    too_long = scenario(4.0)  # half of it, 2 m, is half the 4 m: it takes in both points
+    tour = plan(too_long)  # planning does not need the radius
+    assert tour.length > 0
+    message = (
+        r"fish\.length: 4 m makes the default target radius \(half a length, 2 m\) take in two"
+        r" mission points 4 m apart; set simulation\.target_radius under 2 m"
+    )
+    with pytest.raises(ScenarioError, match=message):
+        Simulation(too_long, tour)
+    with pytest.raises(ScenarioError, match=message):
+        check_for_simulation(too_long)
+    assert check_for_simulation(scenario(3.99)) is not None  # 1.995 m: under half the gap
+    assert check_for_simulation(scenario(4.0, radius=1.0)).fish.length == 4.0  # radius given
+
+
+# Limits found by benchmarks/bench_bad_input.py (random spoilt values): each value past it was
+# let in and crashed, overflowed or hung later; each is refused at load now, the limit itself
+# allowed. (appended to MINIMAL; its water is 10 x 10 m, a diagonal of 14.1421 m)
+LIMITS = [
+    (
+        "[fish]\nspeed_time_constant = {}\n",
+        600.0,
+        1e300,
+        "fish.speed_time_constant: must be <= 600",
+    ),
+    ("[fish]\nturn_time_constant = {}\n", 600.0, 2**63, "fish.turn_time_constant: must be <= 600"),
+    ("[planner.colony]\npheromone_weight = {}\n", 10.0, 1e300, "pheromone_weight: must be <= 10"),
+    ("[planner.grid]\nheuristic_weight = {}\n", 10.0, 2**63, "heuristic_weight: must be <= 10"),
+    ("[planner.colony]\ndeposit = {}\n", 1000.0, 1e300, "colony.deposit: must be <= 1000"),
+    (
+        "[planner.colony]\nevaporation_rate = {}\n",
+        1e-3,
+        1e-300,
+        "evaporation_rate: must be >= 0.001",
+    ),
+    ("[controller]\ndistance_gain = {}\n", 1000.0, 2**63, "distance_gain: must be <= 1000"),
+    ("[simulation]\ndt = {}\n", 1e-4, 1e-9, "simulation.dt: must be >= 0.0001"),
+    ("[planner]\nclearance = {}\n", 0.1, 1e300, "planner.clearance: must be at most the world's"),
+    ("[fish]\nradius = {}\n", 1.42e-6, 1e-300, "fish.radius: must be at least 1.41421e-06 m"),
+    ("[fish]\ncontrol_offset = {}\n", 14.0, 1e300, "fish.control_offset: must be at most the"),
+    ("seed = {}\n", 2**63 - 1, 2**64, "seed: must be <= 9,223,372,036,854,775,807"),
+    (
+        "[fish]\nspeed_gears = [0,1,2,3,4,5,6,7,8,9,10,10,10,10,10,{}]\n",
+        10.0,
+        1e300,
+        "fish.speed_gears: gear 15 must be at most 10",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("table", "limit", "beyond", "words"), LIMITS, ids=[words.split(":")[0] for *_, words in LIMITS]
+)
+def test_a_value_past_its_limit_is_refused_at_load_and_the_limit_allowed(
+    table, limit, beyond, words
+):
+    def data(value: float) -> dict:
+        text = table.format(value)
+        head = text if text.startswith("seed") else ""
+        return tomllib.loads(head + MINIMAL + ("" if head else text))
+
+    with pytest.raises(ScenarioError, match=re.escape(words)) as caught:
+        scenario_from_dict(data(beyond))
+    assert "\n" not in str(caught.value)
+    scenario_from_dict(data(limit))  # the limit itself is a valid value
+
+
+def test_an_obstacle_or_a_corner_too_far_away_is_refused_before_shapely_sees_it():
+    """A circle of radius 1e300 overflowed shapely's buffer (a RuntimeWarning) before the
+    start was found inside it; a map 1e15 m from the origin loses a fish's step to rounding."""
+    with pytest.raises(ScenarioError, match=r"obstacle \[0\] reaches more than the water's size"):
+        scenario_from_dict(tomllib.loads(MINIMAL.replace("radius = 1.0", "radius = 1e300")))
+    scenario_from_dict(tomllib.loads(MINIMAL.replace("radius = 1.0", "radius = 1.0")))
+    far = MINIMAL.replace("[0.0, 0.0, 10.0, 10.0]", "[1e15, 0.0, 1.00000000000001e15, 10.0]")
+    with pytest.raises(ScenarioError, match=r"world.bounds: a corner is more than 1e\+06 m"):
+        scenario_from_dict(tomllib.loads(far))

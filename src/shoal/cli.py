@@ -21,7 +21,7 @@ from .overrides import parse_settings
 from .planning import Plan, cruise_speed, plan, settled_iteration
 from .plotting.animation import MAX_FRAMES
 from .results import FIGURE_FORMATS, MAX_DPI, MIN_DPI, Views
-from .scenario import Scenario, fish_model, leader_clearance, load_scenario
+from .scenario import Scenario, check_for_simulation, fish_model, leader_clearance, load_scenario
 from .version import __version__
 
 __all__ = ["main"]
@@ -255,7 +255,7 @@ def _run(args: argparse.Namespace) -> int:
     from .sim import simulate
     from .sim.ahead import compile_ahead
 
-    scenario = _load(args)
+    scenario = check_for_simulation(_load(args))
     views = _views(args, animate=args.animate)
     out = args.out if args.out is not None else _fresh_folder("shoal-run")
     prepare_output(out, run_files(views))

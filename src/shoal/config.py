@@ -75,7 +75,9 @@ Obstacle = Circle | Polygon
 class World:
     """The water: walls at ``bounds`` = (xmin, ymin, xmax, ymax), and obstacles inside.
 
-    All lengths of a scenario are in ``unit``.
+    All lengths of a scenario are in ``unit``. The water is at most 100 km either way, its
+    corners at most 1000 km from the origin; an obstacle may reach beyond the walls by no more
+    than the water's size.
     """
 
     bounds: tuple[float, float, float, float]
@@ -116,13 +118,14 @@ class ColonySettings:
     iterations : int
         NC_max, the number of colony iterations (paper: 50).
     pheromone_weight : float
-        alpha, the exponent of the pheromone in the transition rule (paper eq. 1: 2).
+        alpha, the exponent of the pheromone in the transition rule (paper eq. 1: 2); 0..10.
     heuristic_weight : float
-        beta, the exponent of the visibility 1/d_ij (paper eq. 1: 2).
+        beta, the exponent of the visibility 1/d_ij (paper eq. 1: 2); 0..10.
     evaporation_rate : float
-        rho in (0, 1], the share of pheromone that evaporates each iteration (paper eq. 2: 0.5).
+        rho in [0.001, 1], the share of pheromone that evaporates each iteration (paper eq. 2:
+        0.5).
     deposit : float
-        Q, the pheromone an ant lays is Q / L_k (paper eq. 2: 0.5).
+        Q, the pheromone an ant lays is Q / L_k (paper eq. 2: 0.5); at most 1000.
     local_search : {"auto", "2-opt", "2-opt+or-opt", "or-opt", "none"}
         Improvement applied to every ant's tour before the pheromone update. ``"auto"``
         (default): 2-opt up to 12 points, 2-opt then Or-opt beyond. On asymmetric costs (legs
@@ -207,16 +210,18 @@ class FishSettings:
         0.75 rad/s at full rudder, lags 1.5 s and 0.5 s, collision radius 0.1 m, controlled
         point 0.1 m ahead; converted to the world's unit.
     length, radius, max_speed, control_offset : float, optional
-        Body length, collision disc radius, speed of gear 15, Desai's offset d.
+        Body length, collision disc radius, speed of gear 15 (at most 10 m/s), Desai's offset d;
+        the lengths at most the world's diagonal.
     max_turn_rate : float, optional
         Yaw rate at direction gear +-7, rad/s.
     speed_time_constant, turn_time_constant : float, optional
-        First-order lags of speed and yaw rate, s.
+        First-order lags of speed and yaw rate, 0..600 s.
     speed_gears : list of 16 floats, optional
-        Speed of each speed gear 0..15 (gear 0 = 0); default linear up to ``max_speed``.
+        Speed of each speed gear 0..15 (gear 0 = 0, gear 15 at most 10 m/s); default linear up
+        to ``max_speed``.
     turn_gears : list of 15 floats, optional
-        Yaw rate of each direction gear -7..7 (negative gears turn left, i.e. positive rate);
-        default linear up to ``max_turn_rate``.
+        Yaw rate of each direction gear -7..7 (negative gears turn left, i.e. positive rate;
+        at most 100 rad/s either way); default linear up to ``max_turn_rate``.
     drive : {"gears", "continuous"}
         ``"gears"`` (default) quantises every command to the gears, as on the real fish.
     """
@@ -282,7 +287,7 @@ class ControllerSettings:
     kind : {"fuzzy", "l-psi"}
         The paper's two Mamdani controllers (default), or Desai's separation-bearing law.
     distance_gain, bearing_gain : float
-        a1 and a2 of the l-psi law (1/s), default 0.5 and 0.5.
+        a1 and a2 of the l-psi law (1/s, at most 1000), default 0.5 and 0.5.
     defuzzification : {"mom", "centroid", "bisector", "som", "lom"}
         Of the fuzzy controller; the paper's maximum membership is ``"mom"`` (default).
     resolution : int
@@ -309,7 +314,7 @@ class SimulationSettings:
     Attributes
     ----------
     dt : float
-        Fixed time step, s (default 0.1).
+        Fixed time step, 0.0001..1 s (default 0.1).
     max_time : float, optional
         Give up (status ``timeout``) after this many seconds; default three times the time the
         leader needs for the plan at its cruise gear, plus a minute.
@@ -322,7 +327,7 @@ class SimulationSettings:
     safety_margin : float, optional
         Extra distance on top of the fish radius that the path keeps from obstacles and walls,
         and that the followers' slots keep when the safety layer squeezes them; default half
-        the fish radius.
+        the fish radius; at most the world's diagonal.
     ease_off : float
         Formation feedback (default 0, off): the leader slows by up to this share of its speed
         (at most 0.9) while its furthest-behind follower lags its slot, easing from half a body

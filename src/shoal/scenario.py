@@ -88,6 +88,7 @@ __all__ = [
     "SimulationSettings",
     "Slot",
     "World",
+    "check_for_simulation",
     "check_scenario",
     "fish_model",
     "fish_params",
@@ -117,12 +118,20 @@ MAX_FUZZY_RESOLUTION = 10_001
 MAX_RECORD_BYTES = 2 * 1024**3  # the simulation's record of a run
 RECORD_BYTES_PER_FISH_STEP = 96  # poses, speeds, gears, slots: 12 numbers of 8 bytes
 MAX_WORLD_METRES = 100_000.0  # the water's width and height
+MAX_COORDINATE_METRES = 1e6  # a corner of the water from the origin (a float's step: 1e-10 m)
 MAX_SPEED_METRES = 10.0  # per second: any robotic fish is far slower
 MAX_TURN_RATE = 100.0  # rad/s
 MAX_TIME = 1e7  # s of simulated time (four months)
 MAX_TARGETS = 1_000  # the order colony's work grows as the cube: 37 s measured at 1000
 MAX_TIME_COST_TARGETS = 100  # legs priced in time: a grid search per point, about 15 s at 100
 MAX_TIDE_AMPLITUDE = 10.0  # beyond 1 the tide reverses the flow; 10 is a nearly pure reversal
+MAX_TIME_CONSTANT = 600.0  # s, a fish's lags (the PKU fish's: 1.5 and 0.5 s)
+MIN_DT = 1e-4  # s; with a lag of MAX_TIME_CONSTANT a step still changes the speed (dt / tau)
+MAX_GAIN = 1000.0  # 1/s, the l-psi law's a1 and a2 (the paper's: 1 and 1)
+MAX_ANT_WEIGHT = 10.0  # alpha and beta (the paper's 2 and 2): tau^alpha eta^beta stays finite
+MAX_DEPOSIT = 1000.0  # Q (the paper's 0.5)
+MIN_FISH_SHARE = 1e-7  # a fish's size against the world's diagonal: 14 mm in 100 x 100 km
+MIN_EVAPORATION = 1e-3  # rho (the paper's 0.5): MAX-MIN's tau_max = Q / (rho L) stays finite
 
 
 def safety_margin(scenario: Scenario) -> float:
@@ -404,6 +413,13 @@ def _read_world(table: _Table) -> World:
             "either way",
             "bounds",
         )
+    furthest = MAX_COORDINATE_METRES / METRES_PER_UNIT[unit]
+    if max(abs(xmin), abs(ymin), abs(xmax), abs(ymax)) > furthest:
+        table.fail(
+            f"a corner is more than {furthest:g} {unit} from the origin (positions that far lose"
+            " the precision a fish's step needs): move the map towards (0, 0)",
+            "bounds",
+        )
     obstacles_value = table.data.get("obstacles", [])
     table.used.add("obstacles")
     if not isinstance(obstacles_value, list):
@@ -412,10 +428,17 @@ def _read_world(table: _Table) -> World:
         _read_obstacle(_Table(item, f"{table.key('obstacles')}[{i}]", table.source))
         for i, item in enumerate(obstacles_value)
     )
+    side = max(xmax - xmin, ymax - ymin)
     for i, obstacle in enumerate(obstacles):
         ox0, oy0, ox1, oy1 = _obstacle_box(obstacle)
         if ox1 < xmin or ox0 > xmax or oy1 < ymin or oy0 > ymax:
             table.fail(f"obstacle [{i}] lies wholly outside the world bounds", "obstacles")
+        if ox0 < xmin - side or ox1 > xmax + side or oy0 < ymin - side or oy1 > ymax + side:
+            table.fail(
+                f"obstacle [{i}] reaches more than the water's size ({side:g} {unit}) beyond the"
+                " world bounds",
+                "obstacles",
+            )
     table.finish()
     return World(bounds=(xmin, ymin, xmax, ymax), unit=unit, obstacles=obstacles)
 
@@ -455,12 +478,16 @@ def _read_ant_parameters(table: _Table, default: ColonySettings | GridSettings) 
         "iterations": table.integer(
             "iterations", default.iterations, minimum=1, maximum=MAX_ITERATIONS
         ),
-        "pheromone_weight": table.number("pheromone_weight", default.pheromone_weight, minimum=0.0),
-        "heuristic_weight": table.number("heuristic_weight", default.heuristic_weight, minimum=0.0),
-        "evaporation_rate": table.number(
-            "evaporation_rate", default.evaporation_rate, above=0.0, maximum=1.0
+        "pheromone_weight": table.number(
+            "pheromone_weight", default.pheromone_weight, minimum=0.0, maximum=MAX_ANT_WEIGHT
         ),
-        "deposit": table.number("deposit", default.deposit, above=0.0),
+        "heuristic_weight": table.number(
+            "heuristic_weight", default.heuristic_weight, minimum=0.0, maximum=MAX_ANT_WEIGHT
+        ),
+        "evaporation_rate": table.number(
+            "evaporation_rate", default.evaporation_rate, minimum=MIN_EVAPORATION, maximum=1.0
+        ),
+        "deposit": table.number("deposit", default.deposit, above=0.0, maximum=MAX_DEPOSIT),
     }
 
 
@@ -542,8 +569,8 @@ def _read_fish(table: _Table, metres_per_unit: float) -> FishSettings:
         radius=table.optional_number("radius", above=0.0),
         max_speed=_optional_limited(table, "max_speed", MAX_SPEED_METRES / metres_per_unit),
         max_turn_rate=_optional_limited(table, "max_turn_rate", MAX_TURN_RATE),
-        speed_time_constant=_optional_nonnegative(table, "speed_time_constant"),
-        turn_time_constant=_optional_nonnegative(table, "turn_time_constant"),
+        speed_time_constant=_optional_nonnegative(table, "speed_time_constant", MAX_TIME_CONSTANT),
+        turn_time_constant=_optional_nonnegative(table, "turn_time_constant", MAX_TIME_CONSTANT),
         control_offset=table.optional_number("control_offset", above=0.0),
         speed_gears=table.optional_numbers("speed_gears", 16),
         turn_gears=table.optional_numbers("turn_gears", 15),
@@ -553,6 +580,9 @@ def _read_fish(table: _Table, metres_per_unit: float) -> FishSettings:
         gears = settings.speed_gears
         if gears[0] != 0.0 or any(b < a for a, b in itertools.pairwise(gears)) or gears[-1] <= 0:
             table.fail("must start at 0 and never decrease, up to a positive speed", "speed_gears")
+        fastest = MAX_SPEED_METRES / metres_per_unit
+        if gears[-1] > fastest:
+            table.fail(f"gear 15 must be at most {fastest:g}, got {gears[-1]:g}", "speed_gears")
         if settings.max_speed is not None:
             table.fail("give either speed_gears or max_speed, not both", "max_speed")
     if settings.turn_gears is not None:
@@ -563,15 +593,22 @@ def _read_fish(table: _Table, metres_per_unit: float) -> FishSettings:
                 "negative (right) rate at gear 7, never increasing",
                 "turn_gears",
             )
+        if max(gears[0], -gears[-1]) > MAX_TURN_RATE:
+            table.fail(
+                f"must turn at most {MAX_TURN_RATE:g} rad/s either way, got {gears[0]:g} and"
+                f" {gears[-1]:g}",
+                "turn_gears",
+            )
         if settings.max_turn_rate is not None:
             table.fail("give either turn_gears or max_turn_rate, not both", "max_turn_rate")
     table.finish()
     return settings
 
 
-def _optional_nonnegative(table: _Table, name: str) -> float | None:
+def _optional_nonnegative(table: _Table, name: str, maximum: float | None = None) -> float | None:
+    """An optional number at least 0 (and at most ``maximum``)."""
     table.used.add(name)
-    return table.number(name, minimum=0.0) if table.has(name) else None
+    return table.number(name, minimum=0.0, maximum=maximum) if table.has(name) else None
 
 
 def _read_formation(table: _Table) -> FormationSettings:
@@ -628,8 +665,12 @@ def _read_controller(table: _Table) -> ControllerSettings:
     default = ControllerSettings()
     controller = ControllerSettings(
         kind=cast(ControllerKind, table.choice("kind", get_args(ControllerKind), default.kind)),
-        distance_gain=table.number("distance_gain", default.distance_gain, above=0.0),
-        bearing_gain=table.number("bearing_gain", default.bearing_gain, above=0.0),
+        distance_gain=table.number(
+            "distance_gain", default.distance_gain, above=0.0, maximum=MAX_GAIN
+        ),
+        bearing_gain=table.number(
+            "bearing_gain", default.bearing_gain, above=0.0, maximum=MAX_GAIN
+        ),
         defuzzification=cast(
             DefuzzificationName,
             table.choice("defuzzification", get_args(DefuzzificationName), default.defuzzification),
@@ -646,7 +687,7 @@ def _read_controller(table: _Table) -> ControllerSettings:
 def _read_simulation(table: _Table) -> SimulationSettings:
     default = SimulationSettings()
     simulation = SimulationSettings(
-        dt=table.number("dt", default.dt, above=0.0, maximum=1.0),
+        dt=table.number("dt", default.dt, minimum=MIN_DT, maximum=1.0),
         max_time=_optional_limited(table, "max_time", MAX_TIME),
         leader_gear=table.integer("leader_gear", default.leader_gear, minimum=1),
         lookahead=table.optional_number("lookahead", above=0.0),
@@ -823,9 +864,7 @@ def _check_reach(scenario: Scenario, root: _Table) -> None:
     """The leader's target radius and lookahead fit the mission: a radius that takes in two
     mission points would count a target as reached before the leader left the other."""
     simulation, unit = scenario.simulation, scenario.world.unit
-    points = np.array(scenario.mission.points)
-    apart = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
-    shortest = float(apart[apart > 0].min()) if (apart > 0).any() else math.inf
+    shortest = _closest_mission_points(scenario)
     radius = simulation.target_radius
     if radius is not None and radius >= 0.5 * shortest:
         root.fail(
@@ -842,20 +881,82 @@ def _check_reach(scenario: Scenario, root: _Table) -> None:
         )
 
 
-def _check_school_size(scenario: Scenario, table: _Table) -> None:
-    """The formation's spacing, and a custom slot's distance, at most the world's diagonal (a
-    follower further from its neighbour than that has its slot off the map at every step; the
-    slots' lanes and looks would be laid along that length)."""
+def _closest_mission_points(scenario: Scenario) -> float:
+    """The shortest distance between two different mission points (the start among them);
+    infinite with fewer than two."""
+    points = np.array(scenario.mission.points)
+    apart = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
+    return float(apart[apart > 0].min()) if (apart > 0).any() else math.inf
+
+
+def check_for_simulation(scenario: Scenario) -> Scenario:
+    """What a run needs beyond :func:`check_scenario`; returns ``scenario`` unchanged.
+
+    Without ``simulation.target_radius`` a target counts as reached within half a fish length
+    of it. That radius is not checked at load, since a plan alone never uses it; a run would
+    count a target reached before the leader left the point before it (a fish longer than the
+    gap between two points), or the whole mission at its start. ``Simulation``, ``shoal run``
+    and a sweep's runs call this before any work.
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``fish.length`` and the two points' distance.
+    """
+    if scenario.simulation.target_radius is not None:
+        return scenario  # checked at load by _check_reach
+    shortest, world = _closest_mission_points(scenario), scenario.world
+    length, unit = fish_model(scenario).length, world.unit
+    radius = 0.5 * length
+    if radius >= 0.5 * shortest:
+        raise ScenarioError(
+            f"{scenario.source}: fish.length: {length:g} {unit} makes the default"
+            f" target radius (half a length, {radius:g} {unit}) take in two mission points"
+            f" {shortest:g} {unit} apart; set simulation.target_radius under"
+            f" {0.5 * shortest:g} {unit}, or use a shorter fish"
+        )
+    return scenario
+
+
+def _check_lengths(scenario: Scenario, table: _Table) -> None:
+    """The lengths a scenario gives, against its water.
+
+    At most the world's diagonal: the planner's clearance, the fish's sizes, the safety
+    margin, the formation's spacing and a custom slot's distance (a follower further from its
+    neighbour than that has its slot off the map at every step; the slots' lanes and looks
+    would be laid along that length; a clearance, a fish or a margin larger than the water
+    leaves it no room). At least ``MIN_FISH_SHARE`` of the diagonal: the fish's length, radius
+    and control offset, preset or given (the paths and slots are sampled at a fraction of the
+    fish's size: a fish of 1e-300 m asked numpy for more samples than it can count).
+    """
     xmin, ymin, xmax, ymax = scenario.world.bounds
     diagonal = math.hypot(xmax - xmin, ymax - ymin)
     formation, unit = scenario.formation, scenario.world.unit
-    lengths = [("formation.spacing", formation.spacing)] + [
+    fish, simulation = scenario.fish, scenario.simulation
+    lengths = [
+        ("planner.clearance", scenario.planner.clearance),
+        ("fish.length", fish.length),
+        ("fish.radius", fish.radius),
+        ("fish.control_offset", fish.control_offset),
+        ("simulation.safety_margin", simulation.safety_margin),
+        ("formation.spacing", formation.spacing),
+    ] + [
         (f"formation.slots[{k}].distance", slot.distance) for k, slot in enumerate(formation.slots)
     ]
     for key, length in lengths:
         if length is not None and length > diagonal:
             table.fail(
                 f"must be at most the world's diagonal ({diagonal:g} {unit}), got {length:g}", key
+            )
+    model, floor = fish_model(scenario), MIN_FISH_SHARE * diagonal
+    for name in ("length", "radius", "control_offset"):
+        size = getattr(model, name)
+        if size < floor:
+            given = "" if getattr(fish, name) is not None else " (the preset's)"
+            table.fail(
+                f"must be at least {floor:g} {unit} (a ten-millionth of the world's diagonal),"
+                f" got {size:g}{given}",
+                f"fish.{name}",
             )
 
 
@@ -933,12 +1034,12 @@ def scenario_from_dict(
         simulation=_read_simulation(root.table("simulation")),
         current=_read_current(root.table("current"), world, Path(base)),
         name=root.string("name", ""),
-        seed=root.integer("seed", 0, minimum=0),
+        seed=root.integer("seed", 0, minimum=0, maximum=2**63 - 1),
         source=source,
     )
     root.finish()
     _check_costs(scenario, root)
-    _check_school_size(scenario, root)
+    _check_lengths(scenario, root)
     _check_points(scenario, root)
     check_formation(
         school_formation(scenario), fish_model(scenario).radius, safety_margin(scenario), source

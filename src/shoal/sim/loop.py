@@ -44,7 +44,7 @@ import numpy as np
 from ..controllers import Controller
 from ..errors import ArgumentError, ShoalError, check_argument
 from ..planning import Plan
-from ..scenario import Scenario, check_scenario
+from ..scenario import Scenario, check_for_simulation, check_scenario
 from .avoid import ReactiveStage
 from .barrier import BarrierStage
 from .bundles import Commands, FloatArray, SlotOutput, SweepIndex
@@ -127,7 +127,7 @@ class Simulation:
     """
 
     def __init__(self, scenario: Scenario, plan: Plan, controller: Controller | None = None):
-        checked = check_scenario(scenario)
+        checked = check_for_simulation(check_scenario(scenario))
         check_argument(plan, Plan, "plan")
         if controller is not None and not (
             callable(controller) and hasattr(controller, "initial_memory")

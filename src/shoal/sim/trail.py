@@ -180,9 +180,9 @@ def _where_the_legs_part(
     nearer than two widths (a V whose shared stretch, a corridor, the window left uncut, as a
     spur entered through a gap: the school would wait in the gap, on the leader's way back out
     of it, and no lane fits there; measured, moving the cut of a V's tip by a sample or two
-    lost the lane the tip's cut had). Legs
-    still together after ``reach``, or back to ``first``, are an out-and-back along one line:
-    (``i``, ``j``) as they were, the lanes' case (:func:`lay_lanes`)."""
+    lost the lane the tip's cut had). Legs still together after ``reach``, or back to
+    ``first``, are an out-and-back along one line: (``i``, ``j``) as they were, the lanes' case
+    (:func:`lay_lanes`)."""
     start, end = i, j
     while start - 1 >= first and arcs[i] - arcs[start - 1] <= reach:
         ahead = samples[end:]
@@ -193,6 +193,25 @@ def _where_the_legs_part(
             return start, _way_out_of_reach(samples, start, end, width)
         start, end = start - 1, end + int(np.argmin(near))
     return i, j
+
+
+def _clear_cut(
+    samples: FloatArray,
+    arcs: FloatArray,
+    pair: tuple[int, int],
+    width: float,
+    first: int,
+    reach: float,
+    is_clear: Callable[[FloatArray], NDArray[np.bool_]],
+) -> tuple[int, int] | None:
+    """The cut for the ``pair`` of samples within ``width`` of each other: its way out carried
+    on out of reach, then moved to where the legs part (:func:`_where_the_legs_part`) if that
+    chord is clear, else as it was if that one is; None if neither is (each chord tried once)."""
+    i, j = pair[0], _way_out_of_reach(samples, pair[0], pair[1], width)
+    wider = _where_the_legs_part(samples, arcs, i, j, width, first, reach)
+    return next(
+        (c for c in dict.fromkeys((wider, (i, j))) if _chord_clear(samples, c, is_clear)), None
+    )
 
 
 def followers_trail(
@@ -237,9 +256,7 @@ def followers_trail(
         if i < position:
             continue
         for j in sorted(pairs[pairs[:, 0] == i, 1], reverse=True):
-            j = _way_out_of_reach(samples, i, j, width)
-            wider = _where_the_legs_part(samples, arcs, i, j, width, position, 0.5 * window)
-            chord = next((c for c in (wider, (i, j)) if _chord_clear(samples, c, is_clear)), None)
+            chord = _clear_cut(samples, arcs, (i, j), width, position, 0.5 * window, is_clear)
             if chord is not None:
                 cuts.append((float(arcs[chord[0]]), float(arcs[chord[1]])))
                 position = chord[1]

@@ -30,7 +30,13 @@ from typing import TYPE_CHECKING, Any
 
 from ..errors import ScenarioError, ShoalError
 from ..io import write_json
-from ..scenario import Scenario, load_scenario, scenario_from_dict, scenario_to_dict
+from ..scenario import (
+    Scenario,
+    check_for_simulation,
+    load_scenario,
+    scenario_from_dict,
+    scenario_to_dict,
+)
 from .generate import KINDS, check_request, generate
 
 if TYPE_CHECKING:
@@ -316,7 +322,7 @@ def run_one(spec: RunSpec, runs: str, figures: bool = False) -> dict[str, Any]:
     started = time.perf_counter()
     try:
         scenario = scenario_from_dict(spec.scenario, source=f"{spec.source} [{spec.key}]")
-        tour = plan(scenario)
+        tour = plan(check_for_simulation(scenario))
         result = simulate(scenario, tour)
         metrics = evaluate(result, scenario)
         write_run(folder, scenario, tour, result, metrics, Views(figures=figures))
