@@ -3,21 +3,21 @@
 Run by hand::
 
     python benchmarks/bench_bad_input.py [--cases 400] [--first-seed 0] [--steps 200]
-        [--timeout 120]
+        [--timeout 120] [--spoils 1]
 
 Each case (its own seed) takes one of the examples, or a scenario of ``shoal generate``, and
-spoils one thing in its data, as a user's file or ``--set`` could: a key of any table of the
-schema (whether the scenario sets it or not) given a value of the wrong kind or at an edge
-(0, -1, 1e-300, 1e300, NaN, infinity, 2**63, true, "", a list, a table, a list of NaN), a key
-taken out, or a key the schema does not know. The scenario is then read; a scenario that is
-accepted is planned and stepped ``--steps`` steps, and its state read.
+spoils one thing in its data (up to ``--spoils`` things), as a user's file or ``--set`` could:
+a key of any table of the schema, whether the scenario sets it or not, given a value of the
+wrong kind or at an edge (0, -1, 1e-300, 1e-9, 1e6, 1e9, +-1e300, NaN, infinity, 2**63, true,
+"", a list, a table, a list of NaN), a key taken out, or a key the schema does not know. The
+scenario is then read; a scenario that is accepted is planned and stepped ``--steps`` steps.
 
-A case ends well when it is refused with a :class:`~shoal.ShoalError` whose message is one line
-naming a key (``refused``), or when it plans and steps with finite poses and no warning (``ran``). Anything
-else is printed: another exception (``crash``), a refusal of more than one line or naming no
-key (``vague``), a run past ``--timeout`` seconds (``hang``), a state that is not finite
-(``not finite``), a run that warned on the way (``warned``, whether refused or run: numpy's or
-shapely's overflow, a value let in whose limit is missing or checked too late).
+A case ends well when it is refused with a :class:`~shoal.ShoalError` whose message is one
+line naming a key (``refused``), or when it plans and steps with finite poses and no warning
+(``ran``). Anything else is printed: another exception (``crash``), a refusal of more than one
+line or naming no key (``vague``), a run past ``--timeout`` seconds (``hang``), a state that
+is not finite (``not finite``), a case that warned on the way (``warned``, whether refused or
+run: numpy's or shapely's overflow, a value let in whose limit is missing or checked late).
 """
 
 from __future__ import annotations
@@ -136,11 +136,11 @@ def spoil(data: dict[str, Any], keys: list[str], rng: np.random.Generator) -> st
     return f"{key} = {value!r}"
 
 
-def run_case(seed: int, keys: list[str], steps: int, timeout: int) -> dict[str, Any]:
-    """Case ``seed``: what became of it."""
+def run_case(seed: int, keys: list[str], steps: int, timeout: int, most: int) -> dict[str, Any]:
+    """Case ``seed`` (1..``most`` things spoilt): what became of it."""
     rng = np.random.default_rng(seed)
     base, data = base_data(seed, rng)
-    what = spoil(data, keys, rng)
+    what = "; ".join(spoil(data, keys, rng) for _ in range(int(rng.integers(1, most + 1))))
     row: dict[str, Any] = {"seed": seed, "base": base, "spoilt": what}
     signal.signal(signal.SIGALRM, _alarm)
     signal.alarm(timeout)
@@ -185,10 +185,11 @@ def main() -> None:
     parser.add_argument("--first-seed", type=int, default=0)
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--timeout", type=int, default=120)
+    parser.add_argument("--spoils", type=int, default=1, help="at most this many a case")
     args = parser.parse_args()
     keys = schema_keys()
     rows = [
-        run_case(seed, keys, args.steps, args.timeout)
+        run_case(seed, keys, args.steps, args.timeout, args.spoils)
         for seed in range(args.first_seed, args.first_seed + args.cases)
     ]
     counts = collections.Counter(row["outcome"] for row in rows)

@@ -448,12 +448,17 @@ def test_a_fish_too_long_for_the_default_target_radius_is_refused_before_a_run()
 # allowed. (appended to MINIMAL; its water is 10 x 10 m, a diagonal of 14.1421 m)
 LIMITS = [
     (
-        "[fish]\nspeed_time_constant = {}\n",
+        "[fish]\nspeed_time_constant = {}\n[simulation]\ndt = 1.0\n",  # 2405 steps at 600
         600.0,
         1e300,
         "fish.speed_time_constant: must be <= 600",
     ),
-    ("[fish]\nturn_time_constant = {}\n", 600.0, 2**63, "fish.turn_time_constant: must be <= 600"),
+    (
+        "[fish]\nturn_time_constant = {}\n[simulation]\ndt = 1.0\n",
+        600.0,
+        2**63,
+        "fish.turn_time_constant: must be <= 600",
+    ),
     ("[planner.colony]\npheromone_weight = {}\n", 10.0, 1e300, "pheromone_weight: must be <= 10"),
     ("[planner.grid]\nheuristic_weight = {}\n", 10.0, 2**63, "heuristic_weight: must be <= 10"),
     ("[planner.colony]\ndeposit = {}\n", 1000.0, 1e300, "colony.deposit: must be <= 1000"),
@@ -464,7 +469,13 @@ LIMITS = [
         "evaporation_rate: must be >= 0.001",
     ),
     ("[controller]\ndistance_gain = {}\n", 1000.0, 2**63, "distance_gain: must be <= 1000"),
-    ("[simulation]\ndt = {}\n", 1e-4, 1e-9, "simulation.dt: must be >= 0.0001"),
+    (
+        "[fish]\nspeed_time_constant = 0\nturn_time_constant = 0\nmax_turn_rate = 100\n"
+        "[simulation]\ndt = {}\n",
+        1e-4,  # this fish stops and turns round in 0.0315 s, 315 steps of 1e-4 s
+        1e-9,
+        "simulation.dt: must be >= 0.0001",
+    ),
     ("[planner]\nclearance = {}\n", 0.1, 1e300, "planner.clearance: must be at most the world's"),
     ("[fish]\nradius = {}\n", 1.42e-6, 1e-300, "fish.radius: must be at least 1.41421e-06 m"),
     ("[fish]\ncontrol_offset = {}\n", 14.0, 1e300, "fish.control_offset: must be at most the"),
@@ -504,3 +515,21 @@ def test_an_obstacle_or_a_corner_too_far_away_is_refused_before_shapely_sees_it(
     far = MINIMAL.replace("[0.0, 0.0, 10.0, 10.0]", "[1e15, 0.0, 1.00000000000001e15, 10.0]")
     with pytest.raises(ScenarioError, match=r"world.bounds: a corner is more than 1e\+06 m"):
         scenario_from_dict(tomllib.loads(far))
+
+
+def test_a_fish_that_takes_too_many_steps_to_stop_and_turn_round_is_refused_naming_why():
+    """The guard plans over every step of dt + 4 tau_v + pi / w_max + tau_w (10.69 s and dt for
+    the preset fish); a max_turn_rate of 1e-9 asked numpy for 234 GiB. At most 20,000 steps:
+    the key named is the one that makes it long."""
+
+    def load(extra: str) -> None:
+        scenario_from_dict(tomllib.loads(MINIMAL + extra))
+
+    with pytest.raises(ScenarioError, match=r"simulation\.dt: a fish needs 10\.6893 s") as caught:
+        load("[simulation]\ndt = 0.0005\n")  # 10.6893 / 0.0005 = 21,379 steps
+    assert "21,379 steps of 0.0005 s; at most 20,000" in str(caught.value)
+    load("[simulation]\ndt = 0.00055\n")  # 19,435 steps
+    with pytest.raises(ScenarioError, match=r"fish\.max_turn_rate: a fish needs 3\.14159e\+09 s"):
+        load("[fish]\nmax_turn_rate = 1e-9\n")
+    with pytest.raises(ScenarioError, match=r"fish\.speed_time_constant: a fish needs 2404\.79 s"):
+        load("[fish]\nspeed_time_constant = 600\n")

@@ -126,6 +126,7 @@ MAX_TARGETS = 1_000  # the order colony's work grows as the cube: 37 s measured 
 MAX_TIME_COST_TARGETS = 100  # legs priced in time: a grid search per point, about 15 s at 100
 MAX_TIDE_AMPLITUDE = 10.0  # beyond 1 the tide reverses the flow; 10 is a nearly pure reversal
 MAX_TIME_CONSTANT = 600.0  # s, a fish's lags (the PKU fish's: 1.5 and 0.5 s)
+MAX_HORIZON_STEPS = 20_000  # steps of dt in which a fish can stop and turn round (PKU: 107)
 MIN_DT = 1e-4  # s; with a lag of MAX_TIME_CONSTANT a step still changes the speed (dt / tau)
 MAX_GAIN = 1000.0  # 1/s, the l-psi law's a1 and a2 (the paper's: 1 and 1)
 MAX_ANT_WEIGHT = 10.0  # alpha and beta (the paper's 2 and 2): tau^alpha eta^beta stays finite
@@ -960,6 +961,31 @@ def _check_lengths(scenario: Scenario, table: _Table) -> None:
             )
 
 
+def _check_horizon(scenario: Scenario, table: _Table) -> None:
+    """The time a fish needs to stop and turn round, ``dt + 4 tau_v + pi / w_max + tau_w``
+    (the guard's horizon, :func:`shoal.sim.guard.holding_samples`), at most
+    ``MAX_HORIZON_STEPS`` steps of ``dt``: the guard plans over each of them, for every fish
+    at every step (a max_turn_rate of 1e-9 asked numpy for 234 GiB). Names the key that makes
+    it long: ``dt`` when the horizon in seconds is ordinary, else its largest term."""
+    fish, dt = fish_model(scenario), scenario.simulation.dt
+    turn_key = "fish.turn_gears" if scenario.fish.turn_gears is not None else "fish.max_turn_rate"
+    terms = {
+        "fish.speed_time_constant": 4.0 * fish.speed_time_constant,
+        turn_key: math.pi / fish.max_turn_rate,
+        "fish.turn_time_constant": fish.turn_time_constant,
+    }
+    horizon = dt + sum(terms.values())
+    steps = horizon / dt
+    if steps > MAX_HORIZON_STEPS:
+        ordinary = horizon <= MAX_HORIZON_STEPS * SimulationSettings().dt
+        key = "simulation.dt" if ordinary else max(terms, key=lambda name: terms[name])
+        table.fail(
+            f"a fish needs {horizon:g} s to stop and turn round (dt + 4 tau_v + pi / w_max +"
+            f" tau_w), {steps:,.0f} steps of {dt:g} s; at most {MAX_HORIZON_STEPS:,}",
+            key,
+        )
+
+
 def _check_points(scenario: Scenario, table: _Table) -> None:
     """Every mission point must lie in the water, clear of the walls and inflated obstacles."""
     world, mission = scenario.world, scenario.mission
@@ -1040,6 +1066,7 @@ def scenario_from_dict(
     root.finish()
     _check_costs(scenario, root)
     _check_lengths(scenario, root)
+    _check_horizon(scenario, root)
     _check_points(scenario, root)
     check_formation(
         school_formation(scenario), fish_model(scenario).radius, safety_margin(scenario), source

@@ -180,12 +180,14 @@ def _where_the_legs_part(
     nearer than two widths (a V whose shared stretch, a corridor, the window left uncut, as a
     spur entered through a gap: the school would wait in the gap, on the leader's way back out
     of it, and no lane fits there; measured, moving the cut of a V's tip by a sample or two
-    lost the lane the tip's cut had). Legs still together after ``reach``, or back to
+    lost the lane the tip's cut had). The way out is looked for within two widths on of
+    where it was, so that a later pass of the tour near the way in is not taken for it (it
+    would carry the cut's end that far on). Legs still together after ``reach``, or back to
     ``first``, are an out-and-back along one line: (``i``, ``j``) as they were, the lanes' case
     (:func:`lay_lanes`)."""
     start, end = i, j
     while start - 1 >= first and arcs[i] - arcs[start - 1] <= reach:
-        ahead = samples[end:]
+        ahead = samples[end : end + 8]  # two widths on: where the way out can have gone
         near = np.hypot(*(ahead - samples[start - 1]).T)
         if near.min() > width:  # parted: a shared stretch of two widths or more is a corridor
             if arcs[i] - arcs[start] < 2.0 * width:
