@@ -3,7 +3,7 @@
 Run by hand::
 
     python benchmarks/bench_bad_input.py [--cases 400] [--first-seed 0] [--steps 200]
-        [--timeout 120] [--spoils 1]
+        [--timeout 120] [--spoils 1] [--scale]
 
 Each case (its own seed) takes one of the examples, or a scenario of ``shoal generate``, and
 spoils one thing in its data (up to ``--spoils`` things), as a user's file or ``--set`` could:
@@ -11,6 +11,9 @@ a key of any table of the schema, whether the scenario sets it or not, given a v
 wrong kind or at an edge (0, -1, 1e-300, 1e-9, 1e6, 1e9, +-1e300, NaN, infinity, 2**63, true,
 "", a list, a table, a list of NaN), a key taken out, or a key the schema does not know. The
 scenario is then read; a scenario that is accepted is planned and stepped ``--steps`` steps.
+With ``--scale``, each change multiplies one number the scenario gives (a coordinate, a
+radius, a gain, a gear...) by 10^U(-3, 3) instead: values a user could mean, far from the
+usual, most of them accepted and run.
 
 A case ends well when it is refused with a :class:`~shoal.ShoalError` whose message is one
 line naming a key (``refused``), or when it plans and steps with finite poses and no warning
@@ -136,11 +139,39 @@ def spoil(data: dict[str, Any], keys: list[str], rng: np.random.Generator) -> st
     return f"{key} = {value!r}"
 
 
-def run_case(seed: int, keys: list[str], steps: int, timeout: int, most: int) -> dict[str, Any]:
-    """Case ``seed`` (1..``most`` things spoilt): what became of it."""
+def _numbers(data: Any, path: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
+    """The paths (keys and list indices) of every number in ``data``."""
+    if isinstance(data, dict):
+        return [p for key, value in data.items() for p in _numbers(value, (*path, key))]
+    if isinstance(data, list):
+        return [p for k, value in enumerate(data) for p in _numbers(value, (*path, k))]
+    is_number = isinstance(data, int | float) and not isinstance(data, bool)
+    return [path] if is_number else []
+
+
+def scale(data: dict[str, Any], rng: np.random.Generator) -> str:
+    """One number of ``data`` (one the scenario gives) scaled by 10^U(-3, 3) in place, an
+    integer rounded: a value a user could mean, far from the usual; what was done."""
+    paths = _numbers(data)
+    path = paths[int(rng.integers(len(paths)))]
+    holder = data
+    for part in path[:-1]:
+        holder = holder[part]
+    old = holder[path[-1]]
+    new = old * 10.0 ** rng.uniform(-3.0, 3.0)
+    holder[path[-1]] = round(new) if isinstance(old, int) else float(new)
+    where = ".".join(str(part) for part in path)
+    return f"{where} = {holder[path[-1]]!r} (was {old!r})"
+
+
+def run_case(
+    seed: int, keys: list[str], steps: int, timeout: int, most: int, scaled: bool
+) -> dict[str, Any]:
+    """Case ``seed`` (1..``most`` things spoilt, or scaled): what became of it."""
     rng = np.random.default_rng(seed)
     base, data = base_data(seed, rng)
-    what = "; ".join(spoil(data, keys, rng) for _ in range(int(rng.integers(1, most + 1))))
+    change = (lambda: scale(data, rng)) if scaled else (lambda: spoil(data, keys, rng))
+    what = "; ".join(change() for _ in range(int(rng.integers(1, most + 1))))
     row: dict[str, Any] = {"seed": seed, "base": base, "spoilt": what}
     signal.signal(signal.SIGALRM, _alarm)
     signal.alarm(timeout)
@@ -186,10 +217,11 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=200)
     parser.add_argument("--timeout", type=int, default=120)
     parser.add_argument("--spoils", type=int, default=1, help="at most this many a case")
+    parser.add_argument("--scale", action="store_true", help="scale numbers instead")
     args = parser.parse_args()
     keys = schema_keys()
     rows = [
-        run_case(seed, keys, args.steps, args.timeout, args.spoils)
+        run_case(seed, keys, args.steps, args.timeout, args.spoils, args.scale)
         for seed in range(args.first_seed, args.first_seed + args.cases)
     ]
     counts = collections.Counter(row["outcome"] for row in rows)

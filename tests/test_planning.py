@@ -18,10 +18,19 @@ from conftest import EXAMPLES, run_cli
 from shoal import Circle, Polygon, plan
 from shoal.geometry import build_free_space, inflate_obstacle
 from shoal.planning import find_legs
-from shoal.planning.grid import build_grid, grid_colony
+from shoal.planning.grid import EIGHT_NEIGHBOURS, SIXTEEN_NEIGHBOURS, build_grid, grid_colony
 from shoal.planning.legs import visibility_legs
 from shoal.planning.order import ORDER_METHODS, exact_order, order_tour, two_opt
-from shoal.scenario import ColonySettings, GridSettings, Mission, PlannerSettings, Scenario, World
+from shoal.scenario import (
+    ColonySettings,
+    GridSettings,
+    Mission,
+    PlannerSettings,
+    Scenario,
+    World,
+    grid_spacing,
+    scenario_from_dict,
+)
 
 
 def _scenario(obstacles, start, targets, bounds=(0.0, 0.0, 10.0, 10.0), seed=0, **planner):
@@ -140,6 +149,46 @@ def test_grid_aco_never_beats_grid_astar_on_the_same_grid(seed):
             assert walk.nodes[0] == i and walk.nodes[-1] == j
             # best-so-far never increases
             assert np.all(np.diff(walk.best_history) <= 0)
+
+
+@pytest.mark.parametrize("across", [1, 2, 3])
+@pytest.mark.parametrize("steps", ["eight", "sixteen"])
+def test_a_lattice_one_to_three_nodes_across_joins_only_nodes_one_step_apart(across, steps):
+    """A lattice two nodes across, with the knight's steps, paired its rows with a slice that
+    meant "to the end" instead of "none" (a broadcast ValueError from a 5 km x 10 m river's
+    time grid). Oracle: the full lattice's edges, counted by hand from the steps, each one
+    step long."""
+    spacing, along = 1.0, 6
+    free = build_free_space((0.0, 0.0, along - 1.0, across - 1.0), (), 0.0)
+    neighbours = EIGHT_NEIGHBOURS if steps == "eight" else SIXTEEN_NEIGHBOURS
+    grid = build_grid(free, np.empty((0, 2)), spacing, neighbours)
+    assert len(grid.nodes) == along * across
+    rows, cols, weights = grid.edges
+    offsets = np.abs(np.rint(grid.nodes[cols] - grid.nodes[rows])).astype(int)
+    allowed = {(abs(di), abs(dj)) for di, dj in neighbours}
+    assert {tuple(o) for o in offsets} <= allowed | {(dj, di) for di, dj in allowed}
+    np.testing.assert_allclose(weights, np.hypot(*offsets.T) * spacing)
+    expected = sum(max(0, along - abs(di)) * max(0, across - abs(dj)) for di, dj in neighbours)
+    assert len(weights) == expected
+
+
+def test_the_default_grid_leaves_twenty_nodes_across_water_long_and_narrow():
+    """By default a hundredth of the larger side: a river 5 km long and 10 m wide had 51 m
+    between nodes, one row across, and its time legs "could not be reached"."""
+
+    def spacing(width: float, height: float) -> float:
+        return grid_spacing(
+            scenario_from_dict(
+                {
+                    "world": {"bounds": [0.0, 0.0, width, height]},
+                    "mission": {"start": [1.0, 1.0], "targets": [[2.0, 2.0]]},
+                }
+            )
+        )
+
+    assert spacing(20.0, 20.0) == pytest.approx(0.2)  # as before: 20 / 100
+    assert spacing(30.0, 10.0) == pytest.approx(0.3)  # the river example, as before
+    assert spacing(5000.0, 10.0) == pytest.approx(0.5)  # 10 / 20, not 5000 / 100
 
 
 # --- order -----------------------------------------------------------------------------------

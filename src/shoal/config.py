@@ -149,7 +149,8 @@ class GridSettings:
     ----------
     resolution : float or None
         Spacing of the grid nodes in world units; ``None`` (the default) is 1/100 of the longer
-        side of the world.
+        side of the world, or 1/20 of the shorter where that is less (water more than five
+        times longer than wide).
     ants, iterations, pheromone_weight, heuristic_weight, evaporation_rate, deposit
         m, NC_max, alpha, beta, rho and Q of the leg colony (defaults: the paper's 12, 50, 2,
         2, 0.5, 0.5).

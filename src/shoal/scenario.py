@@ -154,9 +154,11 @@ def school_formation(scenario: Scenario) -> Formation:
 
 def grid_spacing(scenario: Scenario) -> float:
     """The grid legs' node spacing: ``planner.grid.resolution``, by default a hundredth of the
-    water's larger side."""
+    water's larger side, or a twentieth of its smaller side where that is less (water five
+    times longer than wide: a river 5 km long and 10 m wide had one row of nodes across)."""
     xmin, ymin, xmax, ymax = scenario.world.bounds
-    return scenario.planner.grid.resolution or max(xmax - xmin, ymax - ymin) / 100.0
+    larger, smaller = max(xmax - xmin, ymax - ymin), min(xmax - xmin, ymax - ymin)
+    return scenario.planner.grid.resolution or min(larger / 100.0, smaller / 20.0)
 
 
 def leader_clearance(scenario: Scenario) -> float:

@@ -343,6 +343,11 @@ def _check_reachable(scenario: Scenario, costs: FloatArray) -> None:
     why = f"no collision-free path keeps the clearance {leader_clearance(scenario):g}"
     if scenario.planner.cost == "time":
         why += " and makes headway against the current at the leader's cruise speed"
+    if scenario.planner.cost == "time" or scenario.planner.legs != "visibility":
+        why += (
+            f" on a grid of {grid_spacing(scenario):g} {scenario.world.unit}"
+            " (planner.grid.resolution)"
+        )
     closed = scenario.mission.return_to_start
     for j in range(1, len(costs)):
         x, y = scenario.mission.points[j]

@@ -99,8 +99,11 @@ def build_grid(
 
     rows, cols = [], []
     for di, dj in steps:
-        a = cell[max(0, -di) : nx - max(0, di), max(0, -dj) : ny - max(0, dj)].ravel()
-        b = cell[max(0, di) : nx + min(0, di) or None, max(0, dj) : ny + min(0, dj) or None].ravel()
+        # (ends clamped at 0: a lattice one or two nodes across has no such step, where an
+        # end of 0 read as "to the end" paired every node with none)
+        a = cell[max(0, -di) : max(0, nx - max(0, di)), max(0, -dj) : max(0, ny - max(0, dj))]
+        b = cell[max(0, di) : max(0, nx + min(0, di)), max(0, dj) : max(0, ny + min(0, dj))]
+        a, b = a.ravel(), b.ravel()
         both = free_mask[a] & free_mask[b]
         rows.append(index[a[both]])
         cols.append(index[b[both]])
