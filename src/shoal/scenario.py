@@ -896,10 +896,12 @@ def check_for_simulation(scenario: Scenario) -> Scenario:
     """What a run needs beyond :func:`check_scenario`; returns ``scenario`` unchanged.
 
     Without ``simulation.target_radius`` a target counts as reached within half a fish length
-    of it. That radius is not checked at load, since a plan alone never uses it; a run would
-    count a target reached before the leader left the point before it (a fish longer than the
-    gap between two points), or the whole mission at its start. ``Simulation``, ``shoal run``
-    and a sweep's runs call this before any work.
+    of it. That radius is not checked at load, since a plan alone never uses it. A given radius
+    must be under half the distance between any two mission points (:func:`_check_reach`); the
+    default is held only to the distance itself, where a run would count a target reached
+    while the leader is still at the point before it (a fish of 1e6 m "completed" its mission
+    at the start): closer points than that run as they always have. ``Simulation``, ``shoal
+    run`` and a sweep's runs call this before any work.
 
     Raises
     ------
@@ -911,11 +913,11 @@ def check_for_simulation(scenario: Scenario) -> Scenario:
     shortest, world = _closest_mission_points(scenario), scenario.world
     length, unit = fish_model(scenario).length, world.unit
     radius = 0.5 * length
-    if radius >= 0.5 * shortest:
+    if radius >= shortest:
         raise ScenarioError(
-            f"{scenario.source}: fish.length: {length:g} {unit} makes the default"
-            f" target radius (half a length, {radius:g} {unit}) take in two mission points"
-            f" {shortest:g} {unit} apart; set simulation.target_radius under"
+            f"{scenario.source}: fish.length: {length:g} {unit} makes the default target radius"
+            f" (half a length, {radius:g} {unit}) reach from one mission point to another"
+            f" {shortest:g} {unit} away; set simulation.target_radius under"
             f" {0.5 * shortest:g} {unit}, or use a shorter fish"
         )
     return scenario
