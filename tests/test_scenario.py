@@ -414,35 +414,35 @@ def test_a_spacing_or_slot_distance_beyond_the_worlds_diagonal_is_refused_at_loa
 def test_a_fish_too_long_for_the_default_target_radius_is_refused_before_a_run():
     """With no target_radius a target counts as reached within half a fish length; a fish of
     1e6 m took in every target from the start and the run "completed" in 0 s. A plan alone
-    never uses the radius, so it is checked where a run starts, naming fish.length; the
-    default radius is refused only where it reaches from one point to another (generated
-    missions with points 0.35 m apart ran with the preset's 0.2 m, and still do)."""
+    never uses the radius, so it is checked where a run starts, naming fish.length; it is
+    refused only where it takes in every target from the start (generated missions have
+    points closer than the preset fish's length, and run well)."""
 
     def scenario(fish_length: float, radius: float | None = None) -> Scenario:
         simulation = {} if radius is None else {"target_radius": radius}
         return scenario_from_dict(
             {
                 "world": {"bounds": [0.0, 0.0, 30.0, 30.0]},
-                # the closest two mission points: the target at (9, 5), 4 m from the start
-                "mission": {"start": [5.0, 5.0], "targets": [[9.0, 5.0], [25.0, 25.0]]},
+                # the targets 4 and 5 m from the start (and 3 m apart)
+                "mission": {"start": [5.0, 5.0], "targets": [[9.0, 5.0], [9.0, 8.0]]},
                 "fish": {"length": fish_length},
                 "simulation": simulation,
             }
         )
 
-    too_long = scenario(8.0)  # half of it, 4 m, reaches from the start to the target
+    too_long = scenario(10.0)  # half of it, 5 m, takes in both targets from the start
     tour = plan(too_long)  # planning does not need the radius
     assert tour.length > 0
     message = (
-        r"fish\.length: 8 m makes the default target radius \(half a length, 4 m\) reach from"
-        r" one mission point to another 4 m away; set simulation\.target_radius under 2 m"
+        r"fish\.length: 10 m makes the default target radius \(half a length, 5 m\) take in"
+        r" every target from the start, the farthest 5 m away: the run would end where it began"
     )
     with pytest.raises(ScenarioError, match=message):
         Simulation(too_long, tour)
     with pytest.raises(ScenarioError, match=message):
         check_for_simulation(too_long)
-    assert check_for_simulation(scenario(7.99)) is not None  # 3.995 m: short of the target
-    assert check_for_simulation(scenario(8.0, radius=1.0)).fish.length == 8.0  # radius given
+    assert check_for_simulation(scenario(9.99)) is not None  # the farther target is not in it
+    assert check_for_simulation(scenario(10.0, radius=1.0)).fish.length == 10.0  # radius given
 
 
 # Limits found by benchmarks/bench_bad_input.py (random spoilt values): each value past it was

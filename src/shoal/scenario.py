@@ -896,29 +896,29 @@ def check_for_simulation(scenario: Scenario) -> Scenario:
     """What a run needs beyond :func:`check_scenario`; returns ``scenario`` unchanged.
 
     Without ``simulation.target_radius`` a target counts as reached within half a fish length
-    of it. That radius is not checked at load, since a plan alone never uses it. A given radius
-    must be under half the distance between any two mission points (:func:`_check_reach`); the
-    default is held only to the distance itself, where a run would count a target reached
-    while the leader is still at the point before it (a fish of 1e6 m "completed" its mission
-    at the start): closer points than that run as they always have. ``Simulation``, ``shoal
+    of it. That radius is not checked at load, since a plan alone never uses it, and is not
+    held to the distance between mission points as a given radius is (:func:`_check_reach`):
+    generated missions have points closer than the preset fish's length, and run well. It is
+    refused only where it takes in every target from the start, so that the run would end
+    where it began (a fish of 1e6 m "completed" its mission in 0 s). ``Simulation``, ``shoal
     run`` and a sweep's runs call this before any work.
 
     Raises
     ------
     ScenarioError
-        Naming ``fish.length`` and the two points' distance.
+        Naming ``fish.length`` and the farthest target's distance.
     """
     if scenario.simulation.target_radius is not None:
         return scenario  # checked at load by _check_reach
-    shortest, world = _closest_mission_points(scenario), scenario.world
-    length, unit = fish_model(scenario).length, world.unit
-    radius = 0.5 * length
-    if radius >= shortest:
+    mission, unit = scenario.mission, scenario.world.unit
+    farthest = max(math.dist(mission.start, target) for target in mission.targets)
+    length = fish_model(scenario).length
+    if 0.5 * length >= farthest:
         raise ScenarioError(
             f"{scenario.source}: fish.length: {length:g} {unit} makes the default target radius"
-            f" (half a length, {radius:g} {unit}) reach from one mission point to another"
-            f" {shortest:g} {unit} away; set simulation.target_radius under"
-            f" {0.5 * shortest:g} {unit}, or use a shorter fish"
+            f" (half a length, {0.5 * length:g} {unit}) take in every target from the start,"
+            f" the farthest {farthest:g} {unit} away: the run would end where it began; set"
+            " simulation.target_radius, or use a shorter fish"
         )
     return scenario
 
