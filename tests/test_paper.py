@@ -10,6 +10,8 @@ import pytest
 from PIL import Image
 
 from conftest import EXAMPLES, REPO, run_cli
+from shoal.errors import ShoalError
+from shoal.paper import run_paper
 
 FILES = [
     "fig10_trajectory.png",
@@ -99,3 +101,17 @@ def test_plan_names_each_colony_and_its_own_iteration(tmp_path):
         f"leg colonies (grid-aco, on the grid): best walks along the tour settled at iteration "
         f"{settled} of 50" in result.stdout
     )
+
+
+@pytest.mark.parametrize("frames", ["0", "5001"])
+def test_paper_frames_out_of_range_is_one_line_before_any_work(tmp_path, frames):
+    """`shoal paper --frames 0` planned, simulated and drew every figure, then raised a
+    ValueError traceback from the animation (drawn last), exit 1."""
+    out = tmp_path / "paper"
+    result = run_cli("paper", "--frames", frames, "--out", str(out))
+    assert result.returncode == 2
+    assert result.stderr.strip() == f"shoal: error: --frames must be 2..5000, got {frames}"
+    assert not out.exists()
+    with pytest.raises(ShoalError, match=f"frames must be 2..5000, got {frames}"):
+        run_paper(out, frames=int(frames))
+    assert not out.exists()

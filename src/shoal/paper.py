@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .errors import ShoalError
 from .io import write_json, write_text
 from .metrics import Metrics, evaluate
 from .planning import Plan, plan, settled_iteration
@@ -281,7 +282,10 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
     Returns the numbers of the report.
     """
     from .plotting import animate, plot_gears, plot_trajectories
+    from .plotting.animation import MAX_FRAMES
 
+    if not 2 <= frames <= MAX_FRAMES:  # the animation is drawn last: checked before the work
+        raise ShoalError(f"frames must be 2..{MAX_FRAMES}, got {frames}")
     started = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
     scenario = paper_scenario()
