@@ -60,6 +60,9 @@ def test_a_grid_is_read_as_toml_values_split_at_top_level_commas():
         (["seed="], "expected KEY=V1,V2"),
         (["seed=1,,2"], "an empty value"),
         (["seed=1", "seed=2"], "given twice"),
+        # (these two named --set, the flag the user had not written)
+        (["=1"], r"^--grid '=1': expected KEY=V1,V2"),
+        (["a..b=1"], r"^--grid 'a\.\.b=1': 'a\.\.b' is not a dotted key"),
     ],
 )
 def test_a_bad_grid_is_one_line(texts, words):

@@ -23,9 +23,10 @@ __all__ = ["MAX_CHANGES", "apply_changes", "parse_setting", "parse_settings"]
 MAX_CHANGES = 1000
 
 
-def parse_setting(text: str) -> tuple[str, Any]:
+def parse_setting(text: str, flag: str = "--set") -> tuple[str, Any]:
     """``"KEY=VALUE"`` -> ``(KEY, value)``; VALUE is read as a TOML value (``5``, ``0.3``,
     ``true``, ``[1, 2]``, ``"text"``), and as a bare string when it is not one (``l-psi``).
+    ``flag`` is the option the errors name.
 
     Raises
     ------
@@ -35,10 +36,10 @@ def parse_setting(text: str) -> tuple[str, Any]:
     key, equals, value = text.partition("=")
     key, value = key.strip(), value.strip()
     if not equals or not key:
-        raise ScenarioError(f"--set {text!r}: expected KEY=VALUE, e.g. formation.followers=3")
+        raise ScenarioError(f"{flag} {text!r}: expected KEY=VALUE, e.g. formation.followers=3")
     parts = key.split(".")
     if not all(part and (part.replace("_", "").isalnum()) for part in parts):
-        raise ScenarioError(f"--set {text!r}: {key!r} is not a dotted key like planner.order")
+        raise ScenarioError(f"{flag} {text!r}: {key!r} is not a dotted key like planner.order")
     try:
         parsed = tomllib.loads(f"value = {value}")["value"]
     except tomllib.TOMLDecodeError:

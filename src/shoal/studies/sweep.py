@@ -143,14 +143,14 @@ def parse_grid(texts: Iterable[str]) -> dict[str, list[Any]]:
     for text in texts:
         key, equals, values = text.partition("=")
         key = key.strip()
-        if not equals or not values.strip():
+        if not equals or not key or not values.strip():
             raise ScenarioError(f"--grid {text!r}: expected KEY=V1,V2,..., e.g. seed=1,2,3")
         if key in grid:
             raise ScenarioError(f"--grid {key}: given twice; put all its values in one --grid")
         items = [item.strip() for item in _split_top_level(values)]
         if any(not item for item in items):
             raise ScenarioError(f"--grid {text!r}: an empty value between commas")
-        grid[key] = [parse_setting(f"{key}={item}")[1] for item in items]
+        grid[key] = [parse_setting(f"{key}={item}", "--grid")[1] for item in items]
     return grid
 
 
