@@ -194,6 +194,16 @@ def test_the_default_grid_leaves_twenty_nodes_across_water_long_and_narrow():
 # --- order -----------------------------------------------------------------------------------
 
 
+@pytest.mark.parametrize("method", sorted(ORDER_METHODS))
+@pytest.mark.parametrize("closed", [True, False])
+def test_every_point_on_the_start_is_ordered_at_length_zero(method, closed):
+    """Three targets on the start (found by the property test's thorough profile): MAX-MIN's
+    tau_max = Q / (rho L) divided by zero. Oracle: a tour of no length is the optimum."""
+    tour = order_tour(np.zeros((4, 4)), method, rng=0, closed=closed)
+    assert tour.length == 0.0
+    assert sorted(tour.order[:4]) == [0, 1, 2, 3] and tour.order[0] == 0
+
+
 def _brute_force(lengths, closed):
     n = len(lengths)
     best = math.inf

@@ -109,9 +109,11 @@ def test_generated_scenarios_plan_and_run_to_a_named_end(document: dict[str, Any
     assert tour.min_clearance >= leader_clearance(scenario) - 1e-9
     try:
         result = simulate(scenario, tour)
-    except ScenarioError as error:  # a school with no room at the start
-        assert "\n" not in str(error) and "formation" in str(error)
-        event("no room at the start")
+    except ScenarioError as error:  # a school with no room at the start, or every target
+        message = str(error)  # within the default target radius of the start (not on it)
+        assert "\n" not in message
+        assert "formation" in message or "take in every target from the start" in message
+        event("no room at the start" if "formation" in message else "done at the start")
         return
     event(f"run: {result.status}")
     assert result.status in STATUSES

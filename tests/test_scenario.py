@@ -443,6 +443,10 @@ def test_a_fish_too_long_for_the_default_target_radius_is_refused_before_a_run()
         check_for_simulation(too_long)
     assert check_for_simulation(scenario(9.99)) is not None  # the farther target is not in it
     assert check_for_simulation(scenario(10.0, radius=1.0)).fish.length == 10.0  # radius given
+    on_the_start = dataclasses.replace(
+        too_long, mission=dataclasses.replace(too_long.mission, targets=((5.0, 5.0),))
+    )
+    assert check_for_simulation(on_the_start) is on_the_start  # done at the start by any fish
 
 
 # Limits found by benchmarks/bench_bad_input.py (random spoilt values): each value past it was

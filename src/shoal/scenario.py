@@ -900,8 +900,9 @@ def check_for_simulation(scenario: Scenario) -> Scenario:
     held to the distance between mission points as a given radius is (:func:`_check_reach`):
     generated missions have points closer than the preset fish's length, and run well. It is
     refused only where it takes in every target from the start, so that the run would end
-    where it began (a fish of 1e6 m "completed" its mission in 0 s). ``Simulation``, ``shoal
-    run`` and a sweep's runs call this before any work.
+    where it began (a fish of 1e6 m "completed" its mission in 0 s), unless every target is on
+    the start, a mission done at its start by any fish. ``Simulation``, ``shoal run`` and a
+    sweep's runs call this before any work.
 
     Raises
     ------
@@ -913,7 +914,7 @@ def check_for_simulation(scenario: Scenario) -> Scenario:
     mission, unit = scenario.mission, scenario.world.unit
     farthest = max(math.dist(mission.start, target) for target in mission.targets)
     length = fish_model(scenario).length
-    if 0.5 * length >= farthest:
+    if 0.0 < farthest <= 0.5 * length:
         raise ScenarioError(
             f"{scenario.source}: fish.length: {length:g} {unit} makes the default target radius"
             f" (half a length, {0.5 * length:g} {unit}) take in every target from the start,"
