@@ -3,17 +3,17 @@
 Run by hand::
 
     python benchmarks/bench_random_draws.py [--draws 300] [--first-seed 2000] [--still]
-        [--timeout 600]
+        [--timeout 600] [--schools 0 1 2 3 5 8 13 21 30]
 
 Each draw (its own seed) takes one of the generator's seven kinds (``shoal generate``: open
 water, a wall with a narrow gap, a U bay, 30 circles, 10 polygons, a spur, a comb) with 1-6
 targets, and draws the rest of what ``bench_unseen.py`` keeps fixed: a school of 0, 1, 2, 3,
-5, 8, 13, 21 or 30 followers; the shape (column, line, wedge, diamond); the controller (fuzzy,
-l-psi); the safety layer's steering (barrier, reactive); three times in ten a spacing of 0.3-3
-m; and, unless ``--still``, in one draw of four a uniform current of up to 0.06 m/s in a random
-direction and in another a vortex anywhere on the map (circulation -1..1 m^2/s, core
-0.5-4 m). A draw the generator or the scenario's checks refuse (a kind's target count) is
-counted as refused, with its one-line message.
+5, 8, 13, 21 or 30 followers (or of ``--schools``); the shape (column, line, wedge, diamond);
+the controller (fuzzy, l-psi); the safety layer's steering (barrier, reactive); three times in
+ten a spacing of 0.3-3 m; and, unless ``--still``, in one draw of four a uniform current of
+up to 0.06 m/s in a random direction and in another a vortex anywhere on the map (circulation
+-1..1 m^2/s, core 0.5-4 m). A draw the generator or the scenario's checks refuse (a kind's
+target count) is counted as refused, with its one-line message.
 
 Prints per current (none, uniform, vortex) the runs, those that completed without touching
 anything, the contacts, the stalls, the timeouts, the runs that raised anything but a
@@ -47,12 +47,12 @@ def _alarm(*_: Any) -> None:
     raise _Timeout
 
 
-def draw(seed: int, still: bool) -> tuple[str, int, dict[str, Any]]:
+def draw(seed: int, still: bool, schools: list[int]) -> tuple[str, int, dict[str, Any]]:
     """The kind, the target count and the dotted-key changes of draw ``seed``."""
     rng = np.random.default_rng(seed)
     kind = KINDS[seed % len(KINDS)]
     changes: dict[str, Any] = {
-        "formation.followers": int(rng.choice(SCHOOLS)),
+        "formation.followers": int(rng.choice(schools)),
         "formation.shape": str(rng.choice(SHAPES)),
         "controller.kind": str(rng.choice(["fuzzy", "l-psi"])),
         "simulation.steering": str(rng.choice(["barrier", "reactive"])),
@@ -73,9 +73,9 @@ def draw(seed: int, still: bool) -> tuple[str, int, dict[str, Any]]:
     return kind, int(rng.integers(1, 7)), changes
 
 
-def run_draw(seed: int, still: bool, timeout: int) -> dict[str, Any]:
+def run_draw(seed: int, still: bool, timeout: int, schools: list[int]) -> dict[str, Any]:
     """Draw ``seed``, planned and simulated: what became of it."""
-    kind, targets, changes = draw(seed, still)
+    kind, targets, changes = draw(seed, still, schools)
     row: dict[str, Any] = {"seed": seed, "kind": kind, "targets": targets, "changes": changes}
     row["current"] = changes.get("current.kind", "none")
     started = time.perf_counter()
@@ -109,10 +109,13 @@ def main() -> None:
     parser.add_argument("--first-seed", type=int, default=2000)
     parser.add_argument("--still", action="store_true", help="no currents")
     parser.add_argument("--timeout", type=int, default=600, help="s of wall clock for one run")
+    parser.add_argument(
+        "--schools", type=int, nargs="+", default=SCHOOLS, help="followers to draw from"
+    )
     args = parser.parse_args()
     signal.signal(signal.SIGALRM, _alarm)
     rows = [
-        run_draw(s, args.still, args.timeout)
+        run_draw(s, args.still, args.timeout, args.schools)
         for s in range(args.first_seed, args.first_seed + args.draws)
     ]
     print(
