@@ -515,9 +515,11 @@ def test_a_value_past_its_limit_is_refused_at_load_and_the_limit_allowed(
 def test_an_obstacle_or_a_corner_too_far_away_is_refused_before_shapely_sees_it():
     """A circle of radius 1e300 overflowed shapely's buffer (a RuntimeWarning) before the
     start was found inside it; a map 1e15 m from the origin loses a fish's step to rounding."""
-    with pytest.raises(ScenarioError, match=r"obstacle \[0\] reaches more than the water's size"):
+    with pytest.raises(ScenarioError, match=r"obstacle \[0\] reaches more than 1e\+06 m from"):
         scenario_from_dict(tomllib.loads(MINIMAL.replace("radius = 1.0", "radius = 1e300")))
-    scenario_from_dict(tomllib.loads(MINIMAL.replace("radius = 1.0", "radius = 1.0")))
+    land = '{ shape = "polygon", vertices = [[-500, -500], [0.5, -500], [0.5, 500], [-500, 500]] }'
+    coast = MINIMAL.replace('{ shape = "circle", center = [5.0, 5.0], radius = 1.0 }', land)
+    scenario_from_dict(tomllib.loads(coast))  # land far beyond a 10 m water: allowed
     far = MINIMAL.replace("[0.0, 0.0, 10.0, 10.0]", "[1e15, 0.0, 1.00000000000001e15, 10.0]")
     with pytest.raises(ScenarioError, match=r"world.bounds: a corner is more than 1e\+06 m"):
         scenario_from_dict(tomllib.loads(far))

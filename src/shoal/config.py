@@ -75,9 +75,8 @@ Obstacle = Circle | Polygon
 class World:
     """The water: walls at ``bounds`` = (xmin, ymin, xmax, ymax), and obstacles inside.
 
-    All lengths of a scenario are in ``unit``. The water is at most 100 km either way, its
-    corners at most 1000 km from the origin; an obstacle may reach beyond the walls by no more
-    than the water's size.
+    All lengths of a scenario are in ``unit``. The water is at most 100 km either way; its
+    corners, and the obstacles, at most 1000 km from the origin.
     """
 
     bounds: tuple[float, float, float, float]

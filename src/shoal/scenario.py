@@ -431,15 +431,13 @@ def _read_world(table: _Table) -> World:
         _read_obstacle(_Table(item, f"{table.key('obstacles')}[{i}]", table.source))
         for i, item in enumerate(obstacles_value)
     )
-    side = max(xmax - xmin, ymax - ymin)
     for i, obstacle in enumerate(obstacles):
         ox0, oy0, ox1, oy1 = _obstacle_box(obstacle)
         if ox1 < xmin or ox0 > xmax or oy1 < ymin or oy0 > ymax:
             table.fail(f"obstacle [{i}] lies wholly outside the world bounds", "obstacles")
-        if ox0 < xmin - side or ox1 > xmax + side or oy0 < ymin - side or oy1 > ymax + side:
-            table.fail(
-                f"obstacle [{i}] reaches more than the water's size ({side:g} {unit}) beyond the"
-                " world bounds",
+        if max(abs(ox0), abs(oy0), abs(ox1), abs(oy1)) > furthest:  # (shapely's buffer
+            table.fail(  # overflowed at 1e300)
+                f"obstacle [{i}] reaches more than {furthest:g} {unit} from the origin",
                 "obstacles",
             )
     table.finish()
