@@ -19,7 +19,7 @@ from .io import prepare_output, write_json
 from .metrics import Metrics
 from .overrides import parse_settings
 from .planning import Plan, cruise_speed, plan, settled_iteration
-from .plotting.animation import MAX_FRAMES
+from .plotting.animation import MAX_FRAMES, check_frames
 from .results import FIGURE_FORMATS, MAX_DPI, MIN_DPI, Views
 from .scenario import Scenario, check_for_simulation, fish_model, leader_clearance, load_scenario
 from .version import __version__
@@ -165,18 +165,13 @@ def describe_plan(scenario: Scenario, tour: Plan) -> str:
     return "\n".join(lines)
 
 
-def _check_frames(frames: int | None) -> None:
-    """``--frames``, if given, within 2..MAX_FRAMES."""
-    if frames is not None and not 2 <= frames <= MAX_FRAMES:
-        raise ShoalError(f"--frames must be 2..{MAX_FRAMES}, got {frames}")
-
-
 def _views(args: argparse.Namespace, animate: bool = False) -> Views:
     """The pictures asked for on the command line, checked before any work."""
     if not MIN_DPI <= args.dpi <= MAX_DPI:
         raise ShoalError(f"--dpi must be {MIN_DPI}..{MAX_DPI}, got {args.dpi}")
     frames = getattr(args, "frames", None)
-    _check_frames(frames)
+    if frames is not None:
+        check_frames(frames, "--frames", ShoalError)
     return Views(format=args.format, dpi=args.dpi, animate=animate, frames=frames)
 
 
@@ -360,7 +355,7 @@ def _fresh_folder(stem: str) -> Path:
 def _paper(args: argparse.Namespace) -> int:
     from .paper import run_paper
 
-    _check_frames(args.frames)  # (its animation is drawn last, after the work)
+    check_frames(args.frames, "--frames", ShoalError)  # (the animation is drawn last)
     out = args.out if args.out is not None else _fresh_folder("shoal-paper")
     prepare_output(
         out,

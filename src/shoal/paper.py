@@ -282,10 +282,9 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
     Returns the numbers of the report.
     """
     from .plotting import animate, plot_gears, plot_trajectories
-    from .plotting.animation import MAX_FRAMES
+    from .plotting.animation import check_frames
 
-    if not 2 <= frames <= MAX_FRAMES:  # the animation is drawn last: checked before the work
-        raise ShoalError(f"frames must be 2..{MAX_FRAMES}, got {frames}")
+    check_frames(frames, error=ShoalError)  # the animation is drawn last: checked before the work
     started = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
     scenario = paper_scenario()

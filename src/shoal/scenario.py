@@ -563,12 +563,12 @@ def _optional_limited(table: _Table, name: str, maximum: float) -> float | None:
 
 
 def _read_fish(table: _Table, metres_per_unit: float) -> FishSettings:
-    default = FishSettings()
+    default, fastest = FishSettings(), MAX_SPEED_METRES / metres_per_unit
     settings = FishSettings(
         preset=cast(Literal["pku"], table.choice("preset", ("pku",), default.preset)),
         length=table.optional_number("length", above=0.0),
         radius=table.optional_number("radius", above=0.0),
-        max_speed=_optional_limited(table, "max_speed", MAX_SPEED_METRES / metres_per_unit),
+        max_speed=_optional_limited(table, "max_speed", fastest),
         max_turn_rate=_optional_limited(table, "max_turn_rate", MAX_TURN_RATE),
         speed_time_constant=_optional_nonnegative(table, "speed_time_constant", MAX_TIME_CONSTANT),
         turn_time_constant=_optional_nonnegative(table, "turn_time_constant", MAX_TIME_CONSTANT),
@@ -581,7 +581,6 @@ def _read_fish(table: _Table, metres_per_unit: float) -> FishSettings:
         gears = settings.speed_gears
         if gears[0] != 0.0 or any(b < a for a, b in itertools.pairwise(gears)) or gears[-1] <= 0:
             table.fail("must start at 0 and never decrease, up to a positive speed", "speed_gears")
-        fastest = MAX_SPEED_METRES / metres_per_unit
         if gears[-1] > fastest:
             table.fail(f"gear 15 must be at most {fastest:g}, got {gears[-1]:g}", "speed_gears")
         if settings.max_speed is not None:

@@ -865,9 +865,8 @@ def order_tour(
         raise ScenarioError(f"lengths must be a square matrix, got shape {lengths.shape}")
     if method not in ORDER_METHODS:
         raise ScenarioError(f"planner.order: unknown method {method!r}")
-    nothing = nearest_order(lengths, closed)
-    if nothing.length == 0.0:  # every point on the start: no order is shorter, and the
-        return nothing  # colonies' 1 / L would divide by zero
+    if not np.any(lengths):  # every point on the start: no order is shorter, and the
+        return nearest_order(lengths, closed)  # colonies' 1 / L would divide by zero
     return ORDER_METHODS[method](
         lengths, settings or ColonySettings(), np.random.default_rng(rng), closed
     )

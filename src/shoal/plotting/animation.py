@@ -25,7 +25,14 @@ if TYPE_CHECKING:
     from ..scenario import Scenario
     from ..sim import SimulationResult
 
-__all__ = ["Animation", "animate", "default_frames", "reach_times", "target_reach_times"]
+__all__ = [
+    "Animation",
+    "animate",
+    "check_frames",
+    "default_frames",
+    "reach_times",
+    "target_reach_times",
+]
 
 #: The most frames an animation gets by default (at 15 frames per second, 10 s of video).
 DEFAULT_MAX_FRAMES = 150
@@ -49,6 +56,13 @@ class Animation:
     draw: Callable[[int], list[Any]]
     dpi: int = 72
     times: NDArray[np.float64] | None = None
+
+
+def check_frames(count: int, name: str = "frames", error: type[Exception] = ValueError) -> None:
+    """An animation's frame ``count`` within 2..MAX_FRAMES, else ``error`` naming ``name`` (the
+    command line's ``--frames``, checked before any work)."""
+    if not 2 <= count <= MAX_FRAMES:
+        raise error(f"{name} must be 2..{MAX_FRAMES}, got {count}")
 
 
 def default_frames(steps: int) -> int:
@@ -130,8 +144,7 @@ def animate(
 
     steps = len(result.times)
     count = default_frames(steps) if frames is None else frames
-    if not 2 <= count <= MAX_FRAMES:
-        raise ValueError(f"frames must be 2..{MAX_FRAMES}, got {count}")
+    check_frames(count)
     figure, ax = _still(scenario, plan)
     n = result.poses.shape[1]
     colours = fish_colours(n)
