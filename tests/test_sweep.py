@@ -191,7 +191,7 @@ def test_a_sweep_runs_on_an_existing_cluster_by_its_address(tmp_path):
 
     specs = expand_sweep(["spur"], {"formation.followers": [1, 2]})
     with LocalCluster(
-        n_workers=1, processes=True, dashboard_address=None, silence_logs=logging.ERROR
+        n_workers=1, processes=True, dashboard_address=":0", silence_logs=logging.ERROR
     ) as cluster:
         table = run_sweep(specs, tmp_path, scheduler=cluster.scheduler_address)
         assert cluster.scheduler_address.startswith("tcp://")

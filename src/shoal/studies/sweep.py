@@ -352,7 +352,7 @@ def _client(scheduler: str | None, workers: int | None) -> Any:
         n_workers=workers or os.cpu_count() or 1,
         threads_per_worker=1,
         processes=True,
-        dashboard_address=None,
+        dashboard_address=":0",  # any free port: two sweeps (or test workers) at once
         silence_logs=logging.ERROR,
     )
     return Client(cluster)  # type: ignore[no-untyped-call]
