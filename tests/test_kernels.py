@@ -14,6 +14,7 @@ from shoal.sim.arrays import (
     copy_into,
     copy_rows_into,
     interpolate,
+    largest,
     search_left,
     search_right,
     spread,
@@ -87,6 +88,17 @@ def test_spread_and_copies() -> None:
     rows = np.zeros((17, 3))
     copy_rows_into(rows, values)
     assert np.array_equal(rows, values)
+
+
+def test_largest_is_numpys_max() -> None:
+    rng = np.random.default_rng(5)
+    for size in range(1, 30):
+        values = rng.normal(size=size) * 10.0 ** rng.integers(-3, 4)
+        assert largest(values) == np.max(values)
+        values[rng.integers(size)] = np.nan  # numpy's max is NaN if any value is
+        assert np.isnan(largest(values))
+    assert largest(np.array([-np.inf, -1e308])) == -1e308
+    assert largest(np.zeros(0)) == -np.inf  # (np.max raises on no values)
 
 
 def test_compile_notice_says_it_once_and_only_for_shoal() -> None:

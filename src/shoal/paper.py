@@ -298,24 +298,11 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
         scenario, planner=PlannerSettings(clearance=scenario.planner.clearance)
     )
     default_plan = plan(default)  # (here: while the kernels compile, after an install)
-    ahead.finish()
-    say("simulating two fish in column formation (fuzzy control)")
-    paper_run = _simulate(scenario, paper_plan)
     mean, best = tour_history(paper_plan)
     walks = paper_plan.walk_history()
     assert walks is not None  # the paper's legs are grid-aco
     walk_mean, walk_best = walks
-
-    say("writing figures")
-    save_figure(
-        plot_trajectories(
-            scenario,
-            paper_plan,
-            paper_run.result,
-            title="Fig. 10: shortest path of the two-fish formation",
-        ),
-        out / "fig10_trajectory.png",
-    )
+    say("drawing the colonies' figures")  # (also while the kernels compile)
     save_figure(
         _history_figure(
             mean,
@@ -337,6 +324,20 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
         out / "fig12_best_length.png",
     )
     save_figure(_walks_figure(walk_mean, walk_best, unit), out / "supplement_grid_walks.png")
+    ahead.finish()
+    say("simulating two fish in column formation (fuzzy control)")
+    paper_run = _simulate(scenario, paper_plan)
+
+    say("writing figures")
+    save_figure(
+        plot_trajectories(
+            scenario,
+            paper_plan,
+            paper_run.result,
+            title="Fig. 10: shortest path of the two-fish formation",
+        ),
+        out / "fig10_trajectory.png",
+    )
     save_figure(_errors_figure(paper_run.result, scenario, paper_plan), out / "follower_errors.png")
     for number, which in [(13, "speed"), (14, "direction")]:
         figure = plot_gears(paper_run.result, fish=1, which=which)

@@ -1,6 +1,6 @@
 """Small array helpers for the compiled kernels, written out as loops.
 
-numba compiles its own versions of ``np.interp``, ``np.searchsorted``, ``np.ptp`` and of
+numba compiles its own versions of ``np.interp``, ``np.searchsorted``, ``np.ptp``, ``np.max`` and of
 copying one array into a slice of another for every kernel that uses them, with their error
 handling (message formatting included): seconds of compilation on the first run for a few
 lines of work. These helpers do the same arithmetic, in the same order, with none of that.
@@ -14,7 +14,15 @@ import numba
 
 from .bundles import FloatArray
 
-__all__ = ["copy_into", "copy_rows_into", "interpolate", "search_left", "search_right", "spread"]
+__all__ = [
+    "copy_into",
+    "copy_rows_into",
+    "interpolate",
+    "largest",
+    "search_left",
+    "search_right",
+    "spread",
+]
 
 
 @numba.njit(cache=True)
@@ -75,6 +83,19 @@ def spread(values: FloatArray) -> float:  # pragma: no cover - compiled
     for value in values[1:]:
         low, high = min(low, value), max(high, value)
     return float(high - low)
+
+
+@numba.njit(cache=True)
+def largest(values: FloatArray) -> float:  # pragma: no cover - compiled
+    """The largest value of a 1-D array (``np.max``: NaN if any value is NaN), or -inf if it
+    is empty (where ``np.max`` raises)."""
+    best = -math.inf
+    for value in values:
+        if value > best or math.isnan(value):
+            best = value
+            if math.isnan(value):
+                break
+    return float(best)
 
 
 @numba.njit(cache=True)

@@ -70,7 +70,7 @@ import numpy as np
 
 from ..compiling import FastKernel
 from ..fish import nearest_gear, wrap
-from .arrays import copy_into, copy_rows_into
+from .arrays import copy_into, copy_rows_into, largest
 from .bundles import (
     Commands,
     FishModel,
@@ -532,7 +532,7 @@ def _begin(
         )
     work.planned[:] = False
     clear_of = fish.radius + max(rules.buffer, _LEAST_BUFFER * fish.radius)
-    farthest = brief[_REACH].max()
+    farthest = largest(brief[_REACH])
     moving = rules.holding.shape[0] > 0
     if moving:  # every fish holding its place from now, sampled (farthest grows as they decide)
         for i in range(n):
@@ -551,7 +551,7 @@ def _begin(
             )
             work.left[i], work.planned[i] = left, True
             brief[_REACH, i] = _extent(work.plans[i], work.travel[i], left)
-        farthest = brief[_REACH].max()
+        farthest = largest(brief[_REACH])
     limits = np.array(
         (
             clear_of,

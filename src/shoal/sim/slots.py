@@ -22,7 +22,7 @@ import numpy as np
 from ..compiling import FastKernel
 from ..errors import ScenarioError
 from ..fish import wrap
-from .arrays import interpolate
+from .arrays import interpolate, largest
 from .bundles import FloatArray, IntArray, SlotOutput
 from .lineup import parking
 from .trail import Trail, followers_trail, lay_lanes, trail_frame, trail_point
@@ -240,7 +240,7 @@ def _clear_ahead(
 def _in_lane(layout: SlotLayout, leader_arc: float) -> bool:  # pragma: no cover - compiled
     """Whether any slot of the school, from ``leader_arc`` back to its last place in single
     file, or the trail ahead up to ``look_ahead``, is on one of ``layout.lanes``."""
-    tail = leader_arc - np.max(layout.single_file)
+    tail = leader_arc - largest(layout.single_file)
     for q in range(layout.lanes.shape[0]):
         if layout.lanes[q, 0] < leader_arc + layout.look_ahead and layout.lanes[q, 1] > tail:
             return True

@@ -1,0 +1,137 @@
+"""The first `shoal paper` after an install: its time on empty caches, for one source or two.
+
+Run by hand::
+
+    python benchmarks/bench_first_run.py [--runs 3] [--before SRC] [--timeline]
+
+Each run is ``python -m shoal paper`` in a new process with everything a fresh install lacks:
+an empty numba cache (``NUMBA_CACHE_DIR``), a new matplotlib configuration directory
+(``MPLCONFIGDIR``, so its font list is built again) and no byte code for shoal's own modules
+(its ``__pycache__`` folders are removed; an editable install has none). The figure is the
+run's wall time, imports included, as a user waits for it.
+
+With ``--before SRC`` (the ``src`` folder of another checkout, e.g. from ``git archive``), the
+runs alternate between that source and this one, so that both see the same host. With
+``--timeline``, each run also logs when each kernel's compile began and ended in each process
+(a numba event listener, through ``sitecustomize``): the table gives when the helper's last
+compile ended, and when the run's own process ended the compiles it began before that (then
+it waits for the helper, if that is still compiling).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE_SOURCE = Path(__file__).resolve().parent.parent / "src"
+
+_LISTENER = """
+import atexit, os, time
+from numba.core import event
+
+_start = float(os.environ["FIRST_RUN_T0"])
+_spans = []
+_depth = [0]
+
+class _Spans(event.Listener):
+    def on_start(self, ev):
+        if not _depth[0]:
+            _spans.append(time.time() - _start)
+        _depth[0] += 1
+
+    def on_end(self, ev):
+        _depth[0] -= 1
+        if not _depth[0]:
+            _spans.append(time.time() - _start)
+
+event.register("numba:compile", _Spans())
+
+@atexit.register
+def _write():
+    folder = os.environ["FIRST_RUN_LOG"]
+    with open(os.path.join(folder, f"{os.getpid()}.txt"), "w") as out:
+        out.write(" ".join(str(t) for t in [time.time() - _start, *_spans]) + "\\n")
+"""
+
+
+def _clear_byte_code(source: Path) -> None:
+    for cache in (source / "shoal").rglob("__pycache__"):
+        shutil.rmtree(cache, ignore_errors=True)
+
+
+def first_run(source: Path, timeline: bool) -> dict[str, float]:
+    """One `shoal paper` from ``source`` on empty caches: its wall time (s), and with
+    ``timeline`` when the last compile ended in this process and in the helper."""
+    _clear_byte_code(source)
+    with tempfile.TemporaryDirectory(prefix="shoal-first-run-") as scratch:
+        folder = Path(scratch)
+        paths = [str(source)]
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(folder / "numba"))
+        env["MPLCONFIGDIR"] = str(folder / "matplotlib")
+        if timeline:
+            hook = folder / "hook"
+            hook.mkdir()
+            (hook / "sitecustomize.py").write_text(_LISTENER)
+            (folder / "log").mkdir()
+            paths.append(str(hook))
+            env["FIRST_RUN_LOG"] = str(folder / "log")
+        env["PYTHONPATH"] = os.pathsep.join(paths)
+        env["FIRST_RUN_T0"] = repr(time.time())
+        started = time.perf_counter()
+        subprocess.run(
+            [sys.executable, "-m", "shoal", "paper", "--out", str(folder / "out")],
+            env=env,
+            check=True,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        times = {"wall": time.perf_counter() - started}
+        if timeline:  # the process that lived longest is the run's own; the other the helper
+            logs = sorted(
+                ([float(t) for t in p.read_text().split()] for p in (folder / "log").iterdir()),
+                key=lambda row: row[0],
+            )
+            helper = max(logs[0][1:], default=0.0) if len(logs) > 1 else 0.0
+            starts, ends = logs[-1][1::2], logs[-1][2::2]
+            times["helper's compiles ended"] = helper
+            times["this process's first compiles ended"] = max(
+                (end for start, end in zip(starts, ends, strict=False) if start <= helper),
+                default=0.0,
+            )
+        return times
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--before", type=Path, help="another source folder, run alternately")
+    parser.add_argument("--timeline", action="store_true")
+    args = parser.parse_args()
+    sources = {"this source": HERE_SOURCE}
+    if args.before is not None:
+        sources = {"before": args.before.resolve(), **sources}
+    rows: dict[str, list[dict[str, float]]] = {name: [] for name in sources}
+    for _ in range(args.runs):
+        for name, source in sources.items():
+            rows[name].append(first_run(source, args.timeline))
+            print(name, rows[name][-1], file=sys.stderr, flush=True)
+    print("| source | " + " | ".join(rows[next(iter(rows))][0]) + " |")
+    print("|---" * (1 + len(rows[next(iter(rows))][0])) + "|")
+    for name, runs in rows.items():
+        cells = []
+        for key in runs[0]:
+            values = [run[key] for run in runs if key in run]
+            listed = ", ".join(f"{v:.1f}" for v in values)
+            cells.append(f"{statistics.median(values):.1f} s ({listed})")
+        print(f"| {name} | " + " | ".join(cells) + " |")
+
+
+if __name__ == "__main__":
+    main()
