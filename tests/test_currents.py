@@ -579,17 +579,22 @@ def test_a_gear_driven_fish_holding_its_place_keeps_within_its_gears_dead_zone()
     assert worst_nearest > 5.0 * bound
 
 
-@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("seed", range(8))
 def test_the_guards_plan_in_moving_water_is_what_the_step_carries_out(seed):
     """shoal.sim.guard._plan_holding (one step of a command made good, then holding its
     place) against the same commands stepped one by one: the fish model (shoal.fish.advance),
-    the fallback's command (made_good_command) in the water at the fish, and the drift stage's
-    rule (the water at the middle of the step), in a current that varies linearly in space
-    (uniform for seed 0), which the plan's first-order current is exactly: every sample
-    agrees to 1e-12 m, and the path between samples is never shorter than the chord."""
+    the fallback's command (shoal.sim.drift.make_good: made_good_command, a fish told to stop
+    backing away from what it is near) in the water at the fish, and the drift stage's rule
+    (the water at the middle of the step), in a current that varies linearly in space (uniform
+    for seed 0), which the plan's first-order current is exactly: every sample agrees to 1e-12
+    m, and the path between samples is never shorter than the chord. From seed 4 on a rock is
+    within the fish's two buffers (and seeds 6 and 7 start stopped), so that it backs away."""
     from shoal.fish import advance, pku_fish
-    from shoal.sim.bundles import GuardRules, School, fish_model
-    from shoal.sim.guard import _plan_holding, braking_profile, holding_samples, made_good_command
+    from shoal.geometry import Circle
+    from shoal.sim.bundles import Commands, GuardRules, School, fish_model
+    from shoal.sim.drift import make_good
+    from shoal.sim.guard import _plan_holding, braking_profile, holding_samples
+    from shoal.sim.world import ObstacleArrays
 
     rng = np.random.default_rng(seed)
     fish, dt = pku_fish(), 0.1
@@ -598,10 +603,18 @@ def test_the_guards_plan_in_moving_water_is_what_the_step_carries_out(seed):
         dt, fish.speed_time_constant, fish.turn_time_constant, fish.max_turn_rate
     )
     rules = GuardRules(
-        0.0, np.arange(1), 1, braking_profile(1.5, 0.5), holding, fish.control_offset
+        0.05, np.arange(1), 1, braking_profile(1.5, 0.5), holding, fish.control_offset
     )
     start = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1)])
     drift = np.vstack([rng.uniform(-0.1, 0.1, 2), rng.uniform(-0.02, 0.02, (2, 2)) * (seed > 0)])
+    rocks = ()
+    if seed >= 4:  # a rock whose edge is 0.02-0.09 m from the fish's (its buffers: 0.1)
+        bearing, rock = rng.uniform(-math.pi, math.pi), 0.3
+        centre = start + (fish.radius + rng.uniform(0.02, 0.09) + rock) * np.array(
+            [math.cos(bearing), math.sin(bearing)]
+        )
+        rocks = (Circle((float(centre[0]), float(centre[1])), rock),)
+    world = ObstacleArrays.build((-5.0, -5.0, 5.0, 5.0), rocks)
 
     def water(p):  # c + (dc/dx) dx + (dc/dy) dy, exactly
         return drift[0] + drift[1] * (p[0] - start[0]) + drift[2] * (p[1] - start[1])
@@ -612,26 +625,152 @@ def test_the_guards_plan_in_moving_water_is_what_the_step_carries_out(seed):
         rng.uniform(-0.7, 0.7, 1),
     )
     v, w = fish.speed_table[rng.integers(16)], fish.turn_table[rng.integers(15)]
+    if seed >= 6:  # at rest in the water (facing upstream at its speed), told to stop
+        c = water(start)
+        school = School(
+            np.array([[*start, math.atan2(-c[1], -c[0])]]), np.array([math.hypot(*c)]), np.zeros(1)
+        )
+        v, w = 0.0, 0.0
     points, travel = np.zeros((len(holding) + 1, 2)), np.zeros(len(holding) + 1)
-    _plan_holding(0, school, v, w, True, model, rules, drift, points, travel)
+    _plan_holding(0, school, v, w, True, model, rules, world, drift, points, travel)
 
     pose, speed, turn = school.pose.copy(), school.speed.copy(), school.turn_rate.copy()
     stepped = [pose[0, :2].copy()]
     for s in range(holding[-1]):
         here = water(pose[0, :2])
         command = v if s == 0 else 0.0, w if s == 0 else 0.0
-        cv, cw = made_good_command(
-            *command, pose[0, 2], speed[0], turn[0], *here, model, fish.control_offset
-        )
+        sent = Commands(*(np.array([c]) for c in command), *(np.zeros(1, int),) * 2,
+                        *(np.zeros(1),) * 2, *(np.zeros(1, bool),) * 2)  # fmt: skip
+        make_good(np.zeros(1, np.int64), sent, School(pose, speed, turn), here[None], model,
+                  rules, world)  # fmt: skip
         new = (np.empty((1, 3)), np.empty(1), np.empty(1))
-        commands = np.array([cv]), np.array([cw])
-        advance(pose, speed, turn, *commands, model.speed_decay, model.turn_decay, dt, *new)
+        advance(pose, speed, turn, sent.v, sent.w, model.speed_decay, model.turn_decay, dt, *new)
         middle = pose[0, :2] + 0.5 * (new[0][0, :2] - pose[0, :2]) + 0.5 * dt * here
         pose, speed, turn = new
         pose[0, :2] += dt * water(middle)
         stepped.append(pose[0, :2].copy())
     np.testing.assert_allclose(points, np.array(stepped)[np.r_[0, holding]], atol=1e-12)
     assert np.all(travel[1:] >= np.hypot(*np.diff(points, axis=0).T) - 1e-12)
+    if seed >= 6:  # held by the rock, it backs away to about its two buffers (0.1 m)
+        began, ended = world.gaps(start)[0][0], world.gaps(pose[:, :2])[0][0]
+        assert began + 0.01 < ended < fish.radius + 0.1 + 0.01
+
+
+def test_a_fish_that_asks_to_stop_upstream_of_a_wall_holds_its_place_clear_of_it():
+    """A fish whose own command is a stop, in a current of 0.05 m/s onto a wall 0.02 m beyond
+    its radius (inside its buffer): drifting (the command as it is) would take it onto the
+    wall within a second, so the guard chooses its option "stop", planned as holding its place
+    made good for the current. That option has the command's value; ``GuardWork.replaced``
+    marks it all the same (a value comparison did not, and the fish drifted as asked), and the
+    fallback (``make_good``) has it swim against the water. Stepped for a minute, guard,
+    fallback, fish model and drift, it never touches the wall and ends backed away to its two
+    buffers."""
+    from shoal.fish import advance, pku_fish
+    from shoal.sim.bundles import Commands, GuardMemory, GuardRules, GuardWork, School, SweepIndex
+    from shoal.sim.bundles import fish_model as model_of
+    from shoal.sim.drift import make_good
+    from shoal.sim.guard import braking_profile, guard, holding_samples
+    from shoal.sim.world import ObstacleArrays
+
+    fish, dt, buffer, flow = pku_fish(), 0.1, 0.05, 0.05
+    model = model_of(fish, dt)
+    world = ObstacleArrays.build((0.0, 0.0, 4.0, 3.0), ())
+    holding = holding_samples(
+        dt, fish.speed_time_constant, fish.turn_time_constant, fish.max_turn_rate
+    )
+    rules = GuardRules(
+        buffer,
+        np.arange(1),
+        20,
+        braking_profile(fish.speed_time_constant, fish.turn_time_constant),
+        holding,
+        fish.control_offset,
+    )
+    work = GuardWork(
+        np.zeros((1, len(holding) + 1, 2)),
+        np.zeros((1, len(holding) + 1)),
+        np.zeros(1),
+        np.zeros(1, bool),
+        np.zeros((1, 3, 2)),
+        np.zeros(1),
+        np.zeros(1, bool),
+    )
+    work.drift[0, 0] = flow, 0.0  # uniform, towards the wall at x = 4
+    memory = GuardMemory(*(np.zeros(1, np.int64) for _ in range(5)))
+    pose = np.array([[4.0 - fish.radius - 0.02, 1.5, math.pi]])  # facing upstream
+    speed, turn = np.array([flow]), np.zeros(1)  # at rest in the water: holding its place
+    began = world.gaps(pose[:, :2])[0][0]
+    least = np.inf
+    for k in range(600):
+        commands = Commands(
+            np.zeros(1), np.zeros(1), np.zeros(1, np.int64), np.zeros(1, np.int64),
+            np.zeros(1), np.zeros(1), np.ones(1, bool), np.zeros(1, bool),
+        )  # fmt: skip
+        school = School(pose, speed, turn)
+        guard(
+            school,
+            commands,
+            world,
+            model,
+            rules,
+            memory,
+            work,
+            SweepIndex(np.zeros(1, np.int64), np.zeros(1, np.int64)),
+        )
+        if k == 0:  # the stop it chose has the command's value, and is marked
+            assert work.replaced[0] and commands.v[0] == 0.0 and commands.w[0] == 0.0
+        make_good(
+            np.flatnonzero(work.replaced), commands, school, work.drift[:, 0], model, rules, world
+        )
+        if k == 0:
+            assert commands.v[0] > 0.0  # it swims against the water
+        new = (np.empty((1, 3)), np.empty(1), np.empty(1))
+        advance(
+            pose, speed, turn, commands.v, commands.w, model.speed_decay, model.turn_decay, dt, *new
+        )
+        pose, speed, turn = new
+        pose[0, 0] += dt * flow
+        least = min(least, world.gaps(pose[:, :2])[0][0] - fish.radius)
+    assert least > 0.0
+    ended = world.gaps(pose[:, :2])[0][0]
+    assert began < ended < fish.radius + 2.0 * buffer + 0.01
+
+
+def test_a_fish_holding_its_place_facing_downstream_turns_round_at_its_full_rate():
+    """Holding its place facing downstream, a fish cannot swim against the water (v' =
+    max(-c . e, 0) = 0), and the made-good yaw ``-(c . n) / d`` vanishes as it faces straight
+    downstream: it would drift. It turns at its full rate the shorter way upstream instead
+    (direction gear 7 to the left, -7 to the right), and, stepped with the fish model in a
+    uniform current of 0.02 m/s, it faces within 90 degrees of upstream within pi / w_max + 4
+    tau_w and stays there."""
+    from shoal.fish import advance, pku_fish
+    from shoal.sim.bundles import fish_model as model_of
+    from shoal.sim.guard import made_good_command
+
+    fish, dt, flow = pku_fish(), 0.1, 0.02
+    model = model_of(fish, dt)
+    for heading, turn in [(0.0, 1), (0.3, 1), (-0.3, -1), (1.4, 1), (-1.4, -1)]:
+        v, w = made_good_command(0.0, 0.0, heading, 0.0, 0.0, flow, 0.0, model, 0.1)
+        assert v == 0.0 and w == turn * fish.turn_table[0]  # gear 7 (or -7): full rate
+    # facing upstream it holds with the made-good law as before (not a full turn)
+    v, w = made_good_command(0.0, 0.0, math.pi - 0.3, 0.0, 0.0, flow, 0.0, model, 0.1)
+    assert v > 0.0 and abs(w) < fish.turn_table[0]
+    pose, speed, turn_rate = np.array([[0.0, 0.0, 0.05]]), np.zeros(1), np.zeros(1)
+    turned = None
+    for k in range(400):
+        v, w = made_good_command(
+            0.0, 0.0, pose[0, 2], speed[0], turn_rate[0], flow, 0.0, model, 0.1
+        )
+        new = (np.empty((1, 3)), np.empty(1), np.empty(1))
+        advance(pose, speed, turn_rate, np.array([v]), np.array([w]), model.speed_decay,
+                model.turn_decay, dt, *new)  # fmt: skip
+        pose, speed, turn_rate = new
+        upstream = math.cos(pose[0, 2]) < 0.0
+        if turned is None and upstream:
+            turned = (k + 1) * dt
+        assert turned is None or upstream
+    assert turned is not None
+    assert turned <= math.pi / fish.max_turn_rate + 4.0 * fish.turn_time_constant
 
 
 def test_two_and_or_opt_keeps_a_permutation_and_never_lengthens_a_symmetric_tour():

@@ -55,6 +55,7 @@ def _guard(pose, speed, turn, held, v, w, gear_v, gear_p, world, fish, dt, buffe
         np.zeros(n, bool),
         np.zeros((n, 3, 2)),  # still water
         np.zeros(n),
+        np.zeros(n, bool),
     )
     commands = Commands(v, w, gear_v, gear_p, v.copy(), w.copy(), np.ones(n, bool), held)
     school = School(pose, speed, turn)
@@ -250,8 +251,9 @@ def test_making_way_is_passed_on_to_the_follower_in_the_way():
     raises=AssertionError,
     reason="in moving water the guard is no proof: a gear-driven fish holds its place only to "
     "within its gears, a plan's last step can take what little margin the plan before it had, "
-    "and with no option clear the least bad can close in (8 of 8 seeds: 1.9-21 mm deep at "
-    "worst, a radius of 100 mm)",
+    "and with no option clear the least bad can close in (7 of seeds 0-7: 0.4-5.7 mm deep at "
+    "worst, a radius of 100 mm; before held fish backed away from obstacles and turned round "
+    "at full rate, 8 of 8: 1.9-21 mm)",
 )
 @pytest.mark.parametrize("seed", range(2))
 def test_random_commands_in_a_uniform_current_never_make_a_fish_touch_anything(seed):
@@ -303,6 +305,7 @@ def test_random_commands_in_a_uniform_current_never_make_a_fish_touch_anything(s
             np.zeros(n, bool),
             drift,
             np.zeros(n),
+            np.zeros(n, bool),
         )
         least = np.inf
         for k in range(steps):
@@ -311,13 +314,12 @@ def test_random_commands_in_a_uniform_current_never_make_a_fish_touch_anything(s
             if guarded:
                 held = np.zeros(n, bool)
                 sent = Commands(v, w, gear_v, gear_p, v.copy(), w.copy(), np.ones(n, bool), held)
-                asked_v, asked_w = v.copy(), w.copy()
                 sweep = SweepIndex(np.arange(n), np.zeros(1, np.int64))
                 sweep_order(pose, sweep.order, sweep.axis)
                 school = School(pose, speed, turn)
                 guard(school, sent, world, model, rules, memory, work, sweep)
-                replaced = (asked_v != v) | (asked_w != w) | (work.margin <= 0.0)
-                make_good(np.flatnonzero(replaced), sent, school, water, model, fish.control_offset)
+                replaced = work.replaced | (work.margin <= 0.0)
+                make_good(np.flatnonzero(replaced), sent, school, water, model, rules, world)
             new_pose, new_speed, new_turn = np.empty_like(pose), np.empty(n), np.empty(n)
             advance(
                 pose,

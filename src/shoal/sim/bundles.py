@@ -177,7 +177,10 @@ class GuardWork(NamedTuple):
     ``travel`` (n, K + 2), ``left`` (n,)) only where the cheap bound cannot clear it
     (``planned`` (n,)); ``drift`` (n, 3, 2) the water's velocity at each fish this step and
     its derivatives along x and y (zeros in still water); ``margin`` (n,) how clear the plan
-    it chose for each fish is (below 0: no option was clear, it took the least bad)."""
+    it chose for each fish is (below 0: no option was clear, it took the least bad);
+    ``replaced`` (n,) whether it chose another option than the fish's command (even one of the
+    same value: a stop for a fish that asked to stop, which in moving water the current's
+    fallback makes good, as the option's plan assumes)."""
 
     plans: FloatArray
     travel: FloatArray
@@ -185,6 +188,7 @@ class GuardWork(NamedTuple):
     planned: BoolArray
     drift: FloatArray
     margin: FloatArray
+    replaced: BoolArray
 
 
 class SlotOutput(NamedTuple):

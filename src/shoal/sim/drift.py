@@ -24,9 +24,10 @@ import numpy as np
 
 from ..currents import CurrentField
 from ..fish import nearest_gear
-from .bundles import Commands, FishModel, FloatArray, IntArray, School
-from .guard import GuardStage, made_good_command
+from .bundles import Commands, FishModel, FloatArray, GuardRules, IntArray, School
+from .guard import GuardStage, leave_velocity, made_good_command
 from .state import Setup, Step
+from .world import ObstacleArrays
 
 __all__ = ["CompensationStage", "DriftStage", "FallbackStage", "made_good"]
 
@@ -96,15 +97,18 @@ class FallbackStage:
     assume). A stop becomes holding its place: the offset point's lateral drift is turned
     away, which brings the fish round to face upstream (the only stable heading for
     ``w' = -(c . n) / d``), where ``v' = |c|`` holds it still (a gear-driven fish between the
-    two gears either side of it).
+    two gears either side of it); near an obstacle or a wall it holds its place in the water
+    made good for backing away (:func:`~shoal.sim.guard.leave_velocity`). The guard's
+    ``changed`` is every fish for which it chose another option than the command, a stop for
+    a fish that asked to stop included: its plan was made good, so the step's is too.
     """
 
     name = "fallback"
 
     def __init__(self, setup: Setup, guard: GuardStage) -> None:
         self.guard = guard
-        self.fish = setup.fish
         self.model = setup.model
+        self.world = setup.world
 
     def __call__(self, step: Step) -> None:
         commands = step.commands
@@ -112,7 +116,7 @@ class FallbackStage:
             return
         # called with no fish too: the first step compiles it (shoal.sim.ahead relies on that)
         fish = np.flatnonzero(self.guard.changed | commands.held | self.guard.least_bad)
-        make_good(fish, commands, step.now, step.water, self.model, self.fish.control_offset)
+        make_good(fish, commands, step.now, step.water, self.model, self.guard.rules, self.world)
 
 
 @numba.njit(cache=True)
@@ -122,22 +126,29 @@ def make_good(
     school: School,
     water: FloatArray,
     model: FishModel,
-    offset: float,
+    rules: GuardRules,
+    world: ObstacleArrays,
 ) -> None:  # pragma: no cover - compiled
     """Each of ``fish``'s commands made good for the current, in place
     (:func:`~shoal.sim.guard.made_good_command`: what the guard's plans in moving water
-    assume), with its gears."""
+    assume; a fish told to stop holds its place, backing away from anything it is near,
+    :func:`~shoal.sim.guard.leave_velocity`), with its gears."""
     for i in fish:
+        v, w = commands.v[i], commands.w[i]
+        cx, cy = water[i, 0], water[i, 1]
+        if v == 0.0 and w == 0.0:  # holding in water moving at c - u moves it at u
+            ux, uy = leave_velocity(school.pose[i, 0], school.pose[i, 1], model, rules, world)
+            cx, cy = cx - ux, cy - uy
         v, w = made_good_command(
-            commands.v[i],
-            commands.w[i],
+            v,
+            w,
             school.pose[i, 2],
             school.speed[i],
             school.turn_rate[i],
-            water[i, 0],
-            water[i, 1],
+            cx,
+            cy,
             model,
-            offset,
+            rules.offset,
         )
         commands.v[i], commands.w[i] = v, w
         if model.gear_drive:

@@ -48,8 +48,9 @@ a pair further apart than that plus the contact distance is clear.
 
 In moving water a fish cannot stop: the water carries it. There a plan is one step of the
 command, then *holding its place* (:func:`_plan_holding`): the command made good for (0, 0),
-which turns the fish to face upstream and has it swim against the current, as the current's
-fallback stage carries it out (:class:`shoal.sim.drift.FallbackStage`, the same function,
+which turns the fish to face upstream and has it swim against the current (and, nearer than
+two buffers to an obstacle or a wall, back away from it: :func:`leave_velocity`), as the
+current's fallback stage carries it out (:class:`shoal.sim.drift.FallbackStage`, the same function,
 :func:`made_good_command`); it is stepped by the fish model with the current to first order
 about the fish (its value and derivatives there now) and sampled after every step, to a
 horizon in which a fish can turn round. The plan allowed a step before is then, one step on,
@@ -91,6 +92,7 @@ __all__ = [
     "braking_profile",
     "guard",
     "holding_samples",
+    "leave_velocity",
     "made_good_command",
 ]
 
@@ -168,10 +170,16 @@ def made_good_command(
     gear either side; then their nearest gears. Between two gears it dithers about ``v'`` and
     ``w'`` instead of keeping the nearest gear, which lets it creep up or down stream or
     sideways by up to half a gear for as long as it holds. (Deadbeat turns beyond a gear
-    were measured and not taken: fish swinging their bodies at the river's banks touched.)"""
+    were measured and not taken: fish swinging their bodies at the river's banks touched.) A
+    fish holding its place that faces downstream (``c . e > 0``: it cannot swim against the
+    water, and ``w'`` vanishes as it faces straight downstream) turns round at its full rate
+    the shorter way upstream, instead of drifting while ``w'`` turns it at ``|c| / d``."""
     cos, sin = math.cos(heading), math.sin(heading)
-    cv = min(max(v - (cx * cos + cy * sin), 0.0), fish.max_speed)
-    cw = min(max(w - (cy * cos - cx * sin) / offset, -fish.max_turn), fish.max_turn)
+    along, across = cx * cos + cy * sin, cy * cos - cx * sin
+    cv = min(max(v - along, 0.0), fish.max_speed)
+    cw = min(max(w - across / offset, -fish.max_turn), fish.max_turn)
+    if v == 0.0 and w == 0.0 and along > 0.0:  # holding, facing downstream: turn round
+        cw = -fish.max_turn if across > 0.0 else fish.max_turn
     if not fish.gear_drive:
         return cv, cw
     if v == 0.0 and w == 0.0:  # holding: the gears nearest to deadbeat commands
@@ -191,6 +199,31 @@ def _deadbeat(target: float, now: float, decay: float) -> float:  # pragma: no c
 
 
 @numba.njit(cache=True)
+def leave_velocity(
+    x: float, y: float, fish: FishModel, rules: GuardRules, world: ObstacleArrays
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """Moving water: the ground velocity with which a fish at (x, y) holding its place backs
+    away from the nearest obstacle or wall, where it is nearer than two buffers beyond its
+    radius (``keep``): ``min((keep - gap) / tau_v, s_1 / 2)`` up the distance field's gradient
+    (``s_1`` speed gear 1), else none. A gear-driven fish holds its place only to within its
+    gears and creeps by up to ``gear d (1 - e^(-dt / tau_w)) / 2`` sideways (about a millimetre
+    a second); backing away faster than that where it is near, it comes to rest about
+    ``tau_v`` times that creep inside ``keep``, clear of its buffer, instead of creeping into
+    the bank for as long as it is held."""
+    keep = fish.radius + 2.0 * max(rules.buffer, _LEAST_BUFFER * fish.radius)
+    gap = point_gap(x, y, world)[0]
+    if gap >= keep:
+        return 0.0, 0.0
+    away_x, away_y = gap_gradient(x, y, gap, 0.25 * fish.radius, world)
+    norm = math.hypot(away_x, away_y)
+    if norm == 0.0:
+        return 0.0, 0.0
+    lag = max(fish.speed_time_constant, fish.dt)
+    speed = min((keep - gap) / lag, 0.5 * fish.speed_table[1]) / norm
+    return speed * away_x, speed * away_y
+
+
+@numba.njit(cache=True)
 def _plan_holding(
     i: int,
     school: School,
@@ -199,6 +232,7 @@ def _plan_holding(
     made_good: bool,
     fish: FishModel,
     rules: GuardRules,
+    world: ObstacleArrays,
     drift: FloatArray,
     points: FloatArray,
     travel: FloatArray,
@@ -206,7 +240,8 @@ def _plan_holding(
     """Fish ``i``'s plan in moving water, as the step will carry it out: one step of (v, w)
     (made good for the current if ``made_good``: :func:`made_good_command`), then holding its
     place (the command made good for (0, 0): it turns to face upstream and swims against the
-    water), stepped by the fish model (:func:`shoal.fish.advance`) with the water's ``drift``
+    water; near an obstacle or a wall it backs away, :func:`leave_velocity`), stepped by the
+    fish model (:func:`shoal.fish.advance`) with the water's ``drift``
     ((3, 2): the current at the fish now and its derivatives, :func:`_water_at`) added at
     each step at its middle (:class:`shoal.sim.drift.DriftStage`), sampled into ``points``
     and ``travel`` after the steps ``rules.holding`` (every step). Returns how far it may go
@@ -217,12 +252,23 @@ def _plan_holding(
     x, y = x0, y0
     points[0, 0], points[0, 1] = x, y
     travel[0], path, q = 0.0, 0.0, 1
+    # how near to anything it can come: (it backs away only nearer than its two buffers)
+    room = (
+        point_gap(x0, y0, world)[0]
+        - fish.radius
+        - 2.0 * max(rules.buffer, _LEAST_BUFFER * fish.radius)
+    )
+    swum = 0.0
     for s in range(rules.holding[-1]):
         cx, cy = _water_at(x - x0, y - y0, drift)
         cv, cw = v, w
-        if s > 0:
+        if s > 0 or (made_good and v == 0.0 and w == 0.0):
+            ux = uy = 0.0
+            if swum >= room:  # (else nothing is near enough for it to back away from)
+                ux, uy = leave_velocity(x, y, fish, rules, world)
+            # holding its place in water moving at c - u moves it at u over the ground
             cv, cw = made_good_command(
-                0.0, 0.0, heading, speed, turn_rate, cx, cy, fish, rules.offset
+                0.0, 0.0, heading, speed, turn_rate, cx - ux, cy - uy, fish, rules.offset
             )
         elif made_good:
             cv, cw = made_good_command(v, w, heading, speed, turn_rate, cx, cy, fish, rules.offset)
@@ -237,6 +283,7 @@ def _plan_holding(
         x, y, heading = x + dx, y + dy, heading + 0.5 * dt * (turn_rate + w1)
         speed, turn_rate = v1, w1
         path += math.hypot(dx, dy)
+        swum += math.hypot(dx, dy)
         if s + 1 == rules.holding[q - 1]:
             points[q, 0], points[q, 1], travel[q] = x, y, path
             path, q = 0.0, q + 1
@@ -508,6 +555,7 @@ _CLEAR_OF, _CONTACT, _FARTHEST, _BRAKING, _MOVING, _RADIUS, _ESCAPE = range(7)
 def _begin(
     school: School,
     commands: Commands,
+    world: ObstacleArrays,
     fish: FishModel,
     rules: GuardRules,
     work: GuardWork,
@@ -545,6 +593,7 @@ def _begin(
                 moving,
                 fish,
                 rules,
+                world,
                 work.drift[i],
                 work.plans[i],
                 work.travel[i],
@@ -822,6 +871,7 @@ def _holding_candidate(
     school: School,
     fish: FishModel,
     rules: GuardRules,
+    world: ObstacleArrays,
     step: GuardPass,
 ) -> float:  # pragma: no cover - compiled
     """In moving water, fish ``i``'s candidate (v, w) as a plan that holds its place
@@ -830,7 +880,9 @@ def _holding_candidate(
     last sample."""
     candidate, travel = step.candidate, step.samples[0]
     drift = step.work.drift[i]
-    left_here = _plan_holding(i, school, v, w, made_good, fish, rules, drift, candidate, travel)
+    left_here = _plan_holding(
+        i, school, v, w, made_good, fish, rules, world, drift, candidate, travel
+    )
     step.brief[_REACH, i] = _extent(candidate, travel, left_here)
     return left_here
 
@@ -862,7 +914,7 @@ def guard(
     pose, speed, v, w = school.pose, school.speed, commands.v, commands.w
     gear_v, gear_p, escape_steps = commands.speed_gear, commands.direction_gear, rules.escape_steps
     order, axis, horizon = sweep.order, sweep.axis[0], fish.dt + fish.speed_time_constant
-    step = _begin(school, commands, fish, rules, work, sweep)
+    step = _begin(school, commands, world, fish, rules, work, sweep)
     brief, limits = step.brief, step.limits
     replaced = 0
     for i in rules.by_rank:
@@ -882,9 +934,9 @@ def guard(
             if not valid:
                 continue
             made_good = option != _COMMAND or held  # the current's fallback will make it good
-            left_here = -1.0  # in still water, not sampled yet
+            left = -1.0  # in still water, not sampled yet
             if limits[_MOVING]:  # (a helper taking bundles costs their reference counts: only here)
-                left_here = _holding_candidate(i, cv, cw, made_good, school, fish, rules, step)
+                left = _holding_candidate(i, cv, cw, made_good, school, fish, rules, world, step)
             near = gap - brief[_REACH, i] <= limits[_CLEAR_OF]  # to obstacles or walls
             summary = _summary(speed[i], school.turn_rate[i], cv, cw, fish)
             bound = _bound_neighbours(
@@ -893,8 +945,8 @@ def guard(
             margin, threat, n_close = bound
             sampled = limits[_MOVING] > 0.0 or near or n_close > 0
             if near or n_close > 0:  # the samples, only when something needs them
-                margin, threat, left_here = _sampled_margin(
-                    i, cv, cw, near, bound, best_margin, school, world, fish, rules, step, left_here
+                margin, threat, left = _sampled_margin(
+                    i, cv, cw, near, bound, best_margin, school, world, fish, rules, step, left
                 )
             if first_threat == -2:
                 first_threat = threat
@@ -905,13 +957,13 @@ def guard(
                 best_reach = brief[_REACH, i]
                 brief[_V1, i], brief[_TURN, i], brief[_DISTANCE, i] = summary
                 if sampled:  # its samples kept: later fish compare against them
-                    _keep_samples(i, step, left_here)
+                    _keep_samples(i, step, left)
                 best_v, best_w, best_gears = cv, cw, (speed_gear, direction_gear)
             if best_margin > 0.0:
                 break
         # decided: later fish compare against this plan (its samples now, or when needed)
         brief[_PLAN_V, i], brief[_PLAN_W, i], work.margin[i] = best_v, best_w, best_margin
-        work.planned[i] = best_sampled
+        work.planned[i], work.replaced[i] = best_sampled, best != _COMMAND
         if best >= _CREEP:
             _make_way(i, first_threat, making_way, turn_away, pose, memory, step, sweep, world)
         else:
@@ -963,6 +1015,7 @@ class GuardStage:
             planned=np.zeros(n, dtype=bool),
             drift=np.zeros((n, 3, 2)),
             margin=np.zeros(n),
+            replaced=np.zeros(n, dtype=bool),
         )
         self.replaced = 0
         self.changed = np.zeros(n, dtype=bool)
@@ -970,9 +1023,8 @@ class GuardStage:
 
     def __call__(self, step: Step) -> None:
         moving = step.water is not None
-        if moving:  # the water's drift, and which commands the guard replaces
+        if moving:  # the water's drift
             self._water(step)
-            before_v, before_w = step.commands.v.copy(), step.commands.w.copy()
         self.replaced += self._guard(
             step.now,
             step.commands,
@@ -984,8 +1036,7 @@ class GuardStage:
             step.sweep,
         )
         if moving:  # which commands it replaced, and which it kept as least bad
-            np.not_equal(before_v, step.commands.v, out=self.changed)
-            self.changed |= before_w != step.commands.w
+            self.changed[:] = self.work.replaced
             np.less_equal(self.work.margin, 0.0, out=self.least_bad)
             self.least_bad &= ~self.changed
 
