@@ -48,17 +48,16 @@ a pair further apart than that plus the contact distance is clear.
 
 In moving water a fish cannot stop: the water carries it. There a plan is one step of the
 command, then *holding its place* (:func:`_plan_holding`): the command made good for (0, 0),
-which turns the fish to face upstream and has it swim against the current (and, nearer than
-two buffers to an obstacle or a wall, back away from it: :func:`leave_velocity`), as the
-current's fallback stage carries it out (:class:`shoal.sim.drift.FallbackStage`, the same function,
+which turns the fish to face upstream and has it swim against the current (and, nearer than two
+buffers to an obstacle or a wall, back away from it: :func:`leave_velocity`), as the current's
+fallback stage carries it out (:class:`shoal.sim.drift.FallbackStage`, the same function,
 :func:`made_good_command`); it is stepped by the fish model with the current to first order
-about the fish (its value and derivatives there now) and sampled after every step, to a
-horizon in which a fish can turn round. The plan allowed a step before is then, one step on,
-exactly the plan that holds from there (a test), as in still water; what keeps this from being
-a proof is that a gear-driven fish holds its place only to within its gears (it creeps by a
-fraction of a gear, so a plan's last step can take what margin the plan before had), that the
-current along the plan is a first-order one, and that a fish left with no clear option takes
-the least bad.
+about the fish (its value and derivatives there now) and sampled after every step, to a horizon
+in which a fish can turn round. The plan allowed a step before is then, one step on, exactly the
+plan that holds from there (a test), as in still water; what keeps this from being a proof is
+that a gear-driven fish holds its place only to within its gears (it creeps by a fraction of a
+gear, so a plan's last step can take what margin the plan before had), that the current along
+the plan is a first-order one, and that a fish left with no clear option takes the least bad.
 """
 
 from __future__ import annotations
@@ -198,6 +197,13 @@ def _deadbeat(target: float, now: float, decay: float) -> float:  # pragma: no c
     return target if decay <= 0.0 else target + decay * (target - now) / (1.0 - decay)
 
 
+@numba.njit(cache=True, inline="always")
+def _backing_distance(fish: FishModel, rules: GuardRules) -> float:  # pragma: no cover - compiled
+    """How near (from its centre) to an obstacle or a wall a fish holding its place in moving
+    water backs away from it: two buffers beyond its radius."""
+    return fish.radius + 2.0 * max(rules.buffer, _LEAST_BUFFER * fish.radius)
+
+
 @numba.njit(cache=True)
 def leave_velocity(
     x: float, y: float, fish: FishModel, rules: GuardRules, world: ObstacleArrays
@@ -210,7 +216,7 @@ def leave_velocity(
     a second); backing away faster than that where it is near, it comes to rest about
     ``tau_v`` times that creep inside ``keep``, clear of its buffer, instead of creeping into
     the bank for as long as it is held."""
-    keep = fish.radius + 2.0 * max(rules.buffer, _LEAST_BUFFER * fish.radius)
+    keep = _backing_distance(fish, rules)
     gap = point_gap(x, y, world)[0]
     if gap >= keep:
         return 0.0, 0.0
@@ -252,12 +258,8 @@ def _plan_holding(
     x, y = x0, y0
     points[0, 0], points[0, 1] = x, y
     travel[0], path, q = 0.0, 0.0, 1
-    # how near to anything it can come: (it backs away only nearer than its two buffers)
-    room = (
-        point_gap(x0, y0, world)[0]
-        - fish.radius
-        - 2.0 * max(rules.buffer, _LEAST_BUFFER * fish.radius)
-    )
+    # how far it may swim before it could be near enough to anything to back away from it
+    room = point_gap(x0, y0, world)[0] - _backing_distance(fish, rules)
     swum = 0.0
     for s in range(rules.holding[-1]):
         cx, cy = _water_at(x - x0, y - y0, drift)
