@@ -7,7 +7,7 @@ Run by hand::
 Each run is ``python -m shoal paper`` in a new process with everything a fresh install lacks:
 an empty numba cache (``NUMBA_CACHE_DIR``), a new matplotlib configuration directory
 (``MPLCONFIGDIR``, so its font list is built again) and no byte code for shoal's own modules
-(its ``__pycache__`` folders are removed; an editable install has none). The figure is the
+(its ``.pyc`` files are removed; an editable install has none). The figure is the
 run's wall time, imports included, as a user waits for it.
 
 With ``--before SRC`` (the ``src`` folder of another checkout, e.g. from ``git archive``), the
@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import shutil
 import statistics
 import subprocess
 import sys
@@ -62,8 +61,10 @@ def _write():
 
 
 def _clear_byte_code(source: Path) -> None:
-    for cache in (source / "shoal").rglob("__pycache__"):
-        shutil.rmtree(cache, ignore_errors=True)
+    """Remove shoal's byte code (only: the numba cache files beside it are the user's, and
+    each run has its own ``NUMBA_CACHE_DIR``)."""
+    for compiled in (source / "shoal").rglob("*.pyc"):
+        compiled.unlink(missing_ok=True)
 
 
 def first_run(source: Path, timeline: bool) -> dict[str, float]:

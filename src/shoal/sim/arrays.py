@@ -91,10 +91,9 @@ def largest(values: FloatArray) -> float:  # pragma: no cover - compiled
     is empty (where ``np.max`` raises)."""
     best = -math.inf
     for value in values:
-        if value > best or math.isnan(value):
-            best = value
-            if math.isnan(value):
-                break
+        if math.isnan(value):
+            return float(value)
+        best = max(best, value)
     return float(best)
 
 

@@ -25,7 +25,7 @@ import numpy as np
 from ..currents import CurrentField
 from ..fish import nearest_gear
 from .bundles import Commands, FishModel, FloatArray, GuardRules, IntArray, School
-from .guard import GuardStage, leave_velocity, made_good_command
+from .guard import GuardStage, holding_water, made_good_command
 from .state import Setup, Step
 from .world import ObstacleArrays
 
@@ -136,9 +136,10 @@ def make_good(
     for i in fish:
         v, w = commands.v[i], commands.w[i]
         cx, cy = water[i, 0], water[i, 1]
-        if v == 0.0 and w == 0.0:  # holding in water moving at c - u moves it at u
-            ux, uy = leave_velocity(school.pose[i, 0], school.pose[i, 1], model, rules, world)
-            cx, cy = cx - ux, cy - uy
+        if v == 0.0 and w == 0.0:  # holding its place
+            cx, cy = holding_water(
+                school.pose[i, 0], school.pose[i, 1], cx, cy, model, rules, world
+            )
         v, w = made_good_command(
             v,
             w,

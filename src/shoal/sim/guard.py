@@ -91,6 +91,7 @@ __all__ = [
     "braking_profile",
     "guard",
     "holding_samples",
+    "holding_water",
     "leave_velocity",
     "made_good_command",
 ]
@@ -230,6 +231,23 @@ def leave_velocity(
 
 
 @numba.njit(cache=True)
+def holding_water(
+    x: float,
+    y: float,
+    cx: float,
+    cy: float,
+    fish: FishModel,
+    rules: GuardRules,
+    world: ObstacleArrays,
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    """The water a fish at (x, y) holding its place makes good, in a current (cx, cy): the
+    current less :func:`leave_velocity` (holding its place in water moving at ``c - u`` moves
+    it at ``u`` over the ground)."""
+    ux, uy = leave_velocity(x, y, fish, rules, world)
+    return cx - ux, cy - uy
+
+
+@numba.njit(cache=True)
 def _plan_holding(
     i: int,
     school: School,
@@ -265,12 +283,11 @@ def _plan_holding(
         cx, cy = _water_at(x - x0, y - y0, drift)
         cv, cw = v, w
         if s > 0 or (made_good and v == 0.0 and w == 0.0):
-            ux = uy = 0.0
+            hx, hy = cx, cy
             if swum >= room:  # (else nothing is near enough for it to back away from)
-                ux, uy = leave_velocity(x, y, fish, rules, world)
-            # holding its place in water moving at c - u moves it at u over the ground
+                hx, hy = holding_water(x, y, cx, cy, fish, rules, world)
             cv, cw = made_good_command(
-                0.0, 0.0, heading, speed, turn_rate, cx - ux, cy - uy, fish, rules.offset
+                0.0, 0.0, heading, speed, turn_rate, hx, hy, fish, rules.offset
             )
         elif made_good:
             cv, cw = made_good_command(v, w, heading, speed, turn_rate, cx, cy, fish, rules.offset)
@@ -1020,7 +1037,6 @@ class GuardStage:
             replaced=np.zeros(n, dtype=bool),
         )
         self.replaced = 0
-        self.changed = np.zeros(n, dtype=bool)
         self.least_bad = np.zeros(n, dtype=bool)
 
     def __call__(self, step: Step) -> None:
@@ -1037,10 +1053,15 @@ class GuardStage:
             self.work,
             step.sweep,
         )
-        if moving:  # which commands it replaced, and which it kept as least bad
-            self.changed[:] = self.work.replaced
+        if moving:  # which commands it kept only as the least bad
             np.less_equal(self.work.margin, 0.0, out=self.least_bad)
-            self.least_bad &= ~self.changed
+            self.least_bad &= ~self.work.replaced
+
+    @property
+    def changed(self) -> np.ndarray:
+        """(n,) bool: the fish whose command it replaced this step by another option (one of
+        the same value included: ``GuardWork.replaced``)."""
+        return self.work.replaced
 
     def _water(self, step: Step) -> None:
         """The current at each fish now and its derivatives along x and y (central
