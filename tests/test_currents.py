@@ -427,6 +427,64 @@ def test_a_school_completes_its_mission_in_every_kind_of_current(kind, controlle
     assert max(metrics.slot_error_rms) < bound * fish_model(scenario).length
 
 
+def test_followers_wait_where_the_current_cannot_carry_them_onto_a_wall_before_they_settle(
+    monkeypatch,
+):
+    # the school starts 0.45 m off the bottom wall with 0.15 m/s of water running onto it: a
+    # follower waiting in its slot, at rest, is carried onto the wall before it has turned
+    # into the water and come up to speed (measured: it touches 1.4 s in). Each waits where
+    # the water's speed times the settling time (0.5 + pi / 0.75 + 1.5 = 6.2 s) still leaves
+    # it its keep from the wall, and the run touches nothing.
+    from shoal.sim import slots as slot_module
+    from shoal.sim.lineup import settling_time
+    from shoal.sim.world import point_gap
+
+    changes = {
+        "mission.start": [6.0, 0.45],
+        "mission.targets": [[11.0, 4.0]],
+        "formation.followers": 3,
+        "formation.shape": "line",
+    }
+    scenario = _with({**changes, "current.kind": "uniform", "current.velocity": [0.0, -0.15]})
+    tour = shoal.plan(scenario)
+    simulation = shoal.Simulation(scenario, tour)
+    setup = simulation.setup
+    assert settling_time(setup.fish) == pytest.approx(0.5 + math.pi / 0.75 + 1.5)
+    slots = next(stage for stage in simulation.stages if stage.name == "slots")
+    for x, y in slots.parking_places:
+        assert point_gap(x, y, setup.world)[0] - 0.15 * settling_time(setup.fish) >= setup.keep
+    result = simulation.run()
+    assert result.status == "completed" and not result.collisions
+    # waiting in their slots (the still-water places) instead, they are carried onto the wall
+    monkeypatch.setattr(slot_module, "_start_drift", lambda setup: None)
+    unsettled = shoal.Simulation(scenario, tour)
+    still = shoal.Simulation(_with(changes), tour)
+    np.testing.assert_array_equal(
+        next(s for s in unsettled.stages if s.name == "slots").parking_places,
+        next(s for s in still.stages if s.name == "slots").parking_places,
+    )
+    assert any(kind == "wall" for _, _, kind in unsettled.run().collisions)
+
+
+def test_where_no_water_leaves_room_to_settle_the_followers_wait_as_in_still_water():
+    # a current that would carry a resting fish 100 m: no place near the start leaves room,
+    # so the school is placed as in still water (not refused, as it ran before)
+    from shoal.sim.lineup import parking
+
+    scenario = _with({"mission.start": [6.0, 0.45], "formation.followers": 3})
+    setup = shoal.Simulation(scenario, shoal.plan(scenario)).setup
+    slots = np.array([[4.8, 0.5], [4.1, 0.55], [3.4, 0.6]])  # behind the start, by the wall
+    arguments = (setup.trail, slots, setup.rank, setup.fish, setup.world, setup.keep, 0.6)
+    still = parking(*arguments)
+    np.testing.assert_array_equal(still, slots)  # clear water, in view of the start
+    np.testing.assert_array_equal(parking(*arguments, lambda p: np.full(len(p), 100.0)), still)
+    # a drift that leaves room everywhere changes nothing either; one that leaves none at the
+    # slots moves every follower off them
+    np.testing.assert_array_equal(parking(*arguments, lambda p: np.zeros(len(p))), still)
+    moved = parking(*arguments, lambda p: np.where(p[:, 1] < 1.0, 1.0, 0.0))
+    assert np.all(moved[:, 1] >= 1.0 - 1e-9) and not np.any(np.all(moved == still, axis=1))
+
+
 def test_a_current_too_strong_for_the_leader_ends_the_run_overpowered():
     # the plan is made for still water; the run meets 0.4 m/s against the first leg's course
     still = _with({"formation.followers": 0})

@@ -4,6 +4,7 @@ follower waits until its slot is clear. Both are found once, before the first st
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import shapely
@@ -16,7 +17,7 @@ from .bundles import FloatArray, IntArray
 from .trail import Trail
 from .world import ObstacleArrays
 
-__all__ = ["line_up", "parking"]
+__all__ = ["line_up", "parking", "settling_time"]
 
 
 def line_up(
@@ -45,31 +46,58 @@ def parking(
     world: ObstacleArrays,
     keep: float,
     spacing: float,
+    drift: Callable[[FloatArray], FloatArray] | None = None,
 ) -> FloatArray:
     """Where each follower waits at the start: its first slot if that water is clear and in
     view of the start, else the nearest such point of a lattice around the start that keeps
     off the path and off the fish already placed (followers placed in their order in the
     school).
 
+    Clear water keeps ``keep`` from every obstacle and wall, and in moving water also
+    ``drift(points)`` more where it can: how far a fish starting there at rest may be carried
+    before it holds its place (the water's speed there times :func:`settling_time`; measured,
+    followers parked 7 cm from a wall the water ran onto at 0.13 m/s touched it in their
+    first second).
+
     The lattice is spaced by the formation's ``spacing``; where that leaves a follower without
-    a place (a wide formation in narrow water), by the least separation of two fish. A school
-    that still cannot be placed is refused before any step
+    a place (a wide formation in narrow water), by the least separation of two fish; where
+    even that leaves one without a place in moving water, the school is placed as in still
+    water. A school that still cannot be placed is refused before any step
     (:class:`~shoal.errors.ScenarioError`)."""
     least = 2 * fish.radius + 2 * (keep - fish.radius)
     shapes = _obstacle_shapes(world)
-    out, placed = _place(trail, slots, rank, world, shapes, keep, max(least, spacing))
-    if not placed.all() and spacing > least:
-        out, placed = _place(trail, slots, rank, world, shapes, keep, least)
-    if not placed.all():
-        k = int(np.flatnonzero(~placed)[0])
-        x, y = slots[k]
-        raise ScenarioError(
-            f"formation: follower {k + 1} has no place to wait at the start: its slot ({x:g}, "
-            f"{y:g}) is not clear water or is taken, and no clear water near the start keeps "
-            f"{least:g} from the path and the followers placed before it (fewer followers, a "
-            "smaller spacing or more room around the start)"
-        )
-    return out
+    separations = [max(least, spacing)] + ([least] if spacing > least else [])
+    margins = [drift, None] if drift is not None else [None]
+    for margin in margins:
+        for separation in separations:
+            clear = _clear_water(world, keep, margin)
+            out, placed = _place(trail, slots, rank, clear, shapes, keep, separation)
+            if placed.all():
+                return out
+    k = int(np.flatnonzero(~placed)[0])
+    x, y = slots[k]
+    raise ScenarioError(
+        f"formation: follower {k + 1} has no place to wait at the start: its slot ({x:g}, "
+        f"{y:g}) is not clear water or is taken, and no clear water near the start keeps "
+        f"{least:g} from the path and the followers placed before it (fewer followers, a "
+        "smaller spacing or more room around the start)"
+    )
+
+
+def _clear_water(
+    world: ObstacleArrays, keep: float, drift: Callable[[FloatArray], FloatArray] | None
+) -> Callable[[FloatArray], NDArray[np.bool_]]:
+    """Whether each of some points (k, 2) keeps ``keep`` from every obstacle and wall, and
+    ``drift(points)`` more (unless None)."""
+
+    def clear(points: FloatArray) -> NDArray[np.bool_]:
+        gaps = world.gaps(points)[0]
+        if drift is not None:
+            gaps = gaps - drift(points)
+        result: NDArray[np.bool_] = gaps >= keep
+        return result
+
+    return clear
 
 
 def _in_view(
@@ -104,13 +132,13 @@ def _place(
     trail: Trail,
     slots: FloatArray,
     rank: IntArray,
-    world: ObstacleArrays,
+    clear_water: Callable[[FloatArray], NDArray[np.bool_]],
     shapes: shapely.Geometry | None,
     keep: float,
     separation: float,
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """:func:`parking` on a lattice spaced by ``separation``: the places, and which
-    followers got one (a clear slot, or a clear lattice point)."""
+    followers got one (a slot, or a lattice point, in ``clear_water``)."""
     reach = separation * (4 + 2 * math.sqrt(len(slots)))
     enough = separation * (1.0 - 1e-9)  # a slot exactly ``spacing`` from another is fine
     ticks = np.arange(-reach, reach + 1e-9, separation)
@@ -123,10 +151,10 @@ def _place(
     )
     off_path = shapely.distance(shapely.points(lattice), line) >= separation
     start = trail.points[0]
-    clear = off_path & (world.gaps(lattice)[0] >= keep)
+    clear = off_path & clear_water(lattice)
     clear[clear] = _in_view(start, lattice[clear], shapes, keep)  # only clear water is looked at
     candidates = lattice[clear]
-    slot_clear = world.gaps(slots)[0] >= keep
+    slot_clear = clear_water(slots)
     slot_clear[slot_clear] = _in_view(start, slots[slot_clear], shapes, keep)
     # distance from each candidate, and from each slot, to the nearest fish placed so far
     to_candidates = np.hypot(*(candidates - trail.points[0]).T)
@@ -144,3 +172,11 @@ def _place(
         to_candidates = np.minimum(to_candidates, np.hypot(*(candidates - out[k]).T))
         to_slots = np.minimum(to_slots, np.hypot(*(slots - out[k]).T))
     return out, placed
+
+
+def settling_time(fish: FishParams) -> float:
+    """How long a fish at rest, facing anywhere, takes to hold its place in moving water, at
+    most: turning half round at its top yaw rate (reached after its yaw lag), then its speed
+    lag, ``tau_w + pi / r_max + tau_v`` (the water carries it meanwhile, at the water's speed
+    at most)."""
+    return fish.turn_time_constant + math.pi / fish.max_turn_rate + fish.speed_time_constant

@@ -14,6 +14,7 @@ clear or not in view waits at a parking place clear of the path until its slot c
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import TYPE_CHECKING, NamedTuple
 
 import numba
@@ -24,7 +25,7 @@ from ..errors import ScenarioError
 from ..fish import wrap
 from .arrays import interpolate, largest
 from .bundles import FloatArray, IntArray, SlotOutput
-from .lineup import parking
+from .lineup import parking, settling_time
 from .trail import Trail, followers_trail, lay_lanes, trail_frame, trail_point
 from .world import ObstacleArrays, point_gap, segment_clear
 
@@ -556,6 +557,23 @@ def _start_narrowing(
     return _widest_clear(trail, world, layout, 0.0, frame) if layout.narrows else 1.0
 
 
+def _start_drift(setup: Setup) -> Callable[[FloatArray], FloatArray] | None:
+    """How far a follower waiting at each of some points (k, 2) may drift in the current at
+    the start before it holds its place (:func:`~shoal.sim.lineup.settling_time` times the
+    water's speed there), or None in still water."""
+    field = setup.current
+    if field is None:
+        return None
+    settling = settling_time(setup.fish)
+
+    def drift(points: FloatArray) -> FloatArray:
+        water = field(points, 0.0)
+        distance: FloatArray = settling * np.hypot(water[:, 0], water[:, 1])
+        return distance
+
+    return drift
+
+
 def _start_poses(
     trail: Trail,
     layout: SlotLayout,
@@ -631,6 +649,7 @@ class SlotStage:
                     world,
                     setup.keep,
                     layout.spacing,
+                    _start_drift(setup),
                 )
             except ScenarioError as error:  # name the file, before any step
                 raise ScenarioError(f"{setup.scenario.source}: {error}") from None
