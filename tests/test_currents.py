@@ -451,7 +451,7 @@ def test_followers_wait_where_the_current_cannot_carry_them_onto_a_wall_before_t
     setup = simulation.setup
     assert settling_time(setup.fish) == pytest.approx(0.5 + math.pi / 0.75 + 1.5)
     slots = next(stage for stage in simulation.stages if stage.name == "slots")
-    for x, y in slots.parking_places:
+    for x, y in slots.parking_places:  # the water runs straight at the wall
         assert point_gap(x, y, setup.world)[0] - 0.15 * settling_time(setup.fish) >= setup.keep
     result = simulation.run()
     assert result.status == "completed" and not result.collisions
@@ -467,8 +467,8 @@ def test_followers_wait_where_the_current_cannot_carry_them_onto_a_wall_before_t
 
 
 def test_where_no_water_leaves_room_to_settle_the_followers_wait_as_in_still_water():
-    # a current that would carry a resting fish 100 m: no place near the start leaves room,
-    # so the school is placed as in still water (not refused, as it ran before)
+    # a current that would carry a resting fish 100 m onto the bottom wall: no place near the
+    # start leaves room, so the school is placed as in still water (not refused, as it ran)
     from shoal.sim.lineup import parking
 
     scenario = _with({"mission.start": [6.0, 0.45], "formation.followers": 3})
@@ -477,12 +477,14 @@ def test_where_no_water_leaves_room_to_settle_the_followers_wait_as_in_still_wat
     arguments = (setup.trail, slots, setup.rank, setup.fish, setup.world, setup.keep, 0.6)
     still = parking(*arguments)
     np.testing.assert_array_equal(still, slots)  # clear water, in view of the start
-    np.testing.assert_array_equal(parking(*arguments, lambda p: np.full(len(p), 100.0)), still)
-    # a drift that leaves room everywhere changes nothing either; one that leaves none at the
-    # slots moves every follower off them
-    np.testing.assert_array_equal(parking(*arguments, lambda p: np.zeros(len(p))), still)
-    moved = parking(*arguments, lambda p: np.where(p[:, 1] < 1.0, 1.0, 0.0))
-    assert np.all(moved[:, 1] >= 1.0 - 1e-9) and not np.any(np.all(moved == still, axis=1))
+    onto_the_wall = np.array([0.0, -100.0])
+    np.testing.assert_array_equal(parking(*arguments, lambda p: p * 0 + onto_the_wall), still)
+    # no drift changes nothing either, nor one away from the wall; one that carries them 0.5 m
+    # onto it moves every follower off its slot, to where 0.5 m more still keeps keep
+    for away in ([0.0, 0.0], [0.0, 0.5], [0.5, 0.0]):
+        np.testing.assert_array_equal(parking(*arguments, lambda p, a=away: p * 0 + a), still)
+    moved = parking(*arguments, lambda p: p * 0 + [0.0, -0.5])
+    assert np.all(moved[:, 1] >= 0.5 + setup.keep) and not np.any(np.all(moved == still, axis=1))
 
 
 def test_a_current_too_strong_for_the_leader_ends_the_run_overpowered():

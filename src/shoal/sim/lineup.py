@@ -15,7 +15,7 @@ from ..fish import FishParams
 from ..formation import Formation
 from .bundles import FloatArray, IntArray
 from .trail import Trail
-from .world import ObstacleArrays
+from .world import ObstacleArrays, segment_clear
 
 __all__ = ["line_up", "parking", "settling_time"]
 
@@ -53,11 +53,11 @@ def parking(
     off the path and off the fish already placed (followers placed in their order in the
     school).
 
-    Clear water keeps ``keep`` from every obstacle and wall, and in moving water also
-    ``drift(points)`` more where it can: how far a fish starting there at rest may be carried
-    before it holds its place (the water's speed there times :func:`settling_time`; measured,
-    followers parked 7 cm from a wall the water ran onto at 0.13 m/s touched it in their
-    first second).
+    Clear water keeps ``keep`` from every obstacle and wall; in moving water, where it can, so
+    does all the way a fish starting there at rest may be carried before it holds its place,
+    ``drift(points)`` (k, 2) (the water's velocity there times :func:`settling_time`;
+    measured, followers parked 7 cm from a wall the water ran onto at 0.13 m/s touched it in
+    their first second).
 
     The lattice is spaced by the formation's ``spacing``; where that leaves a follower without
     a place (a wide formation in narrow water), by the least separation of two fish; where
@@ -88,13 +88,14 @@ def _clear_water(
     world: ObstacleArrays, keep: float, drift: Callable[[FloatArray], FloatArray] | None
 ) -> Callable[[FloatArray], NDArray[np.bool_]]:
     """Whether each of some points (k, 2) keeps ``keep`` from every obstacle and wall, and
-    ``drift(points)`` more (unless None)."""
+    (unless ``drift`` is None) so does the segment from it to it plus ``drift(points)``."""
 
     def clear(points: FloatArray) -> NDArray[np.bool_]:
-        gaps = world.gaps(points)[0]
+        result: NDArray[np.bool_] = world.gaps(points)[0] >= keep
         if drift is not None:
-            gaps = gaps - drift(points)
-        result: NDArray[np.bool_] = gaps >= keep
+            ends = points + drift(points)
+            for k in np.flatnonzero(result):
+                result[k] = segment_clear(*points[k], *ends[k], keep, world)
         return result
 
     return clear

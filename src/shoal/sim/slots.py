@@ -558,18 +558,17 @@ def _start_narrowing(
 
 
 def _start_drift(setup: Setup) -> Callable[[FloatArray], FloatArray] | None:
-    """How far a follower waiting at each of some points (k, 2) may drift in the current at
-    the start before it holds its place (:func:`~shoal.sim.lineup.settling_time` times the
-    water's speed there), or None in still water."""
+    """How far (k, 2) a follower waiting at each of some points (k, 2) may drift in the
+    current at the start before it holds its place (the water's velocity there times
+    :func:`~shoal.sim.lineup.settling_time`), or None in still water."""
     field = setup.current
     if field is None:
         return None
     settling = settling_time(setup.fish)
 
     def drift(points: FloatArray) -> FloatArray:
-        water = field(points, 0.0)
-        distance: FloatArray = settling * np.hypot(water[:, 0], water[:, 1])
-        return distance
+        carried: FloatArray = settling * field(points, 0.0)
+        return carried
 
     return drift
 
