@@ -95,7 +95,8 @@ def _clear_water(
         if drift is not None:
             ends = points + drift(points)
             for k in np.flatnonzero(result):
-                result[k] = segment_clear(*points[k], *ends[k], keep, world)
+                x, y = points[k]
+                result[k] = segment_clear(x, y, ends[k, 0], ends[k, 1], keep, world)
         return result
 
     return clear
