@@ -246,16 +246,41 @@ def test_making_way_is_passed_on_to_the_follower_in_the_way():
     assert (gear_v[1], gear_p[1]) != (0, 0)  # and fish 1 does, although it wants to stay
 
 
-@pytest.mark.xfail(
+def test_the_least_bad_option_in_moving_water_sums_what_it_lacks():
+    """An option's margin is the least of its margins from the obstacles and from the fish;
+    in moving water, once either is below zero, their sum below zero instead: of two options
+    that close on a fish alike, the one that also closes on a wall is the worse."""
+    from shoal.sim.guard import _combined
+
+    rng = np.random.default_rng(3)
+    for obstacle, pairs in rng.uniform(-0.05, 0.05, (200, 2)):
+        assert _combined(obstacle, pairs, False) == min(obstacle, pairs)
+        expected = min(obstacle, pairs)
+        if expected < 0.0:
+            expected = min(obstacle, 0.0) + min(pairs, 0.0)
+        assert _combined(obstacle, pairs, True) == pytest.approx(expected, abs=1e-15)
+        # no worse a pair makes it better: the guard may stop comparing once it is no better
+        # than an option already tried
+        assert _combined(obstacle, pairs - 0.01, True) <= _combined(obstacle, pairs, True)
+        assert _combined(np.inf, pairs, True) == pairs  # no obstacle near: the fish alone
+    tied = _combined(-0.001, -0.023, True), _combined(-0.006, -0.023, True)
+    assert tied[0] > tied[1] and min(-0.001, -0.023) == min(-0.006, -0.023)
+
+
+_NO_PROOF_IN_MOVING_WATER = pytest.mark.xfail(
     strict=True,
     raises=AssertionError,
     reason="in moving water the guard is no proof: a gear-driven fish holds its place only to "
     "within its gears, a plan's last step can take what little margin the plan before it had, "
-    "and with no option clear the least bad can close in (7 of seeds 0-7: 0.4-5.7 mm deep at "
-    "worst, a radius of 100 mm; before held fish backed away from obstacles and turned round "
-    "at full rate, 8 of 8: 1.9-21 mm)",
+    "and with no option clear the least bad can close in (4 of seeds 0-7: 0.06-7.0 mm deep at "
+    "worst, a radius of 100 mm; 7 of 8, 0.4-5.7 mm, before the least bad summed what it lacks "
+    "from obstacles and from fish; 8 of 8, 1.9-21 mm, before held fish backed away from "
+    "obstacles and turned round at full rate)",
 )
-@pytest.mark.parametrize("seed", range(2))
+
+
+# seed 0 is clean since the least bad sums what it lacks; seed 1 still touches (0.55 mm)
+@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=_NO_PROOF_IN_MOVING_WATER)])
 def test_random_commands_in_a_uniform_current_never_make_a_fish_touch_anything(seed):
     """The invariant above in moving water: a uniform current of 0.04-0.08 m/s in a random
     direction carries every fish, which start holding their places (facing upstream at the

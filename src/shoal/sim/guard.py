@@ -754,6 +754,19 @@ def _bound_neighbours(
 
 
 @numba.njit(cache=True, inline="always")
+def _combined(obstacle: float, pairs: float, moving: bool) -> float:  # pragma: no cover
+    """An option's margin from its margins from the obstacles and walls and from the other
+    fish: the least of them; in moving water, where no option may be clear, the sum of those
+    below zero instead (an option that closes on a wall while every option closes on a fish
+    alike is the worse; measured, a fish held inside its buffer from another took the creep
+    and the stops by turns, their margins from the fish equal within a millimetre, and crept
+    into the rock beside it)."""
+    if moving and (obstacle < 0.0 or pairs < 0.0):
+        return min(obstacle, 0.0) + min(pairs, 0.0)
+    return min(obstacle, pairs)
+
+
+@numba.njit(cache=True, inline="always")
 def _sampled_margin(
     i: int,
     v: float,
@@ -793,11 +806,16 @@ def _sampled_margin(
             candidate,
             swum_here,
         )
+    moving = step.limits[_MOVING] > 0.0
+    obstacle, pairs, least = np.inf, margin, margin  # the pairs' margin so far; the least
     if near_obstacle:
         clear_of = step.limits[_CLEAR_OF]
-        gap = _obstacle_margin(candidate, swum_here, left_here, clear_of, fish.radius, world, gaps)
-        if gap < margin:
-            margin, threat = gap, -1
+        obstacle = _obstacle_margin(
+            candidate, swum_here, left_here, clear_of, fish.radius, world, gaps
+        )
+        if obstacle < least:
+            least, threat = obstacle, -1
+    margin = _combined(obstacle, pairs, moving)
     for q in range(n_close):
         if margin <= best_margin:  # no better than an option already tried
             break
@@ -830,8 +848,10 @@ def _sampled_margin(
             gaps,
             swum,
         )
-        if pair < margin:
-            margin, threat = pair, j
+        pairs = min(pairs, pair)
+        if pair < least:
+            least, threat = pair, j
+        margin = _combined(obstacle, pairs, moving)
     return margin, threat, left_here
 
 
