@@ -833,6 +833,36 @@ def test_a_fish_holding_its_place_facing_downstream_turns_round_at_its_full_rate
     assert turned <= math.pi / fish.max_turn_rate + 4.0 * fish.turn_time_constant
 
 
+def test_a_fish_stopped_and_turning_in_slow_water_still_swims_against_it():
+    """Water slower than half a speed gear (3.6 mm/s; gear 1 is 20 mm/s): the speed a fish
+    stopped and turning needs to hold its place rounds to gear 0, and with gear 0 it drifts
+    with the water, exactly ``|c| t`` (10.8 mm in 3 s). Its speed is the deadbeat one, as a
+    fish holding its place gets, so it dithers between gears 0 and 1 and drifts a fifth of
+    that or less while it turns from facing upstream (measured: gears 0, 1 and 3)."""
+    from shoal.fish import advance, pku_fish
+    from shoal.sim.bundles import fish_model as model_of
+    from shoal.sim.guard import made_good_command
+
+    fish, dt, flow = pku_fish(), 0.1, 0.0036
+    model = model_of(fish, dt)
+    for gear in (1, -1, 2, -2):
+        pose, speed, turn_rate = np.array([[0.0, 0.0, math.pi]]), np.zeros(1), np.zeros(1)
+        gears = set()
+        for _ in range(30):
+            v, w = made_good_command(
+                0.0, model.turn_table[gear + 7], pose[0, 2], speed[0], turn_rate[0], flow, 0.0,
+                model, fish.control_offset,
+            )  # fmt: skip
+            gears.add(round(v / model.speed_table[1]))
+            new = (np.empty((1, 3)), np.empty(1), np.empty(1))
+            advance(pose, speed, turn_rate, np.array([v]), np.array([w]), model.speed_decay,
+                    model.turn_decay, dt, *new)  # fmt: skip
+            pose, speed, turn_rate = new
+            pose[0, 0] += dt * flow  # the drift stage, a uniform current
+        assert 0 in gears and len(gears) > 1  # it dithers, not gear 0 throughout
+        assert abs(pose[0, 0]) <= 0.2 * flow * 3.0
+
+
 def test_two_and_or_opt_keeps_a_permutation_and_never_lengthens_a_symmetric_tour():
     from shoal.planning.order import two_and_or_opt, two_opt
 

@@ -272,15 +272,17 @@ _NO_PROOF_IN_MOVING_WATER = pytest.mark.xfail(
     raises=AssertionError,
     reason="in moving water the guard is no proof: a gear-driven fish holds its place only to "
     "within its gears, a plan's last step can take what little margin the plan before it had, "
-    "and with no option clear the least bad can close in (4 of seeds 0-7: 0.06-7.0 mm deep at "
-    "worst, a radius of 100 mm; 7 of 8, 0.4-5.7 mm, before the least bad summed what it lacks "
-    "from obstacles and from fish; 8 of 8, 1.9-21 mm, before held fish backed away from "
-    "obstacles and turned round at full rate)",
+    "and with no option clear the least bad can close in (seed 5 of 0-7: 2.35 mm deep at "
+    "worst, a radius of 100 mm; 4 of 8, 0.06-7.0 mm, before a stopped fish turning got the "
+    "deadbeat speed; 7 of 8, 0.4-5.7 mm, before the least bad summed what it lacks from "
+    "obstacles and from fish; 8 of 8, 1.9-21 mm, before held fish backed away from obstacles "
+    "and turned round at full rate)",
 )
 
 
-# seed 0 is clean since the least bad sums what it lacks; seed 1 still touches (0.55 mm)
-@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=_NO_PROOF_IN_MOVING_WATER)])
+@pytest.mark.parametrize(
+    "seed", [pytest.param(s, marks=_NO_PROOF_IN_MOVING_WATER) if s == 5 else s for s in range(8)]
+)
 def test_random_commands_in_a_uniform_current_never_make_a_fish_touch_anything(seed):
     """The invariant above in moving water: a uniform current of 0.04-0.08 m/s in a random
     direction carries every fish, which start holding their places (facing upstream at the

@@ -163,17 +163,20 @@ def made_good_command(
     """The command that gives a fish's controlled point (``offset`` ahead) the ground velocity
     that (v, w) gives it in still water, in the current (cx, cy) (``v' = v - c . e``,
     ``w' = w - (c . n) / d``, :func:`shoal.sim.drift.made_good`), saturated and, for a
-    gear-driven fish, in gears: the nearest ones. A fish holding its place ((v, w) = (0, 0))
-    is given the speed that would bring its speed through the water (``speed`` now) to ``v'``
-    in one step (:func:`_deadbeat`), and, while ``w'`` is within half a gear of straight, the
-    yaw rate that would bring its own (``turn_rate``) to ``w'`` in one step, kept within a
-    gear either side; then their nearest gears. Between two gears it dithers about ``v'`` and
-    ``w'`` instead of keeping the nearest gear, which lets it creep up or down stream or
-    sideways by up to half a gear for as long as it holds. (Deadbeat turns beyond a gear
-    were measured and not taken: fish swinging their bodies at the river's banks touched.) A
-    fish holding its place that faces downstream (``c . e > 0``: it cannot swim against the
-    water, and ``w'`` vanishes as it faces straight downstream) turns round at its full rate
-    the shorter way upstream, instead of drifting while ``w'`` turns it at ``|c| / d``."""
+    gear-driven fish, in gears: the nearest ones. A stopped fish (v = 0, turning or not) is
+    given the speed that would bring its speed through the water (``speed`` now) to ``v'`` in
+    one step (:func:`_deadbeat`; measured, a fish stopped and turning in 3.6 mm/s of water,
+    less than half a speed gear, was given gear 0 and drifted 2.5 mm/s into a rock for 8 s),
+    and one holding its place ((v, w) = (0, 0)), while ``w'`` is within half a gear of
+    straight, the yaw rate that would bring its own (``turn_rate``) to ``w'`` in one step,
+    kept within a gear either side; then their nearest gears. Between two gears it dithers
+    about ``v'`` and ``w'`` instead of keeping the nearest gear, which lets it creep up or
+    down stream or sideways by up to half a gear for as long as it holds. (Deadbeat turns
+    beyond a gear were measured and not taken: fish swinging their bodies at the river's
+    banks touched.) A fish holding its place that faces downstream (``c . e > 0``: it cannot
+    swim against the water, and ``w'`` vanishes as it faces straight downstream) turns round
+    at its full rate the shorter way upstream, instead of drifting while ``w'`` turns it at
+    ``|c| / d``."""
     cos, sin = math.cos(heading), math.sin(heading)
     along, across = cx * cos + cy * sin, cy * cos - cx * sin
     cv = min(max(v - along, 0.0), fish.max_speed)
@@ -182,8 +185,9 @@ def made_good_command(
         cw = -fish.max_turn if across > 0.0 else fish.max_turn
     if not fish.gear_drive:
         return cv, cw
-    if v == 0.0 and w == 0.0:  # holding: the gears nearest to deadbeat commands
+    if v == 0.0:  # stopped (turning or not): the speed gear nearest to the deadbeat speed
         cv = min(max(_deadbeat(cv, speed, fish.speed_decay), 0.0), fish.max_speed)
+    if v == 0.0 and w == 0.0:  # holding: the direction gear nearest to the deadbeat turn
         one = fish.turn_table[6] - fish.turn_table[7]  # one direction gear (gear 0 is index 7)
         if abs(cw) < 0.5 * one:
             cw = min(max(_deadbeat(cw, turn_rate, fish.turn_decay), -one), one)
