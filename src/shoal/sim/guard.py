@@ -771,6 +771,29 @@ def _combined(obstacle: float, pairs: float, moving: bool) -> float:  # pragma: 
 
 
 @numba.njit(cache=True, inline="always")
+def _sample_decided(
+    j: int, school: School, fish: FishModel, rules: GuardRules, step: GuardPass
+) -> None:  # pragma: no cover - compiled
+    """Fish ``j``'s plan, its command decided (``step.brief``), sampled into its row of
+    ``step.work`` (in still water a plan is sampled only when another fish first needs it)."""
+    work, brief = step.work, step.brief
+    work.left[j] = _plan(
+        school.pose[j, 0],
+        school.pose[j, 1],
+        school.pose[j, 2],
+        school.speed[j],
+        school.turn_rate[j],
+        brief[_PLAN_V, j],
+        brief[_PLAN_W, j],
+        fish,
+        rules.profile,
+        work.plans[j],
+        work.travel[j],
+    )
+    work.planned[j] = True
+
+
+@numba.njit(cache=True, inline="always")
 def _sampled_margin(
     i: int,
     v: float,
@@ -825,21 +848,7 @@ def _sampled_margin(
             break
         j = step.ranks[_CLOSE, q]
         if not planned[j]:  # not sampled yet (in still water): its plan's samples
-            brief = step.brief
-            left[j] = _plan(
-                pose[j, 0],
-                pose[j, 1],
-                pose[j, 2],
-                speed[j],
-                turn_rate[j],
-                brief[_PLAN_V, j],
-                brief[_PLAN_W, j],
-                fish,
-                rules.profile,
-                plans[j],
-                travel[j],
-            )
-            planned[j] = True
+            _sample_decided(j, school, fish, rules, step)
         pair = _pair_margin(
             candidate,
             swum_here,
