@@ -67,10 +67,9 @@ def parking(
     least = 2 * fish.radius + 2 * (keep - fish.radius)
     shapes = _obstacle_shapes(world)
     separations = [max(least, spacing)] + ([least] if spacing > least else [])
-    margins = [drift, None] if drift is not None else [None]
-    for margin in margins:
+    for carried in [drift, None] if drift is not None else [None]:  # then as in still water
+        clear = _clear_water(world, keep, carried)
         for separation in separations:
-            clear = _clear_water(world, keep, margin)
             out, placed = _place(trail, slots, rank, clear, shapes, keep, separation)
             if placed.all():
                 return out
