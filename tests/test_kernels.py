@@ -3,13 +3,21 @@
 from __future__ import annotations
 
 import io
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
 
 import numba
 import numpy as np
 import pytest
 
-from shoal.compiling import _CompileNotice, notify_compiling
-from shoal.fish import wrap, wrap_angle
+import shoal
+from shoal.compiling import _CompileNotice, notify_compiling, package_stamp
+from shoal.fish import nearest_gear, wrap, wrap_angle
+from shoal.paper import paper_scenario
+from shoal.scenario import fish_model
 from shoal.sim.arrays import (
     copy_into,
     copy_rows_into,
@@ -157,3 +165,74 @@ def test_fast_kernel_gives_the_kernels_results_through_its_entry_point() -> None
     assert fast._entry is not None
     for factor in (0.5, 3.0, -1.0):  # later calls: the entry point, same types
         assert fast(values, factor) == scaled_sum(values, factor)
+
+
+def test_package_stamp_changes_with_any_source_and_only_then(tmp_path: Path) -> None:
+    package = tmp_path / "pkg"
+    (package / "sub").mkdir(parents=True)
+    (package / "a.py").write_text("X = 1\n")
+    (package / "sub" / "b.py").write_text("Y = 2\n")
+    (package / "notes.txt").write_text("not a source\n")
+    first = package_stamp(package)
+    assert package_stamp(package) == first  # the same sources, the same stamp
+    (package / "notes.txt").write_text("edited\n")
+    assert package_stamp(package) == first  # only Python sources count
+    stamps = {first}
+    (package / "sub" / "b.py").write_text("Y = 3\n")  # an edit in another file
+    stamps.add(package_stamp(package))
+    (package / "sub" / "c.py").write_text("")  # a file added
+    stamps.add(package_stamp(package))
+    (package / "sub" / "c.py").rename(package / "sub" / "d.py")  # renamed
+    stamps.add(package_stamp(package))
+    assert len(stamps) == 4
+
+
+def test_every_kernel_of_shoal_is_stamped_with_the_whole_package() -> None:
+    from shoal.compiling import PACKAGE, _PackageStampedLocator
+    from shoal.sim import drift, guard
+
+    for kernel in (guard.guard, drift.make_good):
+        locator = kernel._cache._impl.locator
+        assert isinstance(locator, _PackageStampedLocator)
+        assert locator.get_source_stamp() == package_stamp(PACKAGE)
+
+    @numba.njit(cache=True)
+    def outside(x: float) -> float:  # not shoal's: numba's own locator and stamp
+        return x
+
+    assert not isinstance(outside._cache._impl.locator, _PackageStampedLocator)
+
+
+@pytest.mark.skipif(os.environ.get("SHOAL_KERNEL_STAMP") == "file", reason="stamp switched off")
+def test_an_edit_to_a_kernel_another_file_calls_is_not_hidden_by_the_cache(tmp_path: Path) -> None:
+    # sim/motion.py's to_gears calls fish.py's nearest_gear, compiled into it: numba's own
+    # stamp (motion.py alone) would load the old to_gears after nearest_gear changed
+    source = tmp_path / "src"
+    shutil.copytree(
+        Path(shoal.__file__).parent, source / "shoal", ignore=shutil.ignore_patterns("__pycache__")
+    )
+    script = (
+        "from shoal.paper import paper_scenario\n"
+        "from shoal.scenario import fish_model\n"
+        "from shoal.sim.bundles import fish_model as stepped\n"
+        "from shoal.sim.motion import to_gears\n"
+        "from shoal.sim.state import empty_commands\n"
+        "commands = empty_commands(1)\n"
+        "commands.v[0] = 0.1\n"
+        "to_gears(commands, stepped(fish_model(paper_scenario()), 0.1), False)\n"
+        "print(commands.speed_gear[0])\n"
+    )
+    environment = {**os.environ, "PYTHONPATH": str(source), "NUMBA_CACHE_DIR": str(tmp_path / "c")}
+
+    def run() -> str:
+        done = subprocess.run(
+            [sys.executable, "-c", script], env=environment, capture_output=True, text=True
+        )
+        assert done.returncode == 0, done.stderr
+        return done.stdout.strip()
+
+    before = int(run())
+    assert before == nearest_gear(0.1, fish_model(paper_scenario()).speed_table)
+    fish = source / "shoal" / "fish.py"
+    fish.write_text(fish.read_text().replace("    return found\n", "    return found + 1\n"))
+    assert int(run()) == before + 1  # to_gears compiled again, with the edited nearest_gear

@@ -18,6 +18,8 @@ Colony Algorithm and Fuzzy Control Mechanism", Scientific Journal of Control Eng
 
 from __future__ import annotations
 
+# first, so that every kernel's disk cache stands for all of shoal's sources (shoal.compiling)
+from . import compiling  # noqa: F401
 from .errors import ArgumentError, InfeasibleMissionError, ScenarioError, ShoalError
 from .geometry import Circle, Polygon
 from .metrics import Metrics, evaluate

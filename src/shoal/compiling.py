@@ -1,19 +1,107 @@
-"""A notice, once per process, when shoal's compiled kernels are being compiled.
+"""shoal's compiled kernels: their disk cache kept fresh, a notice while they compile, and a
+faster way to call them.
 
 shoal's kernels are compiled by numba the first time they run and cached on disk
 (``cache=True``): later runs load them in a fraction of a second. The first run after an
 install, or after shoal's source changed, spends some seconds compiling in silence; the command
 line installs :func:`notify_compiling` so that a user knows why.
+
+numba checks a cached kernel against its own source file only, while a kernel also holds, compiled
+into it, the kernels it calls and the constants it reads from other files: after an edit of
+``sim/guard.py``, a kernel of ``sim/drift.py`` that calls the guard's law would load from the
+cache with the old law in it. :func:`stamp_with_package_sources` makes every kernel of shoal
+stand for the whole package instead: any change to any of shoal's sources compiles them all
+again, once.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
+import os
 import sys
+from pathlib import Path
 from typing import Any, TextIO
 
-from numba.core import event
+from numba.core import caching, event
 
-__all__ = ["FastKernel", "notify_compiling"]
+__all__ = ["FastKernel", "notify_compiling", "package_stamp", "stamp_with_package_sources"]
+
+PACKAGE = Path(__file__).resolve().parent
+
+
+def package_stamp(package: Path = PACKAGE) -> str:
+    """A SHA-256 of every Python source under ``package``: each file's path within it and its
+    bytes, in sorted order (the stamp changes whenever any source is edited, added, removed or
+    renamed)."""
+    digest = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        digest.update(path.relative_to(package).as_posix().encode())
+        digest.update(b"\0")
+        digest.update(path.read_bytes())
+        digest.update(b"\0")
+    return digest.hexdigest()
+
+
+@functools.lru_cache(maxsize=1)
+def _stamp() -> str:
+    return package_stamp()
+
+
+class _PackageStampedLocator(caching._CacheLocator):
+    """numba's own cache locator for a function of shoal (the same directory, the same file
+    names), whose source stamp is :func:`package_stamp`: a cache written by other sources of
+    shoal is stale, and numba compiles the kernel again and writes it anew."""
+
+    def __init__(self, inner: Any) -> None:
+        self._inner = inner
+
+    def ensure_cache_path(self) -> None:
+        self._inner.ensure_cache_path()
+
+    def get_cache_path(self) -> str:
+        return str(self._inner.get_cache_path())
+
+    def get_source_stamp(self) -> str:
+        return _stamp()
+
+    def get_disambiguator(self) -> str:
+        return str(self._inner.get_disambiguator())
+
+    @classmethod
+    def from_function(cls, py_func: Any, py_file: str) -> _PackageStampedLocator | None:
+        try:
+            Path(py_file).resolve().relative_to(PACKAGE)
+        except (OSError, ValueError):  # not shoal's: numba's locators as they are
+            return None
+        for other in _numba_locators():
+            if other is not cls:
+                inner = other.from_function(py_func, py_file)
+                if inner is not None:
+                    return cls(inner)
+        return None
+
+
+def _numba_locators() -> list[Any]:
+    """numba's list of cache locator classes, tried in order (empty for a numba that keeps
+    them elsewhere: the cache is then numba's as it is)."""
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
+    locators = getattr(impl, "_locator_classes", None)
+    return locators if isinstance(locators, list) else []
+
+
+def stamp_with_package_sources() -> None:
+    """From now on, stamp the disk cache of every kernel of shoal with :func:`package_stamp`
+    (see the module); kernels defined before are left as they are, and calling it again does
+    nothing. It runs when this module is imported, which ``shoal/__init__`` does first.
+    ``SHOAL_KERNEL_STAMP=file`` leaves numba's own stamp (the kernel's file alone)."""
+    locators = _numba_locators()
+    if os.environ.get("SHOAL_KERNEL_STAMP") == "file" or _PackageStampedLocator in locators:
+        return
+    locators.insert(0, _PackageStampedLocator)
+
+
+stamp_with_package_sources()  # on import: ``shoal/__init__`` imports this module first
 
 
 class _CompileNotice(event.Listener):
@@ -60,7 +148,11 @@ class FastKernel:
     same types at every step (the arrays of one run, whose dtypes and layouts never change), so
     after the first call, which compiles or loads the kernel through the dispatcher, this calls
     the compiled entry point for those types directly. It does not check the types again: give
-    each caller whose argument types are fixed its own ``FastKernel``.
+    each caller whose argument types are fixed its own ``FastKernel``. Layouts count as types:
+    a column slice such as ``a[:, 2:]`` of an (m, 4) array is contiguous for m = 1 and strided
+    for m > 1, so a kernel first called with it for one follower would read the wrong memory
+    for more (measured: a fuzzy school of 5 after one of 2, in one process); pass whole arrays
+    or slices of rows, which stay contiguous.
     """
 
     def __init__(self, kernel: Any) -> None:
