@@ -290,10 +290,11 @@ def test_fuzzy_controller_errors_rates_and_gears_are_their_definitions_bit_for_b
     )
     rates = np.where(np.isnan(memory[:, :2]), 0.0, change / dt)
     assert np.any(np.abs(errors[:, 1] - memory[:, 1]) > 180.0)  # some wrapped
-    rows = np.empty((m, 2)), np.empty((m, 2))
-    fuzzy_inputs(errors, memory, dt, *rows)  # what the two systems are given
+    rows, remembered = (np.empty((m, 2)), np.empty((m, 2))), np.empty((m, 4))
+    fuzzy_inputs(errors, slots, memory, dt, *rows, remembered)  # what the two systems are given
     assert np.array_equal(rows[0], np.stack([errors[:, 0], rates[:, 0]], axis=1))
     assert np.array_equal(rows[1], np.stack([errors[:, 1], rates[:, 1]], axis=1))
+    assert np.array_equal(remembered, np.hstack([errors, slots]))
     speed = controller.speed_system.evaluate(np.stack([errors[:, 0], rates[:, 0]], axis=1))
     turn = controller.direction_system.evaluate(np.stack([errors[:, 1], rates[:, 1]], axis=1))
     if feedforward:

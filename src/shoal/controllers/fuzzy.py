@@ -230,15 +230,20 @@ def _bearing_errors(
 @numba.njit(cache=True)
 def _inputs(
     errors: FloatArray,
+    slot: FloatArray,
     previous: FloatArray,
     dt: float,
     speed_inputs: FloatArray,
     direction_inputs: FloatArray,
+    remembered: FloatArray,
 ) -> None:  # pragma: no cover - compiled
     """Each system's rows (error, rate): the rate from the ``previous`` errors (NaN: none yet,
     taken as 0); the bearing error's change wrapped to (-180, 180] degrees (an aim passing
-    behind the fish turns it by a little, not by a whole turn)."""
+    behind the fish turns it by a little, not by a whole turn). Also what the next step
+    remembers of this one, (e_L, e_psi, S_x, S_y), into ``remembered`` (m, 4)."""
     for k in range(errors.shape[0]):
+        remembered[k, 0], remembered[k, 1] = errors[k, 0], errors[k, 1]
+        remembered[k, 2], remembered[k, 3] = slot[k, 0], slot[k, 1]
         for c, rows in ((0, speed_inputs), (1, direction_inputs)):
             rows[k, 0] = errors[k, c]
             before = previous[k, c]
@@ -381,7 +386,8 @@ class FuzzyFormationController:
         m = len(errors)
         previous = np.ascontiguousarray(memory, dtype=float)
         speed_inputs, direction_inputs = np.empty((m, 2)), np.empty((m, 2))
-        _INPUTS(errors, previous, float(dt), speed_inputs, direction_inputs)
+        remembered = np.empty((m, 4))
+        _INPUTS(errors, slot, previous, float(dt), speed_inputs, direction_inputs, remembered)
         speed_value, direction_value = np.empty(m), np.empty(m)
         self.speed_system.evaluate_into(speed_inputs, speed_value)
         self.direction_system.evaluate_into(direction_inputs, direction_value)
@@ -395,7 +401,7 @@ class FuzzyFormationController:
         speeds, turns = np.empty(m), np.empty(m)
         _GEARS(speed_value, shift, direction_value, self._speed_table, self._turn_table,
                speed_gear, direction_gear, speeds, turns)  # fmt: skip
-        return Command(speeds, turns, speed_gear, direction_gear), np.hstack([errors, slot])
+        return Command(speeds, turns, speed_gear, direction_gear), remembered
 
 
 def _slot_points(observation: Observation) -> FloatArray:
