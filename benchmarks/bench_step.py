@@ -3,13 +3,16 @@
 Run by hand::
 
     python benchmarks/bench_simulation.py  # the whole runs
-    python benchmarks/bench_step.py [--fish 100] [--controller l-psi] [--repeats 3]
+    python benchmarks/bench_step.py [--fish 100] [--controller l-psi] [--repeats 3] [--kernels]
 
 The diamond school of ``bench_simulation.py`` is simulated with every stage of the step wrapped
 in a timer (after a warm-up run that compiles the kernels); prints the median time per call of
 each stage over the run's steps (the median over the repeats), beside the whole step unwrapped
 (the median run's time over its steps). A stage's time includes its Python and numba's
-dispatch.
+dispatch. With ``--kernels``, also each stage's mean time per step inside the compiled kernels
+it calls through :class:`~shoal.compiling.FastKernel` or (the l-psi law's) numba's dispatcher
+(their arguments unboxed, the machine code run), and the mean of the stage's own time beside
+it: the difference is the Python around the kernels.
 """
 
 from __future__ import annotations
@@ -22,8 +25,14 @@ from typing import Any
 import numpy as np
 
 from bench_simulation import school
+from shoal import compiling
+from shoal.controllers import lpsi
 from shoal.planning import plan_from_waypoints
 from shoal.sim import Simulation, Step
+
+#: Time inside FastKernel calls, per stage (``--kernels``), and the stage being timed.
+_IN_KERNELS: dict[str, float] = {}
+_NOW: list[str] = [""]
 
 
 class _Timed:
@@ -38,9 +47,32 @@ class _Timed:
             reset(setup)
 
     def __call__(self, step: Step) -> None:
+        _NOW[0] = self.name
         started = time.perf_counter()
         self.stage(step)
         self.times.append(time.perf_counter() - started)
+
+
+def _timing_kernels() -> None:
+    """From now on, add the time of every FastKernel call to its stage in ``_IN_KERNELS``."""
+    call = compiling.FastKernel.__call__
+
+    def timed(self: compiling.FastKernel, *args: Any) -> Any:
+        started = time.perf_counter()
+        result = call(self, *args)
+        _IN_KERNELS[_NOW[0]] = _IN_KERNELS.get(_NOW[0], 0.0) + time.perf_counter() - started
+        return result
+
+    compiling.FastKernel.__call__ = timed  # type: ignore[method-assign]
+    law = lpsi._lpsi  # the l-psi law's kernel, called through numba's dispatcher
+
+    def timed_law(*args: Any) -> Any:
+        started = time.perf_counter()
+        result = law(*args)
+        _IN_KERNELS[_NOW[0]] = _IN_KERNELS.get(_NOW[0], 0.0) + time.perf_counter() - started
+        return result
+
+    lpsi._lpsi = timed_law
 
 
 def main() -> None:
@@ -48,6 +80,9 @@ def main() -> None:
     parser.add_argument("--fish", type=int, default=100)
     parser.add_argument("--controller", default="l-psi")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--kernels", action="store_true", help="also the time inside each stage's kernels"
+    )
     args = parser.parse_args()
     scenario = school(args.fish, args.controller)
     tour = plan_from_waypoints(scenario, np.array([[0.0, 0.0], [200.0, 0.0]]))
@@ -73,6 +108,28 @@ def main() -> None:
           f"{1e6 * statistics.median(whole):.1f} us |")  # fmt: skip
     for name, times in per_stage.items():
         print(f"| {name} | {1e6 * statistics.median(times):.1f} us |")
+    if args.kernels:
+        _kernel_table(scenario, tour, args.fish, args.controller)
+
+
+def _kernel_table(scenario: Any, tour: Any, fish: int, controller: str) -> None:
+    """One run with every stage timed and its FastKernel calls timed too: per stage, the mean
+    per step of its own time and of the time in its kernels."""
+    _timing_kernels()
+    timed = Simulation(scenario, tour)
+    timed.stages = [_Timed(stage) for stage in timed.stages]
+    timed.reset()
+    steps = len(timed.run().times)
+    print(f"\n| {fish} fish, {controller}, mean per step | stage | in its kernels | around them |")
+    print("|---|---|---|---|")
+    total = inside = 0.0
+    for stage in timed.stages:
+        own, kernels = sum(stage.times) / steps, _IN_KERNELS.get(stage.name, 0.0) / steps
+        total, inside = total + own, inside + kernels
+        print(f"| {stage.name} | {1e6 * own:.1f} us | {1e6 * kernels:.1f} us | "
+              f"{1e6 * (own - kernels):.1f} us |")  # fmt: skip
+    print(f"| all stages | {1e6 * total:.1f} us | {1e6 * inside:.1f} us | "
+          f"{1e6 * (total - inside):.1f} us |")  # fmt: skip
 
 
 if __name__ == "__main__":
