@@ -185,6 +185,8 @@ def test_package_stamp_changes_with_any_source_and_only_then(tmp_path: Path) -> 
     (package / "sub" / "c.py").rename(package / "sub" / "d.py")  # renamed
     stamps.add(package_stamp(package))
     assert len(stamps) == 4
+    (package / ".#a.py").symlink_to(package / "gone")  # an editor's lock: read as nothing
+    assert package_stamp(package) in stamps
 
 
 def test_every_kernel_of_shoal_is_stamped_with_the_whole_package() -> None:

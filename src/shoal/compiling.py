@@ -36,9 +36,13 @@ def package_stamp(package: Path = PACKAGE) -> str:
     renamed)."""
     digest = hashlib.sha256()
     for path in sorted(package.rglob("*.py")):
+        try:
+            source = path.read_bytes()
+        except OSError:  # not a file one can read (an editor's lock, say): not a source
+            continue
         digest.update(path.relative_to(package).as_posix().encode())
         digest.update(b"\0")
-        digest.update(path.read_bytes())
+        digest.update(source)
         digest.update(b"\0")
     return digest.hexdigest()
 
