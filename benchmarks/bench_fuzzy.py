@@ -6,7 +6,9 @@ Run by hand (scikit-fuzzy's control API needs networkx, in the ``bench`` extra):
 
 Times are medians over ``--repeats`` rounds, each timing many calls; numba compilation is
 excluded by a warm-up. The batch of 100,000 runs on every core; the batch of 99 (what the fuzzy
-controller infers at each step of a 100-fish school) on one. scikit-fuzzy's control API runs
+controller infers at each step of a 100-fish school) on one. The last shoal row is the fuzzy
+formation controller's whole call (errors, both systems, gears) on step 300 of the 100-fish
+diamond of ``bench_simulation.py``, per call. scikit-fuzzy's control API runs
 the same rules and sets on the same output universe, in the same process, as the reference
 point.
 """
@@ -64,6 +66,41 @@ def skfuzzy_controller(system):
     return evaluate
 
 
+def _step(args: argparse.Namespace) -> float:
+    """The fuzzy formation controller's call on step 300 of the 100-fish diamond, seconds."""
+    from bench_simulation import school
+    from shoal.controllers import Observation
+    from shoal.planning import plan_from_waypoints
+    from shoal.sim import Simulation
+
+    scenario = school(100, "fuzzy")
+    simulation = Simulation(scenario, plan_from_waypoints(scenario, np.array([[0, 0], [200, 0]])))
+    for _ in range(300):
+        simulation.step()
+    control = next(s for s in simulation.stages if s.name == "controller")
+    step = simulation._frame(simulation._k, None)  # the next step, up to its slots
+    for stage in simulation.stages[:3]:  # contacts, leader, slots
+        stage(step)
+    slots = step.slots
+    observation = Observation(
+        pose=step.now.pose[1:],
+        reference_pose=slots.reference,
+        reference_speed=slots.reference_speed,
+        reference_turn_rate=slots.reference_turn,
+        desired_distance=slots.desired_distance,
+        desired_bearing=slots.desired_bearing,
+        desired_heading=slots.slot_heading,
+    )
+    controller, memory = control.controller, control.memory
+    times = []
+    for _ in range(args.repeats):
+        started = time.perf_counter()
+        for _ in range(1000):
+            controller(observation, memory, simulation.setup.dt)
+        times.append((time.perf_counter() - started) / 1000)
+    return statistics.median(times)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=7)
@@ -96,6 +133,7 @@ def main() -> None:
     rows.append(
         ("shoal MamdaniSystem, batch of 99 (one step), per input", statistics.median(times))
     )
+    rows.append(("shoal fuzzy formation controller, one step of 99 followers", _step(args)))
     try:
         reference = skfuzzy_controller(system)
         rows.append(
