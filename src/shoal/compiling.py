@@ -52,7 +52,11 @@ def _stamp() -> str:
     return package_stamp()
 
 
-class _PackageStampedLocator(caching._CacheLocator):
+# numba's base class of cache locators (``_CacheLocator`` since numba 0.49)
+_LOCATOR_BASE: Any = getattr(caching, "_CacheLocator", object)
+
+
+class _PackageStampedLocator(_LOCATOR_BASE):  # type: ignore[misc]
     """numba's own cache locator for a function of shoal (the same directory, the same file
     names), whose source stamp is :func:`package_stamp`: a cache written by other sources of
     shoal is stale, and numba compiles the kernel again and writes it anew."""
