@@ -891,3 +891,45 @@ def test_the_diamond_lattice_is_the_first_points_of_the_rows_sorted(followers):
     m = followers
     everything = ((i, j) for i in range(m + 1) for j in range(m + 1) if 0 < i + j)
     assert _diamond_lattice(m) == sorted(everything, key=lambda ij: (ij[0] + ij[1], ij[0]))[:m]
+
+
+_OBSERVATION_FIELDS = (
+    "pose",
+    "reference_pose",
+    "reference_speed",
+    "reference_turn_rate",
+    "desired_distance",
+    "desired_bearing",
+    "desired_heading",
+)
+
+
+@pytest.mark.parametrize("field", _OBSERVATION_FIELDS)
+@pytest.mark.parametrize("wrong", ["a row short", "a column", "a scalar"])
+def test_an_observation_of_the_wrong_shape_is_refused_naming_its_field(
+    field: str, wrong: str
+) -> None:
+    # the compiled controllers loop over the poses' rows and would read past a shorter array
+    m = 4
+    arrays = {name: np.zeros((m, 3)) for name in ("pose", "reference_pose")}
+    arrays |= {name: np.ones(m) for name in _OBSERVATION_FIELDS[2:]}
+    good = arrays[field]
+    arrays[field] = {
+        "a row short": good[:-1],
+        "a column": good[:, None] if good.ndim == 1 else good[:, :2],
+        "a scalar": np.float64(1.0),
+    }[wrong]
+    # the pose's rows are the followers: a pose a row short makes the next field the odd one
+    named = "reference_pose" if (field, wrong) == ("pose", "a row short") else field
+    with pytest.raises(shoal.ScenarioError, match=rf"^Observation\.{named}: expected shape"):
+        Observation(**arrays)
+
+
+def test_an_observation_of_lists_of_the_right_shapes_is_taken_and_steered_as_arrays() -> None:
+    controller = create_fuzzy_controller(ControllerSettings(kind="fuzzy"), pku_fish(), 1.0)
+    lists = Observation([[0.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]], [0.1], [0.0], [0.5], [math.pi], [0.0])
+    arrays = Observation(*(np.asarray(getattr(lists, f), dtype=float) for f in _OBSERVATION_FIELDS))
+    memory = controller.initial_memory(1)
+    by_lists, by_arrays = controller(lists, memory, 0.1)[0], controller(arrays, memory, 0.1)[0]
+    assert by_lists.speed_gear == by_arrays.speed_gear
+    assert by_lists.direction_gear == by_arrays.direction_gear

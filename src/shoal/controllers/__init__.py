@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..config import ControllerSettings
+from ..errors import ScenarioError
 from ..fish import FishParams, wrap_angle
 
 __all__ = ["CONTROLLERS", "Command", "Controller", "Observation", "relative_state"]
@@ -56,6 +57,54 @@ class Observation:
     desired_distance: FloatArray
     desired_bearing: FloatArray
     desired_heading: FloatArray
+
+    def __post_init__(self) -> None:
+        """Refuse arrays of other shapes than the docstring's (the compiled controllers would
+        read past their ends): a :class:`~shoal.errors.ScenarioError` naming the field."""
+        try:  # arrays, as the engine gives: their shapes compared directly
+            m = self.pose.shape[0]
+            ok = self.pose.shape == self.reference_pose.shape == (m, 3) and (
+                self.reference_speed.shape
+                == self.reference_turn_rate.shape
+                == self.desired_distance.shape
+                == self.desired_bearing.shape
+                == self.desired_heading.shape
+                == (m,)
+            )
+        except (AttributeError, IndexError):  # not arrays, or a pose of no dimension
+            ok = False
+        if not ok:
+            _refuse_shapes(self)
+
+
+_OBSERVED = (
+    "reference_pose",
+    "reference_speed",
+    "reference_turn_rate",
+    "desired_distance",
+    "desired_bearing",
+    "desired_heading",
+)
+
+
+def _refuse_shapes(observation: Observation) -> None:
+    """Raise a :class:`~shoal.errors.ScenarioError` naming the first field of ``observation``
+    whose shape is not the docstring's (nothing, for fields that are lists of the right
+    shapes)."""
+    pose = np.shape(observation.pose)
+    if len(pose) != 2 or pose[1] != 3:
+        raise ScenarioError(
+            f"Observation.pose: expected shape (m, 3), a row per follower, got {pose}"
+        )
+    m = pose[0]
+    for name in _OBSERVED:
+        wanted = (m, 3) if name == "reference_pose" else (m,)
+        shape = np.shape(getattr(observation, name))
+        if shape != wanted:
+            raise ScenarioError(
+                f"Observation.{name}: expected shape {wanted} for the {m} followers of pose, "
+                f"got {shape}"
+            )
 
 
 @dataclass(frozen=True)
