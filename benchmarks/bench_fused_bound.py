@@ -23,14 +23,15 @@ from __future__ import annotations
 import argparse
 import statistics
 import timeit
+from collections.abc import Callable
 from typing import Any
 
 import numba
 import numpy as np
 
 from bench_simulation import school
+from bench_step import watching_kernels
 from shoal import compiling
-from shoal.controllers import lpsi
 from shoal.planning import plan_from_waypoints
 from shoal.sim import Simulation
 
@@ -38,23 +39,13 @@ from shoal.sim import Simulation
 def _recorded_calls(simulation: Simulation) -> list[tuple[Any, tuple[Any, ...]]]:
     """The kernels the next step calls, with their arguments, in order (that step is taken)."""
     calls: list[tuple[Any, tuple[Any, ...]]] = []
-    call, law = compiling.FastKernel.__call__, lpsi._lpsi
 
-    def recorded(self: compiling.FastKernel, *args: Any) -> Any:
-        calls.append((self.kernel, args))
-        return call(self, *args)
+    def record(kernel: Any, args: tuple[Any, ...], call: Callable[[], Any]) -> Any:
+        calls.append((kernel, args))
+        return call()
 
-    def recorded_law(*args: Any) -> Any:
-        calls.append((law, args))
-        return law(*args)
-
-    compiling.FastKernel.__call__ = recorded  # type: ignore[method-assign]
-    lpsi._lpsi = recorded_law
-    try:
+    with watching_kernels(record):
         simulation.step()
-    finally:
-        compiling.FastKernel.__call__ = call  # type: ignore[method-assign]
-        lpsi._lpsi = law
     return calls
 
 

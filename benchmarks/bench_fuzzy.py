@@ -69,7 +69,6 @@ def skfuzzy_controller(system):
 def _step(args: argparse.Namespace) -> float:
     """The fuzzy formation controller's call on step 300 of the 100-fish diamond, seconds."""
     from bench_simulation import school
-    from shoal.controllers import Observation
     from shoal.planning import plan_from_waypoints
     from shoal.sim import Simulation
 
@@ -81,16 +80,7 @@ def _step(args: argparse.Namespace) -> float:
     step = simulation._frame(simulation._k, None)  # the next step, up to its slots
     for stage in simulation.stages[:3]:  # contacts, leader, slots
         stage(step)
-    slots = step.slots
-    observation = Observation(
-        pose=step.now.pose[1:],
-        reference_pose=slots.reference,
-        reference_speed=slots.reference_speed,
-        reference_turn_rate=slots.reference_turn,
-        desired_distance=slots.desired_distance,
-        desired_bearing=slots.desired_bearing,
-        desired_heading=slots.slot_heading,
-    )
+    observation = control.observation(step)
     controller, memory = control.controller, control.memory
     times = []
     for _ in range(args.repeats):

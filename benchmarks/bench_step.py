@@ -18,8 +18,10 @@ it: the difference is the Python around the kernels.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import statistics
 import time
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
@@ -30,7 +32,7 @@ from shoal.controllers import lpsi
 from shoal.planning import plan_from_waypoints
 from shoal.sim import Simulation, Step
 
-#: Time inside FastKernel calls, per stage (``--kernels``), and the stage being timed.
+#: Time inside kernel calls, per stage (``--kernels``), and the stage being timed.
 _IN_KERNELS: dict[str, float] = {}
 _NOW: list[str] = [""]
 
@@ -53,26 +55,37 @@ class _Timed:
         self.times.append(time.perf_counter() - started)
 
 
-def _timing_kernels() -> None:
-    """From now on, add the time of every FastKernel call to its stage in ``_IN_KERNELS``."""
-    call = compiling.FastKernel.__call__
+#: What watches a kernel's call: (kernel, its arguments, the call to make) -> the result.
+Watch = Callable[[Any, tuple[Any, ...], Callable[[], Any]], Any]
 
-    def timed(self: compiling.FastKernel, *args: Any) -> Any:
-        started = time.perf_counter()
-        result = call(self, *args)
-        _IN_KERNELS[_NOW[0]] = _IN_KERNELS.get(_NOW[0], 0.0) + time.perf_counter() - started
-        return result
 
-    compiling.FastKernel.__call__ = timed  # type: ignore[method-assign]
-    law = lpsi._lpsi  # the l-psi law's kernel, called through numba's dispatcher
+@contextlib.contextmanager
+def watching_kernels(watch: Watch) -> Iterator[None]:
+    """Within, every call to a compiled kernel through ``FastKernel``, and the l-psi law's
+    through numba's dispatcher, is made as ``watch(kernel, args, call)``, ``call()`` making it."""
+    fast_call, law = compiling.FastKernel.__call__, lpsi._lpsi
 
-    def timed_law(*args: Any) -> Any:
-        started = time.perf_counter()
-        result = law(*args)
-        _IN_KERNELS[_NOW[0]] = _IN_KERNELS.get(_NOW[0], 0.0) + time.perf_counter() - started
-        return result
+    def fast(self: compiling.FastKernel, *args: Any) -> Any:
+        return watch(self.kernel, args, lambda: fast_call(self, *args))
 
-    lpsi._lpsi = timed_law
+    def slow(*args: Any) -> Any:
+        return watch(law, args, lambda: law(*args))
+
+    compiling.FastKernel.__call__ = fast  # type: ignore[method-assign]
+    lpsi._lpsi = slow
+    try:
+        yield
+    finally:
+        compiling.FastKernel.__call__ = fast_call  # type: ignore[method-assign]
+        lpsi._lpsi = law
+
+
+def _timed_kernel(kernel: Any, args: tuple[Any, ...], call: Callable[[], Any]) -> Any:
+    """Make ``call``, adding its time to the stage being timed in ``_IN_KERNELS``."""
+    started = time.perf_counter()
+    result = call()
+    _IN_KERNELS[_NOW[0]] = _IN_KERNELS.get(_NOW[0], 0.0) + time.perf_counter() - started
+    return result
 
 
 def main() -> None:
@@ -113,13 +126,13 @@ def main() -> None:
 
 
 def _kernel_table(scenario: Any, tour: Any, fish: int, controller: str) -> None:
-    """One run with every stage timed and its FastKernel calls timed too: per stage, the mean
+    """One run with every stage timed and its kernels' calls timed too: per stage, the mean
     per step of its own time and of the time in its kernels."""
-    _timing_kernels()
     timed = Simulation(scenario, tour)
     timed.stages = [_Timed(stage) for stage in timed.stages]
     timed.reset()
-    steps = len(timed.run().times)
+    with watching_kernels(_timed_kernel):
+        steps = len(timed.run().times)
     print(f"\n| {fish} fish, {controller}, mean per step | stage | in its kernels | around them |")
     print("|---|---|---|---|")
     total = inside = 0.0

@@ -893,15 +893,7 @@ def test_the_diamond_lattice_is_the_first_points_of_the_rows_sorted(followers):
     assert _diamond_lattice(m) == sorted(everything, key=lambda ij: (ij[0] + ij[1], ij[0]))[:m]
 
 
-_OBSERVATION_FIELDS = (
-    "pose",
-    "reference_pose",
-    "reference_speed",
-    "reference_turn_rate",
-    "desired_distance",
-    "desired_bearing",
-    "desired_heading",
-)
+_OBSERVATION_FIELDS = tuple(field.name for field in dataclasses.fields(Observation))
 
 
 @pytest.mark.parametrize("field", _OBSERVATION_FIELDS)

@@ -12,6 +12,7 @@ loop so that the controller itself stays a pure function.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
@@ -77,16 +78,6 @@ class Observation:
             _refuse_shapes(self)
 
 
-_OBSERVED = (
-    "reference_pose",
-    "reference_speed",
-    "reference_turn_rate",
-    "desired_distance",
-    "desired_bearing",
-    "desired_heading",
-)
-
-
 def _refuse_shapes(observation: Observation) -> None:
     """Raise a :class:`~shoal.errors.ScenarioError` naming the first field of ``observation``
     whose shape is not the docstring's (nothing, for fields that are lists of the right
@@ -97,7 +88,7 @@ def _refuse_shapes(observation: Observation) -> None:
             f"Observation.pose: expected shape (m, 3), a row per follower, got {pose}"
         )
     m = pose[0]
-    for name in _OBSERVED:
+    for name in (field.name for field in dataclasses.fields(Observation)[1:]):
         wanted = (m, 3) if name == "reference_pose" else (m,)
         shape = np.shape(getattr(observation, name))
         if shape != wanted:

@@ -29,11 +29,11 @@ class ControllerStage:
     def reset(self, setup: Setup) -> None:
         self.memory = self.controller.initial_memory(setup.formation.followers)
 
-    def __call__(self, step: Step) -> None:
-        if not self.setup.formation.followers:
-            return
-        slots, commands = step.slots, step.commands
-        observation = Observation(
+    @staticmethod
+    def observation(step: Step) -> Observation:
+        """What the followers know at ``step`` (its slots already found)."""
+        slots = step.slots
+        return Observation(
             pose=step.now.pose[1:],
             reference_pose=slots.reference,
             reference_speed=slots.reference_speed,
@@ -42,7 +42,12 @@ class ControllerStage:
             desired_bearing=slots.desired_bearing,
             desired_heading=slots.slot_heading,
         )
-        command, self.memory = self.controller(observation, self.memory, self.setup.dt)
+
+    def __call__(self, step: Step) -> None:
+        if not self.setup.formation.followers:
+            return
+        commands = step.commands
+        command, self.memory = self.controller(self.observation(step), self.memory, self.setup.dt)
         commands.v[1:], commands.w[1:] = command.speed, command.turn_rate
         commands.requested_v[1:], commands.requested_w[1:] = command.speed, command.turn_rate
         chosen = command.speed_gear is not None and command.direction_gear is not None
