@@ -82,7 +82,7 @@ def main() -> None:
                         ),
                     )
                     result = simulate(variant, tour)
-                    digests.append(f"{scenario.name} {shape} {n} {kind} {_digest(result)}")
+                    digests.append(f"{scenario.name} {shape} {n} {kind} {record_digest(result)}")
                     count = len(result.collisions)
                     column = f"{n} fish {kind}"
                     totals[column] += count == 0 and result.status == "completed"
@@ -128,7 +128,7 @@ def main() -> None:
         args.digest.write_text("\n".join(digests) + "\n")
 
 
-def _digest(result: SimulationResult) -> str:
+def record_digest(result: SimulationResult) -> str:
     """A SHA-256 of everything a run recorded."""
     record = hashlib.sha256()
     for name in RECORD_FIELDS:

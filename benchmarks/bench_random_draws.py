@@ -3,7 +3,7 @@
 Run by hand::
 
     python benchmarks/bench_random_draws.py [--draws 300] [--first-seed 2000] [--still]
-        [--timeout 600] [--schools 0 1 2 3 5 8 13 21 30]
+        [--timeout 600] [--schools 0 1 2 3 5 8 13 21 30] [--digest FILE]
 
 Each draw (its own seed) takes one of the generator's seven kinds (``shoal generate``: open
 water, a wall with a narrow gap, a U bay, 30 circles, 10 polygons, a spur, a comb) with 1-6
@@ -18,7 +18,9 @@ target count) is counted as refused, with its one-line message.
 Prints per current (none, uniform, vortex) the runs, those that completed without touching
 anything, the contacts, the stalls, the timeouts, the runs that raised anything but a
 :class:`~shoal.ShoalError`, the runs with a value that is not finite, and the slowest run; then
-one line per draw that did not complete cleanly, with what it drew.
+one line per draw that did not complete cleanly, with what it drew. ``--digest FILE`` also
+writes one line per run with a SHA-256 of its whole record (as ``bench_collisions.py``'s), to
+show that a change of the engine changed no run, currents included.
 """
 
 from __future__ import annotations
@@ -27,10 +29,12 @@ import argparse
 import collections
 import signal
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from bench_collisions import record_digest
 from shoal import ShoalError, evaluate, plan, simulate
 from shoal.studies.generate import generate
 
@@ -92,6 +96,7 @@ def run_draw(seed: int, still: bool, timeout: int, schools: list[int]) -> dict[s
             np.isfinite(v) or np.isnan(v) for v in numbers
         )
         row |= {"status": result.status, "contacts": len(result.collisions), "finite": finite}
+        row["digest"] = record_digest(result)
     except _Timeout:
         row |= {"status": "timeout (wall clock)"}
     except ShoalError as error:
@@ -112,12 +117,16 @@ def main() -> None:
     parser.add_argument(
         "--schools", type=int, nargs="+", default=SCHOOLS, help="followers to draw from"
     )
+    parser.add_argument("--digest", type=Path, help="write a SHA-256 of every run's record here")
     args = parser.parse_args()
     signal.signal(signal.SIGALRM, _alarm)
     rows = [
         run_draw(s, args.still, args.timeout, args.schools)
         for s in range(args.first_seed, args.first_seed + args.draws)
     ]
+    if args.digest is not None:
+        lines = [f"{r['seed']} {r['digest']}" for r in rows if "digest" in r]
+        args.digest.write_text("\n".join(lines) + "\n")
     print(
         "| current | runs | clean | touched | stalled | timeouts | crashes | not finite | slowest |"
     )

@@ -22,7 +22,7 @@ import dataclasses
 import statistics
 from pathlib import Path
 
-from bench_collisions import _digest
+from bench_collisions import record_digest
 from bench_plan_quality import KINDS, random_scenario
 from shoal import plan
 from shoal.metrics import evaluate
@@ -86,7 +86,7 @@ def main() -> None:
                         ),
                     )
                     result = simulate(variant, tour)
-                    digests.append(f"{label} {scenario.name} {shape} {n} {_digest(result)}")
+                    digests.append(f"{label} {scenario.name} {shape} {n} {record_digest(result)}")
                     if args.slot_errors:
                         numbers = evaluate(result, variant)
                         length = fish_model(variant).length
