@@ -44,9 +44,19 @@ def _recorded_calls(simulation: Simulation) -> list[tuple[Any, tuple[Any, ...]]]
         calls.append((kernel, args))
         return call()
 
+    _forget_bindings(simulation)  # bound again within: their calls recorded
     with watching_kernels(record):
         simulation.step()
+    _forget_bindings(simulation)  # and again after: the stages' own calls, unrecorded
     return calls
+
+
+def _forget_bindings(simulation: Simulation) -> None:
+    """Every stage's :class:`~shoal.compiling.BoundKernel` binds again at its next call."""
+    for stage in simulation.stages:
+        for kernel in vars(stage).values():
+            if isinstance(kernel, compiling.BoundKernel):
+                kernel.forget()
 
 
 def _fused(kernels: list[Any]) -> Any:
@@ -83,7 +93,7 @@ def main() -> None:
     ways["kernels one by one"] = lambda: [kernel(*a) for kernel, a in fast]
 
     def stages() -> None:
-        step = simulation._frame(simulation._k, None)
+        step = simulation._begin(simulation._k, None)
         for stage in simulation.stages:
             stage(step)
 

@@ -77,7 +77,7 @@ def _step(args: argparse.Namespace) -> float:
     for _ in range(300):
         simulation.step()
     control = next(s for s in simulation.stages if s.name == "controller")
-    step = simulation._frame(simulation._k, None)  # the next step, up to its slots
+    step = simulation._begin(simulation._k, None)  # the next step, up to its slots
     for stage in simulation.stages[:3]:  # contacts, leader, slots
         stage(step)
     observation = control.observation(step)

@@ -31,6 +31,7 @@ from shoal import compiling
 from shoal.controllers import lpsi
 from shoal.planning import plan_from_waypoints
 from shoal.sim import Simulation, Step
+from shoal.sim.state import keep_step
 
 #: Time inside kernel calls, per stage (``--kernels``), and the stage being timed.
 _IN_KERNELS: dict[str, float] = {}
@@ -61,30 +62,44 @@ Watch = Callable[[Any, tuple[Any, ...], Callable[[], Any]], Any]
 
 @contextlib.contextmanager
 def watching_kernels(watch: Watch) -> Iterator[None]:
-    """Within, every call to a compiled kernel through ``FastKernel``, and the l-psi law's
-    through numba's dispatcher, is made as ``watch(kernel, args, call)``, ``call()`` making it."""
-    fast_call, law = compiling.FastKernel.__call__, lpsi._lpsi
+    """Within, every call to a compiled kernel through ``FastKernel``, through a
+    ``BoundKernel`` bound within (a simulation made or reset within, or its kernels told to
+    ``forget``), and the l-psi law's through numba's dispatcher, is made as
+    ``watch(kernel, args, call)``, ``call()`` making it."""
+    fast_call, bound_entry, law = compiling.FastKernel.__call__, compiling._bound_entry, lpsi._lpsi
 
     def fast(self: compiling.FastKernel, *args: Any) -> Any:
         return watch(self.kernel, args, lambda: fast_call(self, *args))
+
+    def bound(kernel: Any, fixed: tuple[Any, ...], varying: tuple[Any, ...]) -> Any:
+        call = bound_entry(kernel, fixed, varying)
+        return lambda *given: watch(kernel, (*fixed, *given), lambda: call(*given))
 
     def slow(*args: Any) -> Any:
         return watch(law, args, lambda: law(*args))
 
     compiling.FastKernel.__call__ = fast  # type: ignore[method-assign]
+    compiling._bound_entry = bound
     lpsi._lpsi = slow
     try:
         yield
     finally:
         compiling.FastKernel.__call__ = fast_call  # type: ignore[method-assign]
+        compiling._bound_entry = bound_entry
         lpsi._lpsi = law
 
 
+#: The row of the kernel that keeps each step in the record, after the stages.
+_KEEP = "(the record: keep_step)"
+
+
 def _timed_kernel(kernel: Any, args: tuple[Any, ...], call: Callable[[], Any]) -> Any:
-    """Make ``call``, adding its time to the stage being timed in ``_IN_KERNELS``."""
+    """Make ``call``, adding its time to the stage being timed in ``_IN_KERNELS`` (or, for
+    the loop's :func:`~shoal.sim.state.keep_step`, to ``_KEEP``)."""
     started = time.perf_counter()
     result = call()
-    _IN_KERNELS[_NOW[0]] = _IN_KERNELS.get(_NOW[0], 0.0) + time.perf_counter() - started
+    name = _KEEP if kernel is keep_step else _NOW[0]
+    _IN_KERNELS[name] = _IN_KERNELS.get(name, 0.0) + time.perf_counter() - started
     return result
 
 
@@ -143,6 +158,7 @@ def _kernel_table(scenario: Any, tour: Any, fish: int, controller: str) -> None:
               f"{1e6 * (own - kernels):.1f} us |")  # fmt: skip
     print(f"| all stages | {1e6 * total:.1f} us | {1e6 * inside:.1f} us | "
           f"{1e6 * (total - inside):.1f} us |")  # fmt: skip
+    print(f"| {_KEEP}, after them | | {1e6 * _IN_KERNELS.get(_KEEP, 0.0) / steps:.1f} us | |")
 
 
 if __name__ == "__main__":

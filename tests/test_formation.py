@@ -17,7 +17,7 @@ from shoal import Circle, Polygon
 from shoal.controllers import Observation, relative_state
 from shoal.controllers.fuzzy import _inputs as fuzzy_inputs
 from shoal.controllers.fuzzy import create_fuzzy_controller
-from shoal.controllers.lpsi import lpsi_law
+from shoal.controllers.lpsi import create_lpsi_controller, lpsi_law
 from shoal.fish import command_to_gears, gears_to_command, pku_fish, step
 from shoal.formation import build_formation
 from shoal.metrics import evaluate, formation_errors, slot_errors
@@ -129,6 +129,20 @@ def test_lpsi_law_imposes_the_desired_rates_exactly():
     np.testing.assert_allclose(dl, a1 * (obs.desired_distance - l0), rtol=1e-5, atol=1e-6)
     wrapped = np.angle(np.exp(1j * (obs.desired_bearing - psi0)))
     np.testing.assert_allclose(dpsi, a2 * wrapped, rtol=1e-5, atol=1e-6)
+
+
+def test_lpsi_commands_into_writes_what_its_call_returns():
+    rng = np.random.default_rng(5)
+    obs = _observation(rng, m=9)
+    controller = create_lpsi_controller(ControllerSettings(kind="l-psi"), pku_fish())
+    command, memory = controller(obs, controller.initial_memory(9), 0.1)
+    speed, turn_rate = np.full(9, np.nan), np.full(9, np.nan)
+    kept = controller.commands_into(obs, memory, 0.1, speed, turn_rate)
+    assert kept is memory
+    np.testing.assert_array_equal(speed, command.speed)  # the same law, bit for bit
+    np.testing.assert_array_equal(turn_rate, command.turn_rate)
+    with pytest.raises(shoal.ScenarioError, match=r"out must be two arrays of shape \(9,\)"):
+        controller.commands_into(obs, memory, 0.1, np.zeros(8), turn_rate)  # never past an end
 
 
 def test_lpsi_law_has_no_nan_at_its_edges():

@@ -167,6 +167,46 @@ def test_fast_kernel_gives_the_kernels_results_through_its_entry_point() -> None
         assert fast(values, factor) == scaled_sum(values, factor)
 
 
+@numba.njit
+def _scaled_into(out: np.ndarray, values: np.ndarray, factor: float) -> float:
+    for k in range(values.size):
+        out[k] = values[k] * factor
+    return float(out.sum())
+
+
+class _Owner:
+    """What a BoundKernel takes its leading arguments from (a stand-in for a run's step)."""
+
+    def __init__(self, n: int) -> None:
+        self.out, self.values = np.zeros(n), np.arange(float(n))
+
+
+def test_bound_kernel_binds_its_leading_arguments_once_per_owner() -> None:
+    from shoal.compiling import BoundKernel
+
+    taken: list[_Owner] = []
+
+    def arguments(owner: _Owner) -> tuple[np.ndarray, np.ndarray]:
+        taken.append(owner)
+        return owner.out, owner.values
+
+    bound = BoundKernel(_scaled_into, arguments)
+    first = _Owner(4)
+    for factor in (2.0, 0.5, -3.0):  # the same owner: bound once, the factor given each call
+        assert bound(first, factor) == _scaled_into(np.zeros(4), first.values, factor)
+        np.testing.assert_array_equal(first.out, first.values * factor)
+    assert taken == [first]
+    first.values[:] = 7.0  # the bound arrays are the owner's own: changed in place, seen
+    assert bound(first, 1.0) == 28.0
+    second = _Owner(6)  # a new owner (a new run): bound again, to its arrays
+    assert bound(second, 2.0) == 30.0
+    np.testing.assert_array_equal(second.out, 2.0 * np.arange(6.0))
+    np.testing.assert_array_equal(first.out, 7.0)  # the first owner's arrays left alone
+    assert taken == [first, second]
+    bound.forget()
+    assert bound(second, 1.0) == 15.0 and taken == [first, second, second]
+
+
 def test_package_stamp_changes_with_any_source_and_only_then(tmp_path: Path) -> None:
     package = tmp_path / "pkg"
     (package / "sub").mkdir(parents=True)

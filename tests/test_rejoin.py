@@ -103,10 +103,10 @@ def test_a_follower_far_from_its_slot_that_makes_no_headway_rejoins_along_the_tr
     slot = np.array([[9.0, 0.0]])  # 5 m away: far beyond ENTER body lengths
     for _ in range(5):  # not yet lost: the first step sets its least error, then it waits 1..4
         v, w = np.array([0.3, 0.1]), np.array([0.0, 0.2])
-        assert rejoin(trail, world, rules, pose, slot, 10.0, memory, WATER, v, w) == 0
+        assert rejoin(trail, world, rules, pose, slot, memory, WATER, v, w, 10.0) == 0
         assert (v[1], w[1]) == (0.1, 0.2) and not memory.rejoining[0]
     v, w = np.array([0.3, 0.1]), np.array([0.0, 0.2])
-    assert rejoin(trail, world, rules, pose, slot, 10.0, memory, WATER, v, w) == 1
+    assert rejoin(trail, world, rules, pose, slot, memory, WATER, v, w, 10.0) == 1
     # from its nearest point of the trail (x = 5), it aims a look-ahead on, along the trail
     assert memory.rejoining[0] and memory.progress[0] == pytest.approx(5.0)
     assert (v[1], w[1]) == pursue(5.0, 3.0, math.pi / 2, 5.0 + FISH.length, 0.0, TOP, TURN)
@@ -120,13 +120,13 @@ def test_a_follower_coming_nearer_is_never_lost_and_one_near_its_slot_hands_back
     for x in np.linspace(2.0, 6.0, 20):  # far, but closing by more than CLOSER a step
         pose = np.array([[10.0, 0.0, 0.0], [x, 0.0, 0.0]])
         v, w = np.zeros(2), np.zeros(2)
-        assert rejoin(trail, world, rules, pose, slot, 10.0, memory, WATER, v, w) == 0
+        assert rejoin(trail, world, rules, pose, slot, memory, WATER, v, w, 10.0) == 0
     # rejoining (just lost: it wants a route), then within a body length of its slot: handed
     # back, and it wants no route any more
     memory.rejoining[0] = memory.wants_route[0] = True
     pose = np.array([[10.0, 0.0, 0.0], [9.0 - FISH.control_offset - 0.5 * FISH.length, 0.0, 0.0]])
     v, w = np.zeros(2), np.zeros(2)
-    assert rejoin(trail, world, rules, pose, slot, 10.0, memory, WATER, v, w) == 0
+    assert rejoin(trail, world, rules, pose, slot, memory, WATER, v, w, 10.0) == 0
     assert not memory.rejoining[0] and not memory.wants_route[0] and (v[1], w[1]) == (0.0, 0.0)
     # rejoining near its place in single file (9 m), its slot 3 m aside in clear water: handed
     # back; the same with a rock between it and its slot: it keeps on along the trail
@@ -136,7 +136,7 @@ def test_a_follower_coming_nearer_is_never_lost_and_one_near_its_slot_hands_back
         memory.rejoining[0], memory.progress[0] = True, 8.8  # its progress on the trail
         world = ObstacleArrays.build((-50.0, -50.0, 50.0, 50.0), rocks)
         v, w = np.zeros(2), np.zeros(2)
-        assert rejoin(trail, world, rules, pose, slot, 10.0, memory, WATER, v, w) == expected
+        assert rejoin(trail, world, rules, pose, slot, memory, WATER, v, w, 10.0) == expected
         assert memory.rejoining[0] == bool(expected)
 
 
@@ -151,7 +151,7 @@ def test_a_rejoining_follower_that_makes_no_headway_wants_a_route_from_where_it_
         for q in range(1, 11):
             pose = np.array([[10.0, 0.0, 0.0], [3.0 + q * step_length, 0.0, 0.0]])
             v, w = np.zeros(2), np.zeros(2)
-            assert rejoin(trail, world, rules, pose, slot, 10.0, memory, WATER, v, w) == 1
+            assert rejoin(trail, world, rules, pose, slot, memory, WATER, v, w, 10.0) == 1
             # judged every patience steps: held over the last five, it asks for a new route
             assert memory.wants_route[0] == (wants and q >= 5), (step_length, q)
 

@@ -190,6 +190,47 @@ def test_a_custom_stage_is_called_every_step_and_acts_on_the_school():
         simulation.add_stage(_Drift(0.1), after="current")
 
 
+class _Watch:
+    """A test stage: which arrays the step gives, and copies of what they hold."""
+
+    name = "watch"
+
+    def __init__(self) -> None:
+        self.arrays: set[tuple[int, ...]] = set()
+        self.now: list[np.ndarray] = []
+        self.next: list[np.ndarray] = []
+        self.gears: list[np.ndarray] = []
+        self.references: list[np.ndarray] = []
+
+    def __call__(self, step: shoal.Step) -> None:
+        self.arrays.add(tuple(map(id, (step.now.pose, step.next.pose, step.commands.speed_gear))))
+        self.now.append(step.now.pose.copy())
+        self.next.append(step.next.pose.copy())
+        self.gears.append(step.commands.speed_gear.copy())
+        self.references.append(step.slots.reference.copy())
+
+
+def test_the_step_is_the_runs_working_arrays_and_the_record_keeps_every_step():
+    scenario, tour = _lone_fish(safety=True)
+    simulation = shoal.Simulation(scenario, tour)
+    watch = _Watch()
+    simulation.add_stage(watch, after="fish")  # sees each step's next, once the fish swam
+    result = simulation.run()
+    # the last step ends at the leader's stage (back at the end): the watch sees the others
+    steps = len(result.times) - 1
+    assert result.status == "completed" and len(watch.now) == steps > 100
+    assert len(watch.arrays) == 1  # the same arrays at every step of a run
+    np.testing.assert_array_equal(np.array(watch.now), result.poses[:steps])
+    np.testing.assert_array_equal(np.array(watch.next), result.poses[1:])
+    np.testing.assert_array_equal(np.array(watch.gears), result.speed_gears[1:])
+    np.testing.assert_array_equal(np.array(watch.references), result.reference_poses[:steps])
+    simulation.reset()  # a new run: new arrays, and the last run's result untouched
+    poses = result.poses.copy()
+    simulation.step()
+    assert len(watch.arrays) == 2
+    np.testing.assert_array_equal(result.poses, poses)
+
+
 def test_stepping_an_ended_run_is_an_error():
     scenario, tour = _lone_fish(safety=True)
     simulation = shoal.Simulation(scenario, tour)
@@ -396,7 +437,7 @@ def test_the_leader_takes_no_progress_from_the_far_side_of_a_wall() -> None:
     far_side = trail_point(trail, nearest)
     assert far_side[0] > 10.2  # the nearest point of the path is on the wall's other side
     assert not segment_clear(*leader[:2], *far_side, pursuit.sight, setup.world)
-    _, progress, v, w = lead(leader, trail, pursuit, 0, at_gap, np.zeros(2), setup.world)
+    _, progress, v, w = lead(leader, trail, pursuit, np.zeros(2), setup.world, 0, at_gap)
     assert progress == at_gap  # no progress from behind the wall
     # its aim further on is out of view too: it turns back (right, from facing north) towards
     # the path at the gap, south-east of it, instead of swimming on north along the wall

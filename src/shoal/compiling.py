@@ -25,7 +25,13 @@ from typing import Any, TextIO
 
 from numba.core import caching, event
 
-__all__ = ["FastKernel", "notify_compiling", "package_stamp", "stamp_with_package_sources"]
+__all__ = [
+    "BoundKernel",
+    "FastKernel",
+    "notify_compiling",
+    "package_stamp",
+    "stamp_with_package_sources",
+]
 
 PACKAGE = Path(__file__).resolve().parent
 
@@ -176,3 +182,45 @@ class FastKernel:
         if compiled is not None:  # else (a numba without this) keep to the dispatcher
             self._entry = compiled.entry_point
         return result
+
+
+def _bound_entry(kernel: Any, fixed: tuple[Any, ...], varying: tuple[Any, ...]) -> Any:
+    """The machine code of ``kernel`` for the types of ``fixed`` then ``varying`` (loaded from
+    the cache or compiled, not run), with ``fixed`` bound as its leading arguments."""
+    types = tuple(kernel.typeof_pyval(a) for a in (*fixed, *varying))
+    return functools.partial(kernel.compile(types), *fixed)
+
+
+class BoundKernel:
+    """A compiled kernel that is called many times with the same leading arguments.
+
+    A stage calls its kernel at every step with the same arrays (those of the run's
+    :class:`~shoal.sim.state.Step`, which the step's stages write in place, and the stage's own
+    bundles) and, after them, a few numbers that change (the leader's progress, say).
+    ``BoundKernel(kernel, fixed)`` takes the leading arguments once per ``owner`` (the step;
+    after a reset, a new one), ``fixed(owner)``, and binds them with :func:`functools.partial`
+    to the machine code compiled for their types and those of the first call's other
+    arguments. A call ``bound(owner, *varying)`` then costs only the unboxing of the
+    arguments: no argument tuple built in Python, no attribute looked up, no type checked.
+
+    As with :class:`FastKernel`, the types are not checked again: ``varying`` must keep its
+    types (a float stays a float), and ``fixed(owner)`` must give the same objects for as long
+    as the owner lives (a stage that replaces one of its bundles must start a new owner).
+    """
+
+    def __init__(self, kernel: Any, fixed: Any) -> None:
+        self.kernel = kernel
+        self.fixed = fixed
+        self._owner: Any = None
+        self._call: Any = None
+
+    def forget(self) -> None:
+        """Take the leading arguments again at the next call, whatever its owner (after a stage
+        replaced one of the bundles it gives)."""
+        self._owner = self._call = None
+
+    def __call__(self, owner: Any, *varying: Any) -> Any:
+        if owner is not self._owner:
+            self._call = _bound_entry(self.kernel, tuple(self.fixed(owner)), varying)
+            self._owner = owner
+        return self._call(*varying)

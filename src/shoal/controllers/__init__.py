@@ -49,6 +49,10 @@ class Observation:
         The direction the slot moves in, radians: the leader's trail there (a column), or the
         way the slot moved since the step before (a rigid shape turned by its frame; its
         frame's heading while the slot stands or jumps).
+
+    The engine gives its controller the same ``Observation`` at every step of a run, its
+    arrays the step's, which change in place: a controller that keeps one beyond its call
+    copies it.
     """
 
     pose: FloatArray
@@ -110,6 +114,11 @@ class Command:
 
 class Controller(Protocol):
     """A formation controller built for one fish type.
+
+    A controller may also have ``commands_into(observation, memory, dt, speed, turn_rate)``:
+    the same commands as its call, written into the (m,) arrays ``speed`` and ``turn_rate``,
+    returning the memory (the l-psi law has it). The engine then uses it, which spares a
+    command's arrays at every step.
 
     A controller may also have ``current_feedforward = True``: its commands are then made
     good for a current by the engine (:mod:`shoal.sim.drift`); without it (the fuzzy

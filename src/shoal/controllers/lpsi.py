@@ -32,6 +32,7 @@ import numba
 import numpy as np
 
 from ..config import ControllerSettings
+from ..errors import ScenarioError
 from ..fish import FishParams, wrap
 from . import Command, FloatArray, Observation
 
@@ -77,12 +78,22 @@ def _lpsi(
 
 
 def lpsi_law(
-    observation: Observation, distance_gain: float, bearing_gain: float, offset: float
+    observation: Observation,
+    distance_gain: float,
+    bearing_gain: float,
+    offset: float,
+    out: tuple[FloatArray, FloatArray] | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """The unsaturated (v_f, w_f) of every follower under the l-psi law (eq. 4, solved as in
-    the module docstring), with (l, psi, gamma) as :func:`~shoal.controllers.relative_state`."""
+    the module docstring), with (l, psi, gamma) as :func:`~shoal.controllers.relative_state`;
+    into ``out`` ((m,) float arrays) if given."""
     m = len(observation.pose)
-    speed, turn_rate = np.empty(m), np.empty(m)
+    speed, turn_rate = out if out is not None else (np.empty(m), np.empty(m))
+    if np.shape(speed) != (m,) or np.shape(turn_rate) != (m,):
+        raise ScenarioError(
+            f"lpsi_law: out must be two arrays of shape ({m},), one row per follower, got "
+            f"{np.shape(speed)} and {np.shape(turn_rate)}"
+        )
     _lpsi(
         np.asarray(observation.pose, dtype=float),
         np.asarray(observation.reference_pose, dtype=float),
@@ -117,10 +128,29 @@ class LPsiController:
     def __call__(
         self, observation: Observation, memory: FloatArray, dt: float
     ) -> tuple[Command, FloatArray]:
-        speed, turn_rate = lpsi_law(
-            observation, self.distance_gain, self.bearing_gain, self.fish.control_offset
-        )
+        m = len(observation.pose)
+        speed, turn_rate = np.empty(m), np.empty(m)
+        self.commands_into(observation, memory, dt, speed, turn_rate)
         return Command(speed=speed, turn_rate=turn_rate), memory
+
+    def commands_into(
+        self,
+        observation: Observation,
+        memory: FloatArray,
+        dt: float,
+        speed: FloatArray,
+        turn_rate: FloatArray,
+    ) -> FloatArray:
+        """The law's (v_f, w_f) written into ``speed`` and ``turn_rate`` ((m,) float arrays);
+        returns the memory (none: the law keeps nothing)."""
+        lpsi_law(
+            observation,
+            self.distance_gain,
+            self.bearing_gain,
+            self.fish.control_offset,
+            (speed, turn_rate),
+        )
+        return memory
 
 
 def create_lpsi_controller(settings: ControllerSettings, fish: FishParams) -> LPsiController:

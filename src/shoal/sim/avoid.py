@@ -6,12 +6,12 @@ slowed and turned away (:func:`avoid`); between fish, the fish of lower priority
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
 
-from ..compiling import FastKernel
+from ..compiling import BoundKernel
 from ..fish import wrap
 from .arrays import copy_into
 from .bundles import FishModel, FloatArray, IntArray, School, SweepIndex
@@ -309,7 +309,7 @@ class ReactiveStage:
     def __init__(self, setup: Setup) -> None:
         fish = setup.fish
         self.setup = setup
-        self._avoid = FastKernel(avoid)
+        self._avoid = BoundKernel(avoid, self._arguments)
         self.rules = AvoidRules(
             keep=setup.keep,
             horizon=fish.speed_time_constant + fish.turn_time_constant,
@@ -317,14 +317,18 @@ class ReactiveStage:
             rank=setup.rank,
         )
 
-    def __call__(self, step: Step) -> None:
-        commands = step.commands
-        self._avoid(
+    def _arguments(self, step: Step) -> tuple[Any, ...]:
+        """What :func:`avoid` takes from ``step`` and this stage (the numbers that
+        change from step to step are given at each call)."""
+        return (
             step.now,
-            commands.v,
-            commands.w,
+            step.commands.v,
+            step.commands.w,
             self.setup.world,
             self.setup.model,
             self.rules,
             step.sweep,
         )
+
+    def __call__(self, step: Step) -> None:
+        self._avoid(step)

@@ -34,12 +34,12 @@ systems", IEEE T-RO 33(3), 2017.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
 
-from ..compiling import FastKernel
+from ..compiling import BoundKernel
 from .bundles import FishModel, FloatArray, IntArray, School, SweepIndex
 from .state import Setup, Step
 from .world import ObstacleArrays, nearest_on_edge
@@ -415,7 +415,7 @@ class BarrierStage:
             lag=LAG_TIMES * fish.speed_time_constant,
             rank=setup.rank,
         )
-        self._barrier = FastKernel(barrier)
+        self._barrier = BoundKernel(barrier, self._arguments)
         self._still = np.zeros((setup.n_fish, 2))
         self.changed = np.zeros(setup.n_fish, dtype=np.int64)
         self.moved = self.stopped = 0
@@ -423,19 +423,22 @@ class BarrierStage:
     def reset(self, setup: Setup) -> None:
         self.moved = self.stopped = 0
 
-    def __call__(self, step: Step) -> None:
-        water = step.water if step.water is not None else self._still
-        commands = step.commands
-        moved, short = self._barrier(
+    def _arguments(self, step: Step) -> tuple[Any, ...]:
+        """What :func:`barrier` takes from ``step`` and this stage (the numbers that
+        change from step to step are given at each call)."""
+        return (
             step.now,
-            commands.v,
-            commands.w,
-            water,
+            step.commands.v,
+            step.commands.w,
+            self._still if step.water is None else step.water,
             self.setup.world,
             self.setup.model,
             self.rules,
             step.sweep,
             self.changed,
         )
+
+    def __call__(self, step: Step) -> None:
+        moved, short = self._barrier(step)
         self.moved += moved
         self.stopped += short

@@ -7,10 +7,12 @@ reuse.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numba
 import numpy as np
 
-from ..compiling import FastKernel
+from ..compiling import BoundKernel
 from .arrays import spread
 from .bundles import ContactMemory, FloatArray, IntArray, SweepIndex
 from .state import Setup, Step
@@ -140,7 +142,7 @@ class ContactStage:
 
     def __init__(self, setup: Setup) -> None:
         self.setup = setup
-        self._contacts = FastKernel(contacts)
+        self._contacts = BoundKernel(contacts, self._arguments)
         self.reset(setup)
 
     def reset(self, setup: Setup) -> None:
@@ -154,11 +156,14 @@ class ContactStage:
         )
         self.collisions: list[tuple[float, int, str]] = []
 
+    def _arguments(self, step: Step) -> tuple[Any, ...]:
+        """What :func:`contacts` takes from ``step`` and this stage (the numbers that
+        change from step to step are given at each call)."""
+        return (step.now.pose, self.setup.fish.radius, self.setup.world, self.memory, step.sweep)
+
     def __call__(self, step: Step) -> None:
         setup = self.setup
-        n_hits, n_pairs = self._contacts(
-            step.now.pose, setup.fish.radius, setup.world, self.memory, step.sweep
-        )
+        n_hits, n_pairs = self._contacts(step)
         if n_hits or n_pairs:
             for i, which in self.memory.hit_obstacle[:n_hits]:
                 self.collisions.append((step.time, int(i), setup.world.describe(int(which))))

@@ -14,7 +14,12 @@ __all__ = ["ControllerStage", "GivenCommands", "check_commands"]
 class ControllerStage:
     """Stage: every follower's command from the formation controller (rows 1..m), which sees
     its slot as :class:`~shoal.controllers.Observation`; the controller's ``memory`` is kept
-    here from step to step, so that the controller itself stays a pure function."""
+    here from step to step, so that the controller itself stays a pure function.
+
+    The observation is built once a run (its arrays are the step's, which change in place). A
+    controller with ``commands_into`` (:class:`~shoal.controllers.Controller`) writes its
+    commands straight into the step's; any other returns a
+    :class:`~shoal.controllers.Command`, copied in."""
 
     name = "controller"
 
@@ -28,6 +33,7 @@ class ControllerStage:
 
     def reset(self, setup: Setup) -> None:
         self.memory = self.controller.initial_memory(setup.formation.followers)
+        self._seen: tuple[Step, Observation, tuple[np.ndarray, ...]] | None = None
 
     @staticmethod
     def observation(step: Step) -> Observation:
@@ -46,8 +52,20 @@ class ControllerStage:
     def __call__(self, step: Step) -> None:
         if not self.setup.formation.followers:
             return
+        if self._seen is None or self._seen[0] is not step:
+            c = step.commands
+            rows = (c.v[1:], c.w[1:], c.requested_v[1:], c.requested_w[1:], c.gears_chosen[1:])
+            self._seen = (step, self.observation(step), rows)
+        _, observation, (v, w, requested_v, requested_w, gears_chosen) = self._seen
+        into = getattr(self.controller, "commands_into", None)
+        if into is not None:
+            self.memory = into(observation, self.memory, self.setup.dt, v, w)
+            np.copyto(requested_v, v)
+            np.copyto(requested_w, w)
+            gears_chosen.fill(False)
+            return
         commands = step.commands
-        command, self.memory = self.controller(self.observation(step), self.memory, self.setup.dt)
+        command, self.memory = self.controller(observation, self.memory, self.setup.dt)
         commands.v[1:], commands.w[1:] = command.speed, command.turn_rate
         commands.requested_v[1:], commands.requested_w[1:] = command.speed, command.turn_rate
         chosen = command.speed_gear is not None and command.direction_gear is not None

@@ -63,12 +63,12 @@ the plan is a first-order one, and that a fish left with no clear option takes t
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
 
-from ..compiling import FastKernel
+from ..compiling import BoundKernel
 from ..fish import nearest_gear, wrap
 from .arrays import copy_into, copy_rows_into, largest
 from .bundles import (
@@ -1040,7 +1040,7 @@ class GuardStage:
     def __init__(self, setup: Setup) -> None:
         fish = setup.fish
         self.setup = setup
-        self._guard = FastKernel(guard)
+        self._guard = BoundKernel(guard, self._arguments)
         self.rules = GuardRules(
             buffer=max(0.5 * (setup.keep - fish.radius), 0.0),
             by_rank=np.argsort(setup.rank, kind="stable").astype(np.int64),
@@ -1072,11 +1072,10 @@ class GuardStage:
         self.replaced = 0
         self.least_bad = np.zeros(n, dtype=bool)
 
-    def __call__(self, step: Step) -> None:
-        moving = step.water is not None
-        if moving:  # the water's drift
-            self._water(step)
-        self.replaced += self._guard(
+    def _arguments(self, step: Step) -> tuple[Any, ...]:
+        """What :func:`guard` takes from ``step`` and this stage (the numbers that
+        change from step to step are given at each call)."""
+        return (
             step.now,
             step.commands,
             self.setup.world,
@@ -1086,6 +1085,12 @@ class GuardStage:
             self.work,
             step.sweep,
         )
+
+    def __call__(self, step: Step) -> None:
+        moving = step.water is not None
+        if moving:  # the water's drift
+            self._water(step)
+        self.replaced += self._guard(step)
         if moving:  # which commands it kept only as the least bad
             np.less_equal(self.work.margin, 0.0, out=self.least_bad)
             self.least_bad &= ~self.work.replaced

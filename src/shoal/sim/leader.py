@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
 
-from ..compiling import FastKernel
+from ..compiling import BoundKernel
 from ..fish import wrap
 from .bundles import FloatArray
 from .state import Overpowered, Setup, Step
@@ -122,10 +122,10 @@ def lead(
     pose: FloatArray,
     trail: Trail,
     pursuit: Pursuit,
-    next_target: int,
-    progress_arc: float,
     current: FloatArray,
     world: ObstacleArrays,
+    next_target: int,
+    progress_arc: float,
 ) -> tuple[int, float, float, float]:  # pragma: no cover - compiled
     """The leader's next target, its progress along the path and its command (v, w); a
     command speed below 0 means that the current overpowers it.
@@ -194,7 +194,7 @@ class LeaderStage:
     def __init__(self, setup: Setup) -> None:
         settings, fish, trail = setup.scenario.simulation, setup.fish, setup.trail
         self.setup = setup
-        self._lead = FastKernel(lead)
+        self._lead = BoundKernel(lead, self._arguments)
         self.pursuit = Pursuit(
             targets=trail.points[trail.visit_index],
             target_radius=settings.target_radius or 0.5 * fish.length,
@@ -214,25 +214,32 @@ class LeaderStage:
         self.target_times = np.full(len(setup.trail.visit_arc), np.nan)
         self.overpowered: Overpowered | None = None
 
-    def __call__(self, step: Step) -> None:
-        current = self._still if step.water is None else np.ascontiguousarray(step.water[0])
-        reached, self.progress, v, w = self._lead(
+    def _current(self, step: Step) -> FloatArray:
+        """The water's velocity at the leader (a view of the step's: it changes with it)."""
+        return self._still if step.water is None else step.water[0]
+
+    def _arguments(self, step: Step) -> tuple[Any, ...]:
+        """What :func:`lead` takes from ``step`` and this stage (the numbers that
+        change from step to step are given at each call)."""
+        return (
             step.now.pose[0],
             self.setup.trail,
             self.pursuit,
-            self.next_target,
-            self.progress,
-            current,
+            self._current(step),
             self.setup.world,
         )
-        self.target_times[self.next_target : reached] = step.time
+
+    def __call__(self, step: Step) -> None:
+        reached, self.progress, v, w = self._lead(step, self.next_target, self.progress)
+        if reached > self.next_target:
+            self.target_times[self.next_target : reached] = step.time
         self.next_target = reached
         step.leader_progress = self.progress
         if reached == len(self.target_times):
             step.ended = "completed"
             return
         if v < 0.0:
-            self._overpowered(step, current)
+            self._overpowered(step, self._current(step))
             return
         if self.ease_off > 0.0:
             factor = self._easing(step)

@@ -41,13 +41,14 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..compiling import BoundKernel
 from ..controllers import Controller
 from ..errors import ArgumentError, ShoalError, check_argument
 from ..planning import Plan
 from ..scenario import Scenario, check_for_simulation, check_scenario
 from .avoid import ReactiveStage
 from .barrier import BarrierStage
-from .bundles import Commands, FloatArray, SlotOutput, SweepIndex
+from .bundles import FloatArray, School, SweepIndex
 from .contacts import ContactStage
 from .control import ControllerStage, GivenCommands, check_commands
 from .drift import CompensationStage, DriftStage, FallbackStage
@@ -64,6 +65,9 @@ from .state import (
     Stage,
     Step,
     empty_commands,
+    empty_slots,
+    keep_slots,
+    keep_step,
 )
 from .trail import Trail
 from .watchdog import WatchdogStage
@@ -166,6 +170,9 @@ class Simulation:
             *([DriftStage(setup, field)] if field is not None else []),
             self._watchdog,
         ]
+        self._keep = BoundKernel(
+            keep_step, lambda step: (self._record, step.now, step.next, step.commands, step.slots)
+        )
         self.reset()
 
     def add_stage(self, stage: Stage, after: str = "fish") -> None:
@@ -205,10 +212,17 @@ class Simulation:
             reset = getattr(stage, "reset", None)
             if reset is not None:
                 reset(setup)
-        m = setup.formation.followers
-        self._sweep = SweepIndex(np.arange(n), np.zeros(1, dtype=np.int64))
-        self._commands = empty_commands(n)
-        self._slot_work = (np.zeros((m, 2)), np.zeros(m), np.zeros(m), np.zeros(m))
+        self._step = Step(  # the run's working arrays (see Step)
+            setup=setup,
+            index=0,
+            time=0.0,
+            now=School(start, np.zeros(n), np.zeros(n)),
+            next=School(np.zeros((n, 3)), np.zeros(n), np.zeros(n)),
+            commands=empty_commands(n),
+            slots=empty_slots(setup.formation.followers),
+            sweep=SweepIndex(np.arange(n), np.zeros(1, dtype=np.int64)),
+            water=None if setup.current is None else np.zeros((n, 2)),
+        )
         self._k = 0
         self._last = 0
         self._status = "running"
@@ -235,56 +249,33 @@ class Simulation:
         self._advance(given)
         return self.state
 
-    def _frame(self, k: int, given: dict[int, tuple[float, float]] | None) -> Step:
-        record, work, field = self._record, self._commands, self.setup.current
-        slot, slot_heading, reference_speed, reference_turn = self._slot_work
-        return Step(
-            setup=self.setup,
-            index=k,
-            time=float(record.times[k]),
-            now=record.school(k),
-            next=record.school(k + 1),
-            commands=Commands(
-                work.v,
-                work.w,
-                record.speed_gears[k + 1],
-                record.direction_gears[k + 1],
-                work.requested_v,
-                work.requested_w,
-                work.gears_chosen,
-                work.held,
-            ),
-            slots=SlotOutput(
-                slot,
-                slot_heading,
-                record.reference_poses[k],
-                reference_speed,
-                reference_turn,
-                record.desired_distance[k],
-                record.desired_bearing[k],
-            ),
-            sweep=self._sweep,
-            leader_progress=self._leader.progress,
-            given=given,
-            water=None if field is None else field(record.poses[k][:, :2], float(record.times[k])),
-        )
+    def _begin(self, k: int, given: dict[int, tuple[float, float]] | None) -> Step:
+        """The run's step made ready for step ``k``: its index, time and ``given``; the water."""
+        step, field = self._step, self.setup.current
+        step.index, step.time = k, float(self._record.times[k])
+        step.leader_progress, step.given, step.ended = self._leader.progress, given, None
+        if step.water is not None and field is not None:
+            step.water[:] = field(step.now.pose[:, :2], step.time)
+        return step
 
     def _advance(self, given: dict[int, tuple[float, float]] | None = None) -> None:
         k = self._k
-        step = self._frame(k, given)
+        step = self._begin(k, given)
         for stage in self.stages:
             stage(step)
             if step.ended is not None:
                 break
         self._last = k
+        record = self._record
         if step.ended is not None:
             self._status = step.ended
-            record = self._record
+            keep_slots(record, step.slots, k)
             if k and self.setup.formation.followers:  # the last record keeps the slots before
                 record.reference_poses[k] = record.reference_poses[k - 1]
                 record.desired_distance[k] = record.desired_distance[k - 1]
                 record.desired_bearing[k] = record.desired_bearing[k - 1]
             return
+        self._keep(step, k)
         self._k = k + 1
         if self._k == self.setup.n_steps:
             self._status = "timeout"
@@ -304,7 +295,7 @@ class Simulation:
             self.setup,
             self._record,
             self._k,
-            self._slot_work[0],
+            self._step.slots.slot,
             self.status,
             self._leader.next_target,
             len(self._contacts.collisions),

@@ -6,9 +6,11 @@ the whole school.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numba
 
-from ..compiling import FastKernel
+from ..compiling import BoundKernel
 from ..fish import advance, nearest_gear
 from .bundles import Commands, FishModel
 from .state import Setup, Step
@@ -50,10 +52,12 @@ class GearStage:
 
     def __init__(self, setup: Setup) -> None:
         self.setup = setup
-        self._to_gears = FastKernel(to_gears)
+        self._to_gears = BoundKernel(
+            to_gears, lambda step: (step.commands, setup.model, setup.safety)
+        )
 
     def __call__(self, step: Step) -> None:
-        self._to_gears(step.commands, self.setup.model, self.setup.safety)
+        self._to_gears(step)
 
 
 class MotionStage:
@@ -64,20 +68,26 @@ class MotionStage:
 
     def __init__(self, setup: Setup) -> None:
         self.setup = setup
-        self._advance = FastKernel(advance)
+        self._advance = BoundKernel(advance, _advance_arguments)
 
     def __call__(self, step: Step) -> None:
-        model, now, next_ = self.setup.model, step.now, step.next
-        self._advance(
-            now.pose,
-            now.speed,
-            now.turn_rate,
-            step.commands.v,
-            step.commands.w,
-            model.speed_decay,
-            model.turn_decay,
-            model.dt,
-            next_.pose,
-            next_.speed,
-            next_.turn_rate,
-        )
+        self._advance(step)
+
+
+def _advance_arguments(step: Step) -> tuple[Any, ...]:
+    """What :func:`~shoal.fish.advance` takes, from ``step``: the school now, the commands,
+    the fish model's lags, and the school next, written."""
+    model, now, next_ = step.setup.model, step.now, step.next
+    return (
+        now.pose,
+        now.speed,
+        now.turn_rate,
+        step.commands.v,
+        step.commands.w,
+        model.speed_decay,
+        model.turn_decay,
+        model.dt,
+        next_.pose,
+        next_.speed,
+        next_.turn_rate,
+    )

@@ -28,14 +28,14 @@ leader does, for the heading through the water that holds its course over the gr
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
 import shapely
 import shapely.ops
 
-from ..compiling import FastKernel
+from ..compiling import BoundKernel
 from ..fish import wrap
 from ..geometry import FreeSpace, build_free_space
 from ..planning.legs import visibility_legs
@@ -339,11 +339,11 @@ def rejoin(
     rules: RejoinRules,
     pose: FloatArray,
     slot: FloatArray,
-    followers_arc: float,
     memory: RejoinMemory,
     water: FloatArray,
     v: FloatArray,
     w: FloatArray,
+    followers_arc: float,
 ) -> int:  # pragma: no cover - compiled
     """The command (``v``, ``w``, rows 1..m, in place) of every follower that is lost or still
     rejoining (see the module); ``pose`` (n, 3) the school's, ``slot`` (m, 2) this step's
@@ -425,7 +425,7 @@ class RejoinStage:
     def __init__(self, setup: Setup, slots: SlotStage) -> None:
         fish = setup.fish
         self.setup, self.slots = setup, slots
-        self._rejoin = FastKernel(rejoin)
+        self._rejoin = BoundKernel(rejoin, self._arguments)
         lookahead = setup.scenario.simulation.lookahead or fish.length
         self.rules = RejoinRules(
             enter=ENTER * fish.length,
@@ -474,22 +474,26 @@ class RejoinStage:
         )
         self.rejoining = 0
 
-    def __call__(self, step: Step) -> None:
-        if not self.setup.formation.followers:
-            return
-        commands = step.commands
-        count = self._rejoin(
+    def _arguments(self, step: Step) -> tuple[Any, ...]:
+        """What :func:`rejoin` takes from ``step`` and this stage (the numbers that
+        change from step to step are given at each call)."""
+        return (
             self.slots.trail,
             self.setup.world,
             self.rules,
             step.now.pose,
             step.slots.slot,
-            float(self.slots.memory.progress[0]),
             self.memory,
             self._still if step.water is None else step.water,
-            commands.v,
-            commands.w,
+            step.commands.v,
+            step.commands.w,
         )
+
+    def __call__(self, step: Step) -> None:
+        if not self.setup.formation.followers:
+            return
+        commands = step.commands
+        count = self._rejoin(step, float(self.slots.memory.progress[0]))
         if count:  # (a follower that wants a route is rejoining)
             for k in np.flatnonzero(self.memory.wants_route):
                 self._find_route(int(k), step.now.pose[k + 1, :2])

@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numba
 import numpy as np
 
-from ..compiling import FastKernel
+from ..compiling import BoundKernel
 from ..errors import ScenarioError
 from ..fish import wrap
 from .arrays import interpolate, largest
@@ -443,10 +443,10 @@ def formation_step(
     follower_breaks: FloatArray,
     world: ObstacleArrays,
     layout: SlotLayout,
-    leader_arc: float,
-    first: bool,
     memory: SlotMemory,
     out: SlotOutput,
+    leader_arc: float,
+    first: bool,
 ) -> None:  # pragma: no cover - compiled
     """This step's slots (:func:`school_slots`) and what the controllers see of them: each slot
     as (l_d, psi_d) from its virtual leader, and that leader's speed and turn rate (from the
@@ -611,7 +611,7 @@ class SlotStage:
 
     def __init__(self, setup: Setup) -> None:
         self.setup = setup
-        self._formation_step = FastKernel(formation_step)
+        self._formation_step = BoundKernel(formation_step, self._arguments)
         self.layout = _layout(setup)
         layout, world, trail = self.layout, setup.world, setup.trail
         separation = setup.fish.radius + setup.keep
@@ -681,17 +681,20 @@ class SlotStage:
             clear_looks=np.zeros(1, dtype=np.int64),
         )
 
-    def __call__(self, step: Step) -> None:
-        if not self.setup.formation.followers:
-            return
-        self._formation_step(
+    def _arguments(self, step: Step) -> tuple[Any, ...]:
+        """What :func:`formation_step` takes from ``step`` and this stage (the numbers that
+        change from step to step are given at each call)."""
+        return (
             self.trail,
             self.leader_breaks,
             self.follower_breaks,
             self.setup.world,
             self.layout,
-            step.leader_progress,
-            step.index == 0,
             self.memory,
             step.slots,
         )
+
+    def __call__(self, step: Step) -> None:
+        if not self.setup.formation.followers:
+            return
+        self._formation_step(step, step.leader_progress, step.index == 0)

@@ -3,8 +3,9 @@
 * :class:`Setup`: everything a run reads and never changes, built once from the scenario and
   the plan (the world, the fish model, the leader's trail, the school's ranks, the steps);
 * :class:`Record`: the whole run, preallocated, one row per step;
-* :class:`Step`: the step being taken, as the stages see it: the school now and next (views of
-  the record), the commands being refined, this step's slots;
+* :class:`Step`: the step being taken, as the stages see it: the school now and next, the
+  commands being refined, this step's slots (working arrays of the run, written in place step
+  after step and kept in the record as each step ends, :func:`keep_step`);
 * :class:`SimulationState`: a read-only look at a run between steps;
 * :class:`SimulationResult`: a whole run.
 """
@@ -14,8 +15,9 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
+import numba
 import numpy as np
 
 from ..controllers import relative_state
@@ -50,6 +52,8 @@ __all__ = [
     "Stall",
     "Step",
     "empty_commands",
+    "empty_slots",
+    "keep_step",
 ]
 
 #: A command given to some fish for one step: fish index -> (speed gear, direction gear) for a
@@ -323,11 +327,11 @@ class Setup:
         return self.scenario.simulation.safety
 
 
-@dataclass(frozen=True)
-class Record:
+class Record(NamedTuple):
     """The whole run, preallocated: the state of every step and one more row for the step after
     the last (``times`` .. ``direction_gears``, (T + 1, ...)), and what each follower was asked
-    at each step (``reference_poses`` .. ``desired_bearing``, (T, m, ...))."""
+    at each step (``reference_poses`` .. ``desired_bearing``, (T, m, ...)). Row ``k + 1`` of the
+    state and row ``k`` of the slots are written as step ``k`` ends (:func:`keep_step`)."""
 
     times: FloatArray
     poses: FloatArray
@@ -354,10 +358,6 @@ class Record:
             desired_bearing=np.zeros((n_steps, m)),
         )
 
-    def school(self, k: int) -> School:
-        """Views of the school's state at step ``k``."""
-        return School(self.poses[k], self.speeds[k], self.turn_rates[k])
-
 
 @dataclass
 class Step:
@@ -370,11 +370,11 @@ class Step:
     index : int
     time : float
     now, next : School
-        Views of the record at this step and the next; the fish model writes ``next``.
+        The school at this step and the next; the fish model writes ``next``.
     commands : Commands
         What each fish is told, refined stage by stage.
     slots : SlotOutput
-        This step's slots (views of the record where it keeps them).
+        This step's slots.
     sweep : SweepIndex
         The fish sorted for pair tests (brought up to date by the contact checks).
     leader_progress : float
@@ -387,6 +387,12 @@ class Step:
     ended : str or None
         Set by a stage that ends the run (the leader is back: ``"completed"``); the stages
         after it are not called.
+
+    A run has one ``Step`` from one reset to the next, and its arrays are the run's working
+    arrays: each step, the stages write them in place (a stage replaces none of them), and once
+    the step is taken they go into the record (:func:`keep_step`), ``next`` becomes ``now``
+    and the rest starts again from zeros. Copy an array to keep it beyond the step (the
+    record keeps them all: :meth:`~shoal.sim.Simulation.result`).
     """
 
     setup: Setup
@@ -415,6 +421,53 @@ def empty_commands(n: int) -> Commands:
         gears_chosen=np.zeros(n, dtype=bool),
         held=np.zeros(n, dtype=bool),
     )
+
+
+def empty_slots(m: int) -> SlotOutput:
+    """Work arrays for the slots of ``m`` followers."""
+    return SlotOutput(
+        slot=np.zeros((m, 2)),
+        slot_heading=np.zeros(m),
+        reference=np.zeros((m, 3)),
+        reference_speed=np.zeros(m),
+        reference_turn=np.zeros(m),
+        desired_distance=np.zeros(m),
+        desired_bearing=np.zeros(m),
+    )
+
+
+@numba.njit(cache=True)
+def keep_step(
+    record: Record, now: School, next_: School, commands: Commands, slots: SlotOutput, k: int
+) -> None:  # pragma: no cover - compiled
+    """Step ``k`` taken: the school ``next_`` and the gears go into row ``k + 1`` of
+    ``record``, the slots' references and (l_d, psi_d) into row ``k``; ``next_`` becomes
+    ``now``, and ``next_``, the gears and those slot arrays start the next step from zeros, as
+    a fresh row of the record would."""
+    for i in range(now.pose.shape[0]):
+        for c in range(3):
+            record.poses[k + 1, i, c] = now.pose[i, c] = next_.pose[i, c]
+            next_.pose[i, c] = 0.0
+        record.speeds[k + 1, i] = now.speed[i] = next_.speed[i]
+        record.turn_rates[k + 1, i] = now.turn_rate[i] = next_.turn_rate[i]
+        next_.speed[i] = next_.turn_rate[i] = 0.0
+        record.speed_gears[k + 1, i] = commands.speed_gear[i]
+        record.direction_gears[k + 1, i] = commands.direction_gear[i]
+        commands.speed_gear[i] = commands.direction_gear[i] = 0
+    keep_slots(record, slots, k)
+
+
+@numba.njit(cache=True)
+def keep_slots(record: Record, slots: SlotOutput, k: int) -> None:  # pragma: no cover - compiled
+    """The slots' references and (l_d, psi_d) of step ``k`` into row ``k`` of ``record``, and
+    from zeros again."""
+    for j in range(slots.reference.shape[0]):
+        for c in range(3):
+            record.reference_poses[k, j, c] = slots.reference[j, c]
+            slots.reference[j, c] = 0.0
+        record.desired_distance[k, j] = slots.desired_distance[j]
+        record.desired_bearing[k, j] = slots.desired_bearing[j]
+        slots.desired_distance[j] = slots.desired_bearing[j] = 0.0
 
 
 def _frozen(array: np.ndarray) -> np.ndarray:
