@@ -53,6 +53,7 @@ __all__ = [
     "Step",
     "empty_commands",
     "empty_slots",
+    "keep_slots",
     "keep_step",
 ]
 
