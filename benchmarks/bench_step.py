@@ -8,11 +8,13 @@ Run by hand::
 The diamond school of ``bench_simulation.py`` is simulated with every stage of the step wrapped
 in a timer (after a warm-up run that compiles the kernels); prints the median time per call of
 each stage over the run's steps (the median over the repeats), beside the whole step unwrapped
-(the median run's time over its steps). A stage's time includes its Python and numba's
-dispatch. With ``--kernels``, also each stage's mean time per step inside the compiled kernels
-it calls through :class:`~shoal.compiling.FastKernel` or (the l-psi law's) numba's dispatcher
-(their arguments unboxed, the machine code run), and the mean of the stage's own time beside
-it: the difference is the Python around the kernels.
+(the median run's time over its steps), and what reading the state after a step costs. A
+stage's time includes its Python and numba's dispatch. With ``--kernels``, also each stage's
+mean time per step inside the compiled kernels it calls (through
+:class:`~shoal.compiling.BoundKernel`, :class:`~shoal.compiling.FastKernel` or, for the l-psi
+law, numba's dispatcher: their arguments unboxed, the machine code run), and the mean of the
+stage's own time beside it: the difference is the Python around the kernels; then the kernel
+that keeps each step in the record, after the stages.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import argparse
 import contextlib
 import statistics
 import time
+import timeit
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -136,8 +139,32 @@ def main() -> None:
           f"{1e6 * statistics.median(whole):.1f} us |")  # fmt: skip
     for name, times in per_stage.items():
         print(f"| {name} | {1e6 * statistics.median(times):.1f} us |")
+    for label, read in _state_reads(simulation).items():
+        print(f"| {label} | {1e6 * read:.1f} us |")
     if args.kernels:
         _kernel_table(scenario, tour, args.fish, args.controller)
+
+
+def _state_reads(simulation: Simulation) -> dict[str, float]:
+    """What reading the state after a step costs (``Simulation.step`` returns it), at step
+    300 of a fresh run: without its errors, and with them (the least of 5 x 200 reads)."""
+    simulation.reset()
+    for _ in range(300):
+        simulation.step()
+
+    def with_errors() -> None:
+        simulation.state.slot_errors  # noqa: B018 (worked out when first read)
+
+    return {
+        "the state after a step, its errors not read": min(
+            timeit.repeat(lambda: simulation.state, number=200, repeat=5)
+        )
+        / 200,
+        "the state after a step, its errors read": min(
+            timeit.repeat(with_errors, number=200, repeat=5)
+        )
+        / 200,
+    }
 
 
 def _kernel_table(scenario: Any, tour: Any, fish: int, controller: str) -> None:

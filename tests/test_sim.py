@@ -12,7 +12,7 @@ import shoal
 from conftest import EXAMPLES, REPO
 from shoal.errors import ScenarioError
 from shoal.fish import pku_fish, step
-from shoal.metrics import slot_errors
+from shoal.metrics import formation_errors, slot_errors
 from shoal.scenario import FishSettings, FormationSettings, Mission, Scenario, World, fish_model
 from shoal.sim.state import RECORD_FIELDS
 
@@ -62,11 +62,18 @@ def test_state_is_read_only_and_says_where_the_school_is():
     assert state.time == pytest.approx(50 * scenario.simulation.dt)
     with pytest.raises(ValueError):
         state.poses[0, 0] = 1.0
+    for _ in range(30):  # the errors are worked out when first read: later, the same
+        simulation.step()
     # the slot error is the headline's: from each follower's controlled point to its slot,
     # here directly, there from Desai's (l, psi) by the law of cosines
     assert state.slot_errors.shape == (2,)
     np.testing.assert_allclose(state.slot_errors, slot_errors(record)[-1], rtol=0, atol=1e-12)
+    distance_errors, bearing_errors = formation_errors(record)
+    np.testing.assert_allclose(state.distance_errors, distance_errors[-1], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(state.bearing_errors, bearing_errors[-1], rtol=0, atol=1e-12)
     assert np.all(np.abs(state.bearing_errors) <= np.pi)
+    with pytest.raises(ValueError):
+        state.slot_errors[0] = 1.0
 
 
 def test_a_result_is_read_only_and_outlives_the_next_run():
@@ -229,6 +236,19 @@ def test_the_step_is_the_runs_working_arrays_and_the_record_keeps_every_step():
     simulation.step()
     assert len(watch.arrays) == 2
     np.testing.assert_array_equal(result.poses, poses)
+
+
+def test_the_record_is_never_written_past_its_end():
+    scenario, tour = _lone_fish(safety=True)
+    scenario = dataclasses.replace(
+        scenario, simulation=dataclasses.replace(scenario.simulation, max_time=1.0)
+    )
+    simulation = shoal.Simulation(scenario, tour)
+    result = simulation.run()
+    assert result.status == "timeout" and len(result.times) == simulation.setup.n_steps
+    # past the last step (which step() refuses): an error, not compiled writes past the end
+    with pytest.raises(shoal.ShoalError, match="past the run's last"):
+        simulation._advance()
 
 
 def test_stepping_an_ended_run_is_an_error():

@@ -250,7 +250,10 @@ class Simulation:
         return self.state
 
     def _begin(self, k: int, given: dict[int, tuple[float, float]] | None) -> Step:
-        """The run's step made ready for step ``k``: its index, time and ``given``; the water."""
+        """The run's step made ready for step ``k``: its index, time and ``given``; the water.
+        (Past the record's last step, an error: the compiled kernels would write past its end.)"""
+        if not 0 <= k < self.setup.n_steps:
+            raise ShoalError(f"step {k} is past the run's last ({self.setup.n_steps - 1})")
         step, field = self._step, self.setup.current
         step.index, step.time = k, float(self._record.times[k])
         step.leader_progress, step.given, step.ended = self._leader.progress, given, None

@@ -12,9 +12,10 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple, Protocol
 
 import numba
@@ -43,6 +44,7 @@ from .world import ObstacleArrays
 __all__ = [
     "RECORD_FIELDS",
     "CommandMap",
+    "ErrorBasis",
     "Overpowered",
     "Record",
     "Setup",
@@ -477,6 +479,16 @@ def _frozen(array: np.ndarray) -> np.ndarray:
     return view
 
 
+class ErrorBasis(NamedTuple):
+    """What a :class:`SimulationState`'s errors are worked out from: each follower's reference
+    (m, 3) and (l_d, psi_d), (m,) each, of the step just taken, and the fish's control offset."""
+
+    reference: FloatArray
+    desired_distance: FloatArray
+    desired_bearing: FloatArray
+    offset: float
+
+
 @dataclass(frozen=True)
 class SimulationState:
     """A read-only look at a run between steps (arrays are views that cannot be written).
@@ -508,6 +520,9 @@ class SimulationState:
     narrowing : float
         How far the school is narrowed ahead of cluttered water, the step just taken: 1 its
         shape, 0 single file (:func:`~shoal.sim.slots.narrowing`).
+
+    The three errors are worked out when first read (from ``basis``: the record's rows, which
+    a run never writes again, so a state read later gives what it would have given at once).
     """
 
     step: int
@@ -519,12 +534,10 @@ class SimulationState:
     speed_gears: IntArray
     direction_gears: IntArray
     slots: FloatArray
-    slot_errors: FloatArray
-    distance_errors: FloatArray
-    bearing_errors: FloatArray
     targets_reached: int
     collisions: int
     narrowing: float
+    basis: ErrorBasis | None = field(default=None, repr=False, compare=False)
 
     @classmethod
     def read(
@@ -539,37 +552,63 @@ class SimulationState:
         narrowing: float = 1.0,
     ) -> SimulationState:
         """The state after ``k`` steps of ``record``; ``slots`` those of the step before."""
-        pose = record.poses[k]
-        m = setup.formation.followers
         row = max(k - 1, 0)
-        if m and k:
-            reference = record.reference_poses[row]
-            distance, bearing, _ = relative_state(pose[1:], reference, setup.fish.control_offset)
-            distance_error = distance - record.desired_distance[row]
-            bearing_error = wrap_angle(bearing - record.desired_bearing[row])
-            offset, heading = setup.fish.control_offset, pose[1:, 2]
-            point_x = pose[1:, 0] + offset * np.cos(heading)
-            point_y = pose[1:, 1] + offset * np.sin(heading)
-            slot_error = np.hypot(point_x - slots[:, 0], point_y - slots[:, 1])
-        else:
-            distance_error = bearing_error = slot_error = np.zeros(m)
+        basis = None
+        if setup.formation.followers and k:
+            basis = ErrorBasis(
+                record.reference_poses[row],
+                record.desired_distance[row],
+                record.desired_bearing[row],
+                setup.fish.control_offset,
+            )
         return cls(
             step=k,
             time=float(record.times[k]),
             status=status,
-            poses=_frozen(pose),
+            poses=_frozen(record.poses[k]),
             speeds=_frozen(record.speeds[k]),
             turn_rates=_frozen(record.turn_rates[k]),
             speed_gears=_frozen(record.speed_gears[k]),
             direction_gears=_frozen(record.direction_gears[k]),
             slots=_frozen(slots.copy()),
-            slot_errors=_frozen(np.asarray(slot_error, dtype=float)),
-            distance_errors=_frozen(np.asarray(distance_error, dtype=float)),
-            bearing_errors=_frozen(np.asarray(bearing_error, dtype=float)),
             targets_reached=targets_reached,
             collisions=collisions,
             narrowing=narrowing,
+            basis=basis,
         )
+
+    @functools.cached_property
+    def _errors(self) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(slot, distance, bearing) errors of every follower (see the class)."""
+        m = len(self.slots)
+        if self.basis is None:
+            return _frozen(np.zeros(m)), _frozen(np.zeros(m)), _frozen(np.zeros(m))
+        pose, slots = self.poses, self.slots
+        reference, desired_distance, desired_bearing, offset = self.basis
+        distance, bearing, _ = relative_state(pose[1:], reference, offset)
+        distance_error = distance - desired_distance
+        bearing_error = wrap_angle(bearing - desired_bearing)
+        heading = pose[1:, 2]
+        point_x = pose[1:, 0] + offset * np.cos(heading)
+        point_y = pose[1:, 1] + offset * np.sin(heading)
+        slot_error = np.hypot(point_x - slots[:, 0], point_y - slots[:, 1])
+        return (
+            _frozen(np.asarray(slot_error, dtype=float)),
+            _frozen(np.asarray(distance_error, dtype=float)),
+            _frozen(np.asarray(bearing_error, dtype=float)),
+        )
+
+    @property
+    def slot_errors(self) -> FloatArray:
+        return self._errors[0]
+
+    @property
+    def distance_errors(self) -> FloatArray:
+        return self._errors[1]
+
+    @property
+    def bearing_errors(self) -> FloatArray:
+        return self._errors[2]
 
 
 class Stage(Protocol):
