@@ -56,7 +56,7 @@ from .guard import GuardStage
 from .leader import LeaderStage
 from .motion import GearStage, MotionStage
 from .rejoin import RejoinStage
-from .slots import SlotStage
+from .slots import SlotStage, slot_output
 from .state import (
     Record,
     Setup,
@@ -65,7 +65,6 @@ from .state import (
     Stage,
     Step,
     empty_commands,
-    empty_slots,
     keep_slots,
     keep_step,
 )
@@ -219,7 +218,7 @@ class Simulation:
             now=School(start, np.zeros(n), np.zeros(n)),
             next=School(np.zeros((n, 3)), np.zeros(n), np.zeros(n)),
             commands=empty_commands(n),
-            slots=empty_slots(setup.formation.followers),
+            slots=slot_output(setup.formation.followers),
             sweep=SweepIndex(np.arange(n), np.zeros(1, dtype=np.int64)),
             water=None if setup.current is None else np.zeros((n, 2)),
         )

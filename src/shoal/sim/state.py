@@ -54,7 +54,6 @@ __all__ = [
     "Stall",
     "Step",
     "empty_commands",
-    "empty_slots",
     "keep_slots",
     "keep_step",
 ]
@@ -423,19 +422,6 @@ def empty_commands(n: int) -> Commands:
         requested_w=np.zeros(n),
         gears_chosen=np.zeros(n, dtype=bool),
         held=np.zeros(n, dtype=bool),
-    )
-
-
-def empty_slots(m: int) -> SlotOutput:
-    """Work arrays for the slots of ``m`` followers."""
-    return SlotOutput(
-        slot=np.zeros((m, 2)),
-        slot_heading=np.zeros(m),
-        reference=np.zeros((m, 3)),
-        reference_speed=np.zeros(m),
-        reference_turn=np.zeros(m),
-        desired_distance=np.zeros(m),
-        desired_bearing=np.zeros(m),
     )
 
 
