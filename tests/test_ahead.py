@@ -25,13 +25,11 @@ import json, sys, dataclasses
 import shoal
 from shoal.sim import ahead, avoid, barrier, contacts, guard, leader, motion, slots, drift
 from shoal.controllers import fuzzy, lpsi
-from shoal.fuzzy import inference
 KERNELS = {
     "guard": guard.guard, "barrier": barrier.barrier, "reactive": avoid.avoid,
     "contacts": contacts.contacts, "lead": leader.lead, "slots": slots.formation_step,
     "to_gears": motion.to_gears, "advance": motion.advance, "make_good": drift.make_good,
-    "lpsi": lpsi._lpsi, "fuzzy_errors": fuzzy._slot_errors, "fuzzy_gears": fuzzy._gears,
-    "infer": inference.infer_maxima,
+    "lpsi": lpsi._lpsi, "fuzzy_errors": fuzzy._slot_errors, "fuzzy_gears": fuzzy._fuzzy_gears,
 }
 def signatures():
     return {name: sorted(map(str, k.signatures)) for name, k in KERNELS.items()}
@@ -67,7 +65,7 @@ def test_compiling_ahead_compiles_the_kernels_each_run_calls_and_no_others():
         assert before == after, case  # the run compiled nothing new
         used = [name for name, sigs in after.items() if sigs]
         assert {"guard", "contacts", "lead", "slots", "advance"} <= set(used), case
-        fuzzy = {"fuzzy_errors", "fuzzy_gears", "infer"}
+        fuzzy = {"fuzzy_errors", "fuzzy_gears"}  # the inference is within fuzzy_gears
         assert "lpsi" in used or fuzzy <= set(used), case  # the controller's too
     river = report[str(EXAMPLES / "river.toml") + "{}"][1]
     assert river["make_good"] and river["barrier"]  # a current: the fallback, and the barrier

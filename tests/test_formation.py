@@ -14,7 +14,7 @@ from PIL import Image
 import shoal
 from conftest import EXAMPLES, run_cli
 from shoal import Circle, Polygon
-from shoal.controllers import Observation, relative_state
+from shoal.controllers import CommandRows, Observation, relative_state
 from shoal.controllers.fuzzy import _inputs as fuzzy_inputs
 from shoal.controllers.fuzzy import create_fuzzy_controller
 from shoal.controllers.lpsi import create_lpsi_controller, lpsi_law
@@ -143,6 +143,84 @@ def test_lpsi_commands_into_writes_what_its_call_returns():
     np.testing.assert_array_equal(turn_rate, command.turn_rate)
     with pytest.raises(shoal.ScenarioError, match=r"out must be two arrays of shape \(9,\)"):
         controller.commands_into(obs, memory, 0.1, np.zeros(8), turn_rate)  # never past an end
+
+
+def _controller(kind: str, defuzzification: str = "mom", reading: str = "convergent"):
+    settings = ControllerSettings(kind=kind, defuzzification=defuzzification)  # type: ignore[arg-type]
+    if kind == "l-psi":
+        return create_lpsi_controller(settings, pku_fish())
+    fuzzy = create_fuzzy_controller(settings, pku_fish(), 100.0)
+    return dataclasses.replace(fuzzy, reading=reading)
+
+
+def _bindable(observation):
+    """``observation`` with every array a C-contiguous copy (a prepared controller binds the
+    arrays themselves)."""
+    return Observation(
+        *(np.ascontiguousarray(getattr(observation, f)) for f in _OBSERVATION_FIELDS)
+    )
+
+
+def _rows(m):
+    return CommandRows(np.full(m, np.nan), np.full(m, np.nan), np.full(m, -99), np.full(m, -99))
+
+
+@pytest.mark.parametrize(
+    ("kind", "defuzzification", "reading"),
+    [("l-psi", "mom", ""), ("fuzzy", "mom", "convergent"), ("fuzzy", "centroid", "convergent"),
+     ("fuzzy", "mom", "literal")],
+)  # fmt: skip
+def test_a_prepared_controller_steps_as_its_call_does_bit_for_bit(kind, defuzzification, reading):
+    rng = np.random.default_rng(11)
+    controller = _controller(kind, defuzzification, reading)
+    obs, rows = _bindable(_observation(rng, m=40)), _rows(40)
+    step = controller.prepare(obs, rows)
+    memory = controller.initial_memory(40)
+    for _ in range(6):  # the engine's way: the observation's arrays changed in place
+        for field in _OBSERVATION_FIELDS:
+            array = getattr(obs, field)
+            array += rng.normal(0.0, 0.05, array.shape)
+        given = memory.copy()
+        kept = step(memory, 0.1)
+        np.testing.assert_array_equal(memory, given)  # the memory given is left as it was
+        copied = Observation(*(getattr(obs, f).copy() for f in _OBSERVATION_FIELDS))
+        command, expected = controller(copied, given, 0.1)
+        np.testing.assert_array_equal(kept, expected)
+        np.testing.assert_array_equal(rows.speed, command.speed)
+        np.testing.assert_array_equal(rows.turn_rate, command.turn_rate)
+        if controller.chooses_gears:
+            np.testing.assert_array_equal(rows.speed_gear, command.speed_gear)
+            np.testing.assert_array_equal(rows.direction_gear, command.direction_gear)
+        else:  # left alone
+            assert command.speed_gear is None and np.all(rows.speed_gear == -99)
+        memory = kept
+    assert controller.chooses_gears or np.all(np.isfinite(rows.speed))
+
+
+@pytest.mark.parametrize("kind", ["l-psi", "fuzzy"])
+def test_a_controller_is_not_prepared_for_arrays_its_kernels_could_not_write_or_bind(kind):
+    controller = _controller(kind)
+    obs = _bindable(_observation(np.random.default_rng(12), m=9))
+    where = f"{kind} controller"
+    wrong_rows = {
+        "speed": _rows(9)._replace(speed=np.zeros(8)),  # a row short: never past an end
+        "turn_rate": _rows(9)._replace(turn_rate=np.zeros(18)[::2]),  # not contiguous
+        "speed_gear": _rows(9)._replace(speed_gear=np.zeros(9)),  # floats
+        "direction_gear": _rows(9)._replace(direction_gear=np.zeros(9, np.int64)),
+    }
+    wrong_rows["direction_gear"].direction_gear.flags.writeable = False
+    for name, rows in wrong_rows.items():
+        with pytest.raises(shoal.ScenarioError, match=rf"^{where}: rows\.{name} must be"):
+            controller.prepare(obs, rows)
+    strided = dataclasses.replace(obs, desired_bearing=np.repeat(obs.desired_bearing, 2)[::2])
+    with pytest.raises(shoal.ScenarioError, match=rf"^{where}: Observation\.desired_bearing"):
+        controller.prepare(strided, _rows(9))
+    memory = controller.initial_memory(9)  # its call takes such arrays, as copies
+    by_strided, by_arrays = controller(strided, memory, 0.1)[0], controller(obs, memory, 0.1)[0]
+    np.testing.assert_array_equal(by_strided.speed, by_arrays.speed)
+    if kind == "fuzzy":  # its memory is read row by row
+        with pytest.raises(shoal.ScenarioError, match=r"memory must have shape \(9, 4\)"):
+            controller.prepare(obs, _rows(9))(np.zeros((8, 4)), 0.1)
 
 
 def test_lpsi_law_has_no_nan_at_its_edges():

@@ -51,6 +51,30 @@ def test_stepping_to_the_end_is_running_and_reset_runs_it_again(kind):
     _assert_same_run(simulation.run(), whole)
 
 
+class _CalledOnly:
+    """A controller that the engine can only call (no ``prepare``): the one it wraps."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.current_feedforward = getattr(inner, "current_feedforward", False)
+
+    def initial_memory(self, followers):
+        return self.inner.initial_memory(followers)
+
+    def __call__(self, observation, memory, dt):
+        return self.inner(observation, memory, dt)
+
+
+@pytest.mark.parametrize("kind", ["fuzzy", "l-psi"])
+def test_a_controller_that_is_only_called_runs_the_run_its_prepared_self_runs(kind):
+    scenario, tour = _paper(kind, followers=3)
+    prepared = shoal.Simulation(scenario, tour)
+    control = next(stage for stage in prepared.stages if stage.name == "controller")
+    assert hasattr(control.controller, "prepare")
+    called = shoal.Simulation(scenario, tour, controller=_CalledOnly(control.controller))
+    _assert_same_run(called.run(), prepared.run())  # gears chosen by the fuzzy one, both ways
+
+
 def test_state_is_read_only_and_says_where_the_school_is():
     scenario, tour = _paper("l-psi")
     simulation = shoal.Simulation(scenario, tour)

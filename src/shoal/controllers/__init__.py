@@ -15,7 +15,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,7 +24,15 @@ from ..config import ControllerSettings
 from ..errors import ScenarioError
 from ..fish import FishParams, wrap_angle
 
-__all__ = ["CONTROLLERS", "Command", "Controller", "Observation", "relative_state"]
+__all__ = [
+    "CONTROLLERS",
+    "Command",
+    "CommandRows",
+    "Controller",
+    "Observation",
+    "relative_state",
+    "require_float_arrays",
+]
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -82,6 +90,22 @@ class Observation:
             _refuse_shapes(self)
 
 
+def require_float_arrays(observation: Observation, where: str) -> None:
+    """Refuse an observation whose arrays a prepared controller could not bind as they are
+    (each must be a C-contiguous float64 array, so that the kernels read the very arrays the
+    engine changes, not copies): a :class:`~shoal.errors.ScenarioError` naming ``where`` and
+    the field."""
+    for field in dataclasses.fields(Observation):
+        array = getattr(observation, field.name)
+        if not (
+            isinstance(array, np.ndarray) and array.dtype == _FLOAT and array.flags.c_contiguous
+        ):
+            raise ScenarioError(
+                f"{where}: Observation.{field.name} must be a C-contiguous float64 array to be "
+                "prepared for (call the controller instead)"
+            )
+
+
 def _refuse_shapes(observation: Observation) -> None:
     """Raise a :class:`~shoal.errors.ScenarioError` naming the first field of ``observation``
     whose shape is not the docstring's (nothing, for fields that are lists of the right
@@ -112,13 +136,53 @@ class Command:
     direction_gear: IntArray | None = None
 
 
+class CommandRows(NamedTuple):
+    """Arrays over the followers, (m,), that a prepared controller writes its commands into
+    (see :class:`Controller`): float (v, w), int64 gears."""
+
+    speed: FloatArray
+    turn_rate: FloatArray
+    speed_gear: IntArray
+    direction_gear: IntArray
+
+    def check(self, m: int, where: str) -> None:
+        """Refuse rows that a compiled kernel could not write ``m`` values into (each a
+        writeable, C-contiguous array of shape (m,) and its dtype): a
+        :class:`~shoal.errors.ScenarioError` naming ``where`` and the array."""
+        for name, array in zip(self._fields, self, strict=True):
+            dtype = _INTEGER if name.endswith("gear") else _FLOAT
+            if not (
+                isinstance(array, np.ndarray)
+                and array.shape == (m,)
+                and array.dtype == dtype
+                and array.flags.c_contiguous
+                and array.flags.writeable
+            ):
+                got = (
+                    f"{array.dtype} {array.shape}"
+                    if isinstance(array, np.ndarray)
+                    else type(array).__name__
+                )
+                raise ScenarioError(
+                    f"{where}: rows.{name} must be a writeable, contiguous {dtype} array of "
+                    f"shape ({m},), a row per follower, got {got}"
+                )
+
+
+_FLOAT, _INTEGER = np.dtype(np.float64), np.dtype(np.int64)
+
+
 class Controller(Protocol):
     """A formation controller built for one fish type.
 
-    A controller may also have ``commands_into(observation, memory, dt, speed, turn_rate)``:
-    the same commands as its call, written into the (m,) arrays ``speed`` and ``turn_rate``,
-    returning the memory (the l-psi law has it). The engine then uses it, which spares a
-    command's arrays at every step.
+    A controller may also have ``prepare(observation, rows)``, which returns a function
+    ``step(memory, dt) -> memory``: at each call, the same commands as
+    ``controller(observation, memory, dt)`` for the observation's arrays as they are then,
+    written into ``rows`` (:class:`CommandRows`), and the new memory. The engine builds one
+    observation a run, whose arrays it changes in place, prepares its controller for it once
+    and calls ``step`` at every step: no arrays made, nothing checked again. A controller with
+    ``chooses_gears = True`` writes the gears too (the fuzzy controller); one without leaves
+    them alone (the l-psi law).
 
     A controller may also have ``current_feedforward = True``: its commands are then made
     good for a current by the engine (:mod:`shoal.sim.drift`); without it (the fuzzy

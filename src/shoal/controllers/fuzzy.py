@@ -64,22 +64,34 @@ MATLAB's way).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, ClassVar, Literal, NamedTuple
 
 import numba
 import numpy as np
 
-from ..compiling import FastKernel
+from ..compiling import BoundKernel, FastKernel
 from ..config import ControllerSettings
+from ..errors import ScenarioError
 from ..fish import FishParams, wrap, wrap_angle
 from ..fuzzy import FuzzyVariable, MamdaniSystem, MembershipFunction, Rule
-from . import Command, FloatArray, IntArray, Observation, relative_state
+from ..fuzzy.inference import infer_range
+from . import (
+    Command,
+    CommandRows,
+    FloatArray,
+    IntArray,
+    Observation,
+    relative_state,
+    require_float_arrays,
+)
 
 __all__ = [
     "FuzzyFormationController",
+    "FuzzyStep",
     "create_fuzzy_controller",
     "paper_direction_system",
     "paper_speed_system",
@@ -308,12 +320,64 @@ def _gears(
         turns[k] = turn_table[direction_gear[k] + 7]
 
 
-# every argument is made a contiguous float array or a float first: one set of types each
-_SLOT_ERRORS = FastKernel(_slot_errors)
+class FuzzyOptions(NamedTuple):
+    """What :func:`_fuzzy_gears` needs of the controller besides its two systems: the gears'
+    speeds (16,) and yaw rates (15,), whether the speed feed-forward is on, and whether the
+    errors are the convergent reading's (their e_psi still to be found from the aim's angle)."""
+
+    speed_table: FloatArray
+    turn_table: FloatArray
+    feedforward: bool
+    convergent: bool
+
+
+class SlotErrors(NamedTuple):
+    """Each follower's errors (m, 2) (for the convergent reading, e_psi still to come), its
+    slot S (m, 2) and, for the convergent reading, the world's angle of its aim point (m,)."""
+
+    errors: FloatArray
+    slot: FloatArray
+    aim_angle: FloatArray
+
+
+@numba.njit(cache=True)
+def _fuzzy_gears(
+    speed_system: tuple[Any, ...],
+    direction_system: tuple[Any, ...],
+    options: FuzzyOptions,
+    found: SlotErrors,
+    pose: FloatArray,
+    heading: FloatArray,
+    reference_speed: FloatArray,
+    rows: CommandRows,
+    previous: FloatArray,
+    dt: float,
+    remembered: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """The controller's step after the slot errors, in one call: e_psi (the convergent
+    reading, :func:`_bearing_errors`), each system's (error, rate) rows (:func:`_inputs`), the
+    two Mamdani systems (:func:`~shoal.fuzzy.inference.infer_range`, their tables as
+    :meth:`~shoal.fuzzy.MamdaniSystem.tables`), the feed-forward's shift
+    (:func:`_slot_speed_gears`) and the gears and their (v, w) into ``rows``
+    (:func:`_gears`); what the next step remembers into ``remembered`` (m, 4), not
+    ``previous``."""
+    errors, slot = found.errors, found.slot
+    m = errors.shape[0]
+    if options.convergent:
+        _bearing_errors(found.aim_angle, pose, errors)
+    speed_inputs, direction_inputs = np.empty((m, 2)), np.empty((m, 2))
+    _inputs(errors, slot, previous, dt, speed_inputs, direction_inputs, remembered)
+    speed_value, direction_value = np.empty(m), np.empty(m)
+    infer_range(speed_inputs, speed_system, speed_value, 0, m)
+    infer_range(direction_inputs, direction_system, direction_value, 0, m)
+    shift = np.zeros(m)
+    if options.feedforward:
+        _slot_speed_gears(slot, previous, heading, reference_speed, dt, options.speed_table, shift)
+    _gears(speed_value, shift, direction_value, options.speed_table, options.turn_table,
+           rows.speed_gear, rows.direction_gear, rows.speed, rows.turn_rate)  # fmt: skip
+
+
 _BEARING_ERRORS = FastKernel(_bearing_errors)
-_INPUTS = FastKernel(_inputs)
-_GEARS = FastKernel(_gears)
-_SLOT_SPEED_GEARS = FastKernel(_slot_speed_gears)
 
 
 @dataclass(frozen=True)
@@ -330,78 +394,130 @@ class FuzzyFormationController:
     centimetres_per_unit: float
     reading: Reading = "convergent"
     feedforward: bool = True
+    #: It chooses the followers' gears (see :class:`~shoal.controllers.Controller`).
+    chooses_gears: ClassVar[bool] = True
 
     def initial_memory(self, followers: int) -> FloatArray:
         return np.full((followers, 4), np.nan)
 
     @functools.cached_property
-    def _speed_table(self) -> FloatArray:
-        """The speed of each speed gear, as an array."""
-        return np.asarray(self.fish.speed_gears, dtype=float)
-
-    @functools.cached_property
-    def _turn_table(self) -> FloatArray:
-        """The yaw rate of each direction gear -7..7, as an array."""
-        return np.asarray(self.fish.turn_gears, dtype=float)
+    def options(self) -> FuzzyOptions:
+        """The gears' tables and the switches, as the compiled step takes them."""
+        return FuzzyOptions(
+            np.asarray(self.fish.speed_gears, dtype=float),
+            np.asarray(self.fish.turn_gears, dtype=float),
+            self.feedforward,
+            self.reading == "convergent",
+        )
 
     def errors(self, observation: Observation) -> FloatArray:
         """(e_L [cm], e_psi [deg]) of each follower under this controller's reading."""
-        return self._errors_and_slots(observation)[0]
+        step = FuzzyStep(self, _as_floats(observation), _empty_rows(len(observation.pose)))
+        step.find_errors()
+        found = step.found
+        if self.reading == "convergent":
+            _BEARING_ERRORS(found.aim_angle, step.observation.pose, found.errors)
+        return found.errors
 
-    def _errors_and_slots(self, observation: Observation) -> tuple[FloatArray, FloatArray]:
-        """:meth:`errors` and each follower's slot point (m, 2)."""
-        if self.reading == "literal":
-            distance, bearing, _ = relative_state(
-                observation.pose, observation.reference_pose, self.fish.control_offset
-            )
-            e_distance = observation.desired_distance - distance
-            e_bearing = wrap_angle(observation.desired_bearing - bearing)
-            errors = np.stack(
-                [e_distance * self.centimetres_per_unit, np.degrees(e_bearing)], axis=1
-            )
-            return errors, _slot_points(observation)
-        m = len(observation.pose)
-        errors, aim, slot = np.empty((m, 2)), np.empty((2, m)), np.empty((m, 2))
-        pose = np.ascontiguousarray(observation.pose, dtype=float)
-        _SLOT_ERRORS(
-            pose,
-            np.ascontiguousarray(observation.reference_pose, dtype=float),
-            np.ascontiguousarray(observation.desired_distance, dtype=float),
-            np.ascontiguousarray(observation.desired_bearing, dtype=float),
-            np.ascontiguousarray(observation.desired_heading, dtype=float),
-            float(self.fish.control_offset),
-            float(self.centimetres_per_unit),
-            errors,
-            aim,
-            slot,
-        )
-        # numpy's arctan2, not the compiled one: on some CPUs they differ in the last bits
-        _BEARING_ERRORS(np.arctan2(aim[1], aim[0]), pose, errors)
-        return errors, slot
+    def prepare(self, observation: Observation, rows: CommandRows) -> FuzzyStep:
+        """This controller prepared for ``observation``, writing into ``rows`` (see
+        :class:`~shoal.controllers.Controller`)."""
+        return FuzzyStep(self, observation, rows)
 
     def __call__(
         self, observation: Observation, memory: FloatArray, dt: float
     ) -> tuple[Command, FloatArray]:
-        errors, slot = self._errors_and_slots(observation)
-        m = len(errors)
+        rows = _empty_rows(len(observation.pose))
+        memory = self.prepare(_as_floats(observation), rows)(memory, dt)
+        return Command(*rows), memory
+
+
+class FuzzyStep:
+    """A :class:`FuzzyFormationController` prepared for one observation and the rows it
+    writes: its work space made and its kernels bound once; each call is a step (see
+    :class:`~shoal.controllers.Controller`).
+
+    Three calls a step: the slot errors (:func:`_slot_errors`, compiled), numpy's ``arctan2``
+    of the aim points (not the compiled one: on some CPUs they differ in the last bits), and
+    the rest (:func:`_fuzzy_gears`, compiled).
+    """
+
+    def __init__(
+        self, controller: FuzzyFormationController, observation: Observation, rows: CommandRows
+    ) -> None:
+        m = len(observation.pose)
+        require_float_arrays(observation, "fuzzy controller")
+        rows.check(m, "fuzzy controller")
+        self.controller, self.observation, self.rows = controller, observation, rows
+        self.found = SlotErrors(np.empty((m, 2)), np.empty((m, 2)), np.empty(m))
+        self._aim = np.empty((2, m))  # each aim point from its follower's controlled point
+        self._slot_errors = BoundKernel(_slot_errors, FuzzyStep._slot_error_arguments)
+        self._gears = BoundKernel(_fuzzy_gears, FuzzyStep._gear_arguments)
+
+    def _slot_error_arguments(self) -> tuple[object, ...]:
+        o, c = self.observation, self.controller
+        offset, centimetres = float(c.fish.control_offset), float(c.centimetres_per_unit)
+        return (o.pose, o.reference_pose, o.desired_distance, o.desired_bearing,
+                o.desired_heading, offset, centimetres, self.found.errors, self._aim,
+                self.found.slot)  # fmt: skip
+
+    def _gear_arguments(self) -> tuple[object, ...]:
+        o, c = self.observation, self.controller
+        return (c.speed_system.tables(), c.direction_system.tables(), c.options, self.found,
+                o.pose, o.desired_heading, o.reference_speed, self.rows)  # fmt: skip
+
+    def find_errors(self) -> None:
+        """The errors, slots and aim angles of the observation as it is now, into
+        :attr:`found` (e_psi, for the convergent reading, still to come)."""
+        if self.controller.reading == "literal":
+            errors, slot = _literal_errors(self.controller, self.observation)
+            self.found.errors[:], self.found.slot[:] = errors, slot
+            return
+        self._slot_errors(self)
+        np.arctan2(self._aim[1], self._aim[0], out=self.found.aim_angle)
+
+    def __call__(self, memory: FloatArray, dt: float) -> FloatArray:
+        """One step: the followers' gears and (v, w) into the rows; returns the new memory
+        (``memory`` itself is left as it is)."""
+        m = len(self.found.errors)
         previous = np.ascontiguousarray(memory, dtype=float)
-        speed_inputs, direction_inputs = np.empty((m, 2)), np.empty((m, 2))
+        if previous.shape != (m, 4):
+            raise ScenarioError(
+                f"fuzzy controller: memory must have shape ({m}, 4), a row per follower, got "
+                f"{previous.shape}"
+            )
         remembered = np.empty((m, 4))
-        _INPUTS(errors, slot, previous, float(dt), speed_inputs, direction_inputs, remembered)
-        speed_value, direction_value = np.empty(m), np.empty(m)
-        self.speed_system.evaluate_into(speed_inputs, speed_value)
-        self.direction_system.evaluate_into(direction_inputs, direction_value)
-        shift = np.zeros(m)
-        if self.feedforward:
-            _SLOT_SPEED_GEARS(slot, previous,
-                              np.ascontiguousarray(observation.desired_heading, dtype=float),
-                              np.ascontiguousarray(observation.reference_speed, dtype=float),
-                              float(dt), self._speed_table, shift)  # fmt: skip
-        speed_gear, direction_gear = np.empty(m, np.int64), np.empty(m, np.int64)
-        speeds, turns = np.empty(m), np.empty(m)
-        _GEARS(speed_value, shift, direction_value, self._speed_table, self._turn_table,
-               speed_gear, direction_gear, speeds, turns)  # fmt: skip
-        return Command(speeds, turns, speed_gear, direction_gear), remembered
+        self.find_errors()
+        self._gears(self, previous, float(dt), remembered)
+        return remembered
+
+
+def _literal_errors(
+    controller: FuzzyFormationController, observation: Observation
+) -> tuple[FloatArray, FloatArray]:
+    """The literal reading's (e_L [cm], e_psi [deg]) = (l_d - l, psi_d - psi), and each
+    follower's slot."""
+    distance, bearing, _ = relative_state(
+        observation.pose, observation.reference_pose, controller.fish.control_offset
+    )
+    e_distance = observation.desired_distance - distance
+    e_bearing = wrap_angle(observation.desired_bearing - bearing)
+    errors = np.stack([e_distance * controller.centimetres_per_unit, np.degrees(e_bearing)], axis=1)
+    return errors, _slot_points(observation)
+
+
+def _as_floats(observation: Observation) -> Observation:
+    """``observation`` with every array C-contiguous float64 (itself when they all are)."""
+    fields = {f.name: getattr(observation, f.name) for f in dataclasses.fields(observation)}
+    converted = {name: np.ascontiguousarray(v, dtype=float) for name, v in fields.items()}
+    if all(converted[name] is fields[name] for name in fields):
+        return observation
+    return Observation(**converted)
+
+
+def _empty_rows(m: int) -> CommandRows:
+    """Fresh rows for ``m`` followers' commands."""
+    return CommandRows(np.empty(m), np.empty(m), np.empty(m, np.int64), np.empty(m, np.int64))
 
 
 def _slot_points(observation: Observation) -> FloatArray:

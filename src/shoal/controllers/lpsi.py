@@ -27,16 +27,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numba
 import numpy as np
 
+from ..compiling import BoundKernel
 from ..config import ControllerSettings
 from ..errors import ScenarioError
 from ..fish import FishParams, wrap
-from . import Command, FloatArray, Observation
+from . import Command, CommandRows, FloatArray, Observation, require_float_arrays
 
-__all__ = ["LPsiController", "create_lpsi_controller", "lpsi_law"]
+__all__ = ["LPsiController", "LPsiStep", "create_lpsi_controller", "lpsi_law"]
 
 
 @numba.njit(cache=True)
@@ -121,6 +123,8 @@ class LPsiController:
     #: ``current`` stage turns it into the one that gives that point the same velocity over
     #: the ground (:mod:`shoal.sim.drift`).
     current_feedforward = True
+    #: It leaves the gears to the fish model (see :class:`~shoal.controllers.Controller`).
+    chooses_gears: ClassVar[bool] = False
 
     def initial_memory(self, followers: int) -> FloatArray:
         return np.zeros((followers, 0))
@@ -132,6 +136,11 @@ class LPsiController:
         speed, turn_rate = np.empty(m), np.empty(m)
         self.commands_into(observation, memory, dt, speed, turn_rate)
         return Command(speed=speed, turn_rate=turn_rate), memory
+
+    def prepare(self, observation: Observation, rows: CommandRows) -> LPsiStep:
+        """This controller prepared for ``observation``, writing (v, w) into ``rows`` (see
+        :class:`~shoal.controllers.Controller`)."""
+        return LPsiStep(self, observation, rows)
 
     def commands_into(
         self,
@@ -150,6 +159,31 @@ class LPsiController:
             self.fish.control_offset,
             (speed, turn_rate),
         )
+        return memory
+
+
+class LPsiStep:
+    """An :class:`LPsiController` prepared for one observation and the rows it writes: the
+    law's kernel bound to their arrays once; each call is a step, which keeps no memory."""
+
+    def __init__(
+        self, controller: LPsiController, observation: Observation, rows: CommandRows
+    ) -> None:
+        require_float_arrays(observation, "l-psi controller")
+        rows.check(len(observation.pose), "l-psi controller")
+        self.controller, self.observation, self.rows = controller, observation, rows
+        self._law = BoundKernel(_lpsi, LPsiStep._law_arguments)
+
+    def _law_arguments(self) -> tuple[object, ...]:
+        o, c = self.observation, self.controller
+        gains = (float(c.distance_gain), float(c.bearing_gain), float(c.fish.control_offset))
+        return (o.pose, o.reference_pose, o.reference_speed, o.reference_turn_rate,
+                o.desired_distance, o.desired_bearing, *gains, self.rows.speed,
+                self.rows.turn_rate)  # fmt: skip
+
+    def __call__(self, memory: FloatArray, dt: float) -> FloatArray:
+        """One step: every follower's (v, w) into the rows; returns ``memory`` (none kept)."""
+        self._law(self)
         return memory
 
 

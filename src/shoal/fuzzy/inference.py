@@ -2,13 +2,13 @@
 clipped output sets, defuzzify. The system's arrays come packed as one tuple (see
 :meth:`shoal.fuzzy.MamdaniSystem.tables`).
 
-The batch goes through in phases, each one loop over the rows with no call per row: the input
-sets' degrees, the rules' strengths (one per output set: rules with the same consequent clip
-the same curve), then aggregation and defuzzification. Only the output sets that fire are
-aggregated, each only over the samples where it is above zero (``support``); the rest of the
-aggregated curve is zero, which adds exactly nothing to a centroid's sums and cannot be
-a maximum, so the result is the same, bit for bit, as aggregating the whole universe. The
-bisector, which walks the whole curve, gets it whole.
+The batch goes through in two loops over its rows, with no call per row: the input sets'
+degrees and the rules' strengths (one per output set: rules with the same consequent clip the
+same curve), a row at a time in a small work space; then aggregation and defuzzification.
+Only the output sets that fire are aggregated, each only over the samples where it is above
+zero (``support``); the rest of the aggregated curve is zero, which adds exactly nothing to a
+centroid's sums and cannot be a maximum, so the result is the same, bit for bit, as
+aggregating the whole universe. The bisector, which walks the whole curve, gets it whole.
 """
 
 from __future__ import annotations
@@ -40,20 +40,20 @@ _BISECTOR, _MEAN_OF_MAXIMA, _SMALLEST_OF_MAXIMA = 1, 2, 3
 @numba.njit(cache=True, inline="always")
 def _degrees(
     inputs: FloatArray,
+    row: int,
     low: FloatArray,
     high: FloatArray,
     kinds: IntArray,
     params: FloatArray,
     degrees: FloatArray,
 ) -> None:  # pragma: no cover - compiled
-    """``degrees[row, i, s]``: the degree of input ``i`` of each row in its set ``s``, the
+    """``degrees[i, s]``: the degree of input ``i`` of batch row ``row`` in its set ``s``, the
     input first clipped to its range [``low[i]``, ``high[i]``]."""
-    for row in range(inputs.shape[0]):
-        for i in range(inputs.shape[1]):
-            x = min(max(inputs[row, i], low[i]), high[i])
-            for s in range(kinds.shape[1]):
-                if kinds[i, s] >= 0:
-                    degrees[row, i, s] = membership(kinds[i, s], params[i, s], x)
+    for i in range(inputs.shape[1]):
+        x = min(max(inputs[row, i], low[i]), high[i])
+        for s in range(kinds.shape[1]):
+            if kinds[i, s] >= 0:
+                degrees[i, s] = membership(kinds[i, s], params[i, s], x)
 
 
 @numba.njit(cache=True, inline="always")
@@ -67,8 +67,9 @@ def _strengths(
     group_order: IntArray,
     strength: FloatArray,
 ) -> None:  # pragma: no cover - compiled
-    """``strength[row, c]``: the strongest firing of the rules whose consequent is output set
-    ``c`` (AND by minimum, or by product; times the rule's weight).
+    """``strength[c]``: the strongest firing, for one row's ``degrees`` (:func:`_degrees`), of
+    the rules whose consequent is output set ``c`` (AND by minimum, or by product; times the
+    rule's weight).
 
     Only the rules whose set of the first input has a degree above zero are fired, and those
     that take any value of it, and each only until an antecedent of degree zero: such a rule
@@ -77,26 +78,25 @@ def _strengths(
     start, order = group_start, group_order
     n_groups = start.shape[0] - 1
     strength[:] = 0.0
-    for row in range(degrees.shape[0]):
-        for group in range(n_groups):
-            if group < n_groups - 1 and degrees[row, 0, group] <= 0.0:
-                continue
-            for q in range(start[group], start[group + 1]):
-                r = order[q]
-                fire = 1.0
-                for i in range(antecedents.shape[1]):
-                    a = antecedents[r, i]
-                    if a < 0:  # any
-                        continue
-                    degree = degrees[row, i, a]
-                    if degree <= 0.0:  # it fires at zero: no strength changes
-                        fire = 0.0
-                        break
-                    fire = fire * degree if product else min(fire, degree)
-                fire *= weights[r]
-                c = consequents[r]
-                if fire > strength[row, c]:
-                    strength[row, c] = fire
+    for group in range(n_groups):
+        if group < n_groups - 1 and degrees[0, group] <= 0.0:
+            continue
+        for q in range(start[group], start[group + 1]):
+            r = order[q]
+            fire = 1.0
+            for i in range(antecedents.shape[1]):
+                a = antecedents[r, i]
+                if a < 0:  # any
+                    continue
+                degree = degrees[i, a]
+                if degree <= 0.0:  # it fires at zero: no strength changes
+                    fire = 0.0
+                    break
+                fire = fire * degree if product else min(fire, degree)
+            fire *= weights[r]
+            c = consequents[r]
+            if fire > strength[c]:
+                strength[c] = fire
 
 
 @numba.njit(cache=True, inline="always")
@@ -279,16 +279,24 @@ def _maxima_rows(
 
 @numba.njit(cache=True)
 def _firing(rows: FloatArray, tables: tuple[Any, ...]) -> FloatArray:  # pragma: no cover
-    """The rules' strengths for each row of a batch, (N, n_output_sets): its input sets'
-    degrees (:func:`_degrees`), then the rules fired (:func:`_strengths`)."""
+    """The rules' strengths for each row of a batch, (N, n_output_sets): row by row, its input
+    sets' degrees (:func:`_degrees`), then the rules fired (:func:`_strengths`)."""
     low, high, kinds, params, antecedents, consequents, weights, product = tables[:8]
     curves, group_start, group_order = tables[9], tables[14], tables[15]
-    degrees = np.zeros((rows.shape[0], rows.shape[1], kinds.shape[1]))
+    degrees = np.zeros((rows.shape[1], kinds.shape[1]))  # one row's, written over by the next
     strength = np.empty((rows.shape[0], curves.shape[0]))
-    _degrees(rows, low, high, kinds, params, degrees)
-    _strengths(
-        degrees, antecedents, consequents, weights, product, group_start, group_order, strength
-    )
+    for row in range(rows.shape[0]):
+        _degrees(rows, row, low, high, kinds, params, degrees)
+        _strengths(
+            degrees,
+            antecedents,
+            consequents,
+            weights,
+            product,
+            group_start,
+            group_order,
+            strength[row],
+        )
     return strength
 
 

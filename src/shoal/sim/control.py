@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import NamedTuple
+
 import numpy as np
 
-from ..controllers import CONTROLLERS, Controller, Observation
+from ..controllers import CONTROLLERS, Command, CommandRows, Controller, Observation
 from ..errors import ScenarioError
 from .state import Setup, Step
 
@@ -17,8 +20,8 @@ class ControllerStage:
     here from step to step, so that the controller itself stays a pure function.
 
     The observation is built once a run (its arrays are the step's, which change in place). A
-    controller with ``commands_into`` (:class:`~shoal.controllers.Controller`) writes its
-    commands straight into the step's; any other returns a
+    controller with ``prepare`` (:class:`~shoal.controllers.Controller`) is prepared for it
+    once a run too, and writes its commands straight into the step's; any other returns a
     :class:`~shoal.controllers.Command`, copied in."""
 
     name = "controller"
@@ -33,7 +36,7 @@ class ControllerStage:
 
     def reset(self, setup: Setup) -> None:
         self.memory = self.controller.initial_memory(setup.formation.followers)
-        self._seen: tuple[Step, Observation, tuple[np.ndarray, ...]] | None = None
+        self._seen: tuple[Step, _Prepared] | None = None
 
     @staticmethod
     def observation(step: Step) -> Observation:
@@ -49,30 +52,64 @@ class ControllerStage:
             desired_heading=slots.slot_heading,
         )
 
+    def _prepared(self, step: Step) -> _Prepared:
+        """The observation, the followers' rows of ``step``'s commands and, for a controller
+        that can be prepared, its prepared step: made once a step object (a run)."""
+        if self._seen is None or self._seen[0] is not step:
+            c = step.commands
+            rows = _FollowerRows(
+                *(c.v[1:], c.w[1:], c.speed_gear[1:], c.direction_gear[1:]),
+                *(c.requested_v[1:], c.requested_w[1:], c.gears_chosen[1:]),
+            )
+            observation = self.observation(step)
+            prepare = getattr(self.controller, "prepare", None)
+            written = CommandRows(rows.v, rows.w, rows.speed_gear, rows.direction_gear)
+            run = prepare(observation, written) if prepare is not None else None
+            self._seen = (step, _Prepared(observation, rows, run))
+        return self._seen[1]
+
     def __call__(self, step: Step) -> None:
         if not self.setup.formation.followers:
             return
-        if self._seen is None or self._seen[0] is not step:
-            c = step.commands
-            rows = (c.v[1:], c.w[1:], c.requested_v[1:], c.requested_w[1:], c.gears_chosen[1:])
-            self._seen = (step, self.observation(step), rows)
-        _, observation, (v, w, requested_v, requested_w, gears_chosen) = self._seen
-        into = getattr(self.controller, "commands_into", None)
-        if into is not None:
-            self.memory = into(observation, self.memory, self.setup.dt, v, w)
-            np.copyto(requested_v, v)
-            np.copyto(requested_w, w)
-            gears_chosen.fill(False)
-            return
-        commands = step.commands
-        command, self.memory = self.controller(observation, self.memory, self.setup.dt)
-        commands.v[1:], commands.w[1:] = command.speed, command.turn_rate
-        commands.requested_v[1:], commands.requested_w[1:] = command.speed, command.turn_rate
-        chosen = command.speed_gear is not None and command.direction_gear is not None
-        if command.speed_gear is not None and command.direction_gear is not None:
-            commands.speed_gear[1:] = command.speed_gear
-            commands.direction_gear[1:] = command.direction_gear
-        commands.gears_chosen[1:] = chosen
+        observation, rows, run = self._prepared(step)
+        if run is not None:
+            self.memory = run(self.memory, self.setup.dt)
+            chosen = bool(getattr(self.controller, "chooses_gears", False))
+        else:
+            command, self.memory = self.controller(observation, self.memory, self.setup.dt)
+            chosen = _copied(command, rows)
+        np.copyto(rows.requested_v, rows.v)
+        np.copyto(rows.requested_w, rows.w)
+        rows.gears_chosen.fill(chosen)
+
+
+class _FollowerRows(NamedTuple):
+    """The followers' rows (1..m) of a step's :class:`~shoal.sim.state.Commands`."""
+
+    v: np.ndarray
+    w: np.ndarray
+    speed_gear: np.ndarray
+    direction_gear: np.ndarray
+    requested_v: np.ndarray
+    requested_w: np.ndarray
+    gears_chosen: np.ndarray
+
+
+class _Prepared(NamedTuple):
+    """What the stage makes once a run: the observation, the rows, the prepared controller."""
+
+    observation: Observation
+    rows: _FollowerRows
+    run: Callable[[np.ndarray, float], np.ndarray] | None
+
+
+def _copied(command: Command, rows: _FollowerRows) -> bool:
+    """``command`` copied into the followers' ``rows``; whether it chose gears."""
+    rows.v[:], rows.w[:] = command.speed, command.turn_rate
+    if command.speed_gear is None or command.direction_gear is None:
+        return False
+    rows.speed_gear[:], rows.direction_gear[:] = command.speed_gear, command.direction_gear
+    return True
 
 
 def check_commands(given: object, n_fish: int, gear_drive: bool) -> dict[int, tuple[float, float]]:
