@@ -267,13 +267,35 @@ def test_the_least_bad_option_in_moving_water_sums_what_it_lacks():
     assert tied[0] > tied[1] and min(-0.001, -0.023) == min(-0.006, -0.023)
 
 
+def test_in_moving_water_what_an_option_lacks_weighs_more_the_less_room_is_left():
+    """A shortfall is weighed by buffer / room (1 outside the buffer, up to 1000 at contact),
+    so that closing a millimetre on a rock 3 mm away counts for more than closing ten on a fish
+    11 cm away; it is no larger for a worse margin, and a margin at or above zero is itself."""
+    from shoal.sim.guard import _weighted
+
+    buffer = 0.2
+    assert _weighted(0.004, 0.001, buffer) == 0.004  # clear: as it is
+    assert _weighted(-0.004, 0.25, buffer) == -0.004  # outside its buffer: as it is
+    assert _weighted(-0.004, 0.05, buffer) == pytest.approx(-0.004 * 4.0, rel=1e-15)
+    assert _weighted(-0.004, 0.0, buffer) == pytest.approx(-4.0, rel=1e-15)  # at contact
+    assert _weighted(-0.004, -0.01, buffer) == pytest.approx(-4.0, rel=1e-15)  # beyond it
+    assert _weighted(-0.001, 0.003, buffer) < _weighted(-0.010, 0.11, buffer)  # the rock worse
+    rng = np.random.default_rng(8)
+    margins, rooms = rng.uniform(-0.05, 0.05, 300), rng.uniform(-0.01, 0.3, 300)
+    for margin, room in zip(margins, rooms, strict=True):
+        worse = _weighted(margin - 0.01, room, buffer)
+        assert worse <= _weighted(margin, room, buffer) <= max(margin, 0.0)
+        assert (worse < 0.0) == (margin - 0.01 < 0.0)  # its sign kept: clear stays clear
+
+
 _NO_PROOF_IN_MOVING_WATER = pytest.mark.xfail(
     strict=True,
     raises=AssertionError,
     reason="in moving water the guard is no proof: a gear-driven fish holds its place only to "
     "within its gears, a plan's last step can take what little margin the plan before it had, "
-    "and with no option clear the least bad can close in (seed 5 of 0-7: 2.35 mm deep at "
-    "worst, a radius of 100 mm; 4 of 8, 0.06-7.0 mm, before a stopped fish turning got the "
+    "and with no option clear the least bad can close in (seed 5 of 0-7: 1.07 mm deep at "
+    "worst, a radius of 100 mm; 2.35 mm before the least bad weighed what it lacks by the room "
+    "left; 4 of 8, 0.06-7.0 mm, before a stopped fish turning got the "
     "deadbeat speed; 7 of 8, 0.4-5.7 mm, before the least bad summed what it lacks from "
     "obstacles and from fish; 8 of 8, 1.9-21 mm, before held fish backed away from obstacles "
     "and turned round at full rate)",

@@ -761,13 +761,29 @@ def _bound_neighbours(
 def _combined(obstacle: float, pairs: float, moving: bool) -> float:  # pragma: no cover
     """An option's margin from its margins from the obstacles and walls and from the other
     fish: the least of them; in moving water, where no option may be clear, the sum of those
-    below zero instead (an option that closes on a wall while every option closes on a fish
-    alike is the worse; measured, a fish held inside its buffer from another took the creep
-    and the stops by turns, their margins from the fish equal within a millimetre, and crept
-    into the rock beside it)."""
+    below zero instead, each weighed by the room left (:func:`_weighted`; an option that
+    closes on a wall while every option closes on a fish alike is the worse; measured, a fish
+    held inside its buffer from another took the creep and the stops by turns, their margins
+    from the fish equal within a millimetre, and crept into the rock beside it)."""
     if moving and (obstacle < 0.0 or pairs < 0.0):
         return min(obstacle, 0.0) + min(pairs, 0.0)
     return min(obstacle, pairs)
+
+
+@numba.njit(cache=True, inline="always")
+def _weighted(margin: float, room: float, buffer: float) -> float:  # pragma: no cover
+    """Moving water: what an option lacks (a ``margin`` below zero) from something it is
+    ``room`` from touching now, weighed by how little of its ``buffer`` is left: times
+    ``buffer / room``, 1 outside the buffer, up to 1000 at contact. The sum of
+    :func:`_combined` then weighs closing on a rock 3 mm away above closing on a fish 11 cm
+    away (measured, draw 19015 of ``bench_random_draws.py``: a fish held between a rock
+    behind it and a fish beside it, with every option short by millimetres on both, took
+    those that closed on the rock by turns with those that closed on the fish, and drifted
+    69 mm into the rock over 14 s). It is no larger for a worse margin, so the guard may
+    still stop sampling an option once it is no better than one already tried."""
+    if margin >= 0.0 or room >= buffer:
+        return margin
+    return margin * min(buffer / max(room, 1e-3 * buffer), 1000.0)
 
 
 @numba.njit(cache=True, inline="always")
@@ -835,13 +851,15 @@ def _sampled_margin(
         )
     moving = step.limits[_MOVING] > 0.0
     obstacle, pairs, least = np.inf, margin, margin  # the pairs' margin so far; the least
+    clear_of = step.limits[_CLEAR_OF]
     if near_obstacle:
-        clear_of = step.limits[_CLEAR_OF]
         obstacle = _obstacle_margin(
             candidate, swum_here, left_here, clear_of, fish.radius, world, gaps
         )
         if obstacle < least:
             least, threat = obstacle, -1
+        if moving:
+            obstacle = _weighted(obstacle, gaps[0] - fish.radius, clear_of - fish.radius)
     margin = _combined(obstacle, pairs, moving)
     for q in range(n_close):
         if margin <= best_margin:  # no better than an option already tried
@@ -861,9 +879,11 @@ def _sampled_margin(
             gaps,
             swum,
         )
-        pairs = min(pairs, pair)
         if pair < least:
             least, threat = pair, j
+        if moving:
+            pair = _weighted(pair, gaps[0] - 2.0 * fish.radius, 2.0 * (clear_of - fish.radius))
+        pairs = min(pairs, pair)
         margin = _combined(obstacle, pairs, moving)
     return margin, threat, left_here
 
