@@ -223,6 +223,29 @@ def test_a_controller_is_not_prepared_for_arrays_its_kernels_could_not_write_or_
             controller.prepare(obs, _rows(9))(np.zeros((8, 4)), 0.1)
 
 
+def test_the_fuzzy_controllers_own_call_binds_no_kernel_and_a_prepared_step_binds_once(
+    monkeypatch,
+):
+    # binding a kernel to its arguments costs more than a step (measured: a call of 99
+    # followers took 3.3 ms when it bound its kernels, 0.1 ms when it did not)
+    from shoal import compiling
+
+    bound = []
+    binding = compiling._bound_entry
+    monkeypatch.setattr(compiling, "_bound_entry", lambda *a: bound.append(a) or binding(*a))
+    controller = _controller("fuzzy")
+    obs = _bindable(_observation(np.random.default_rng(13), m=5))
+    memory = controller.initial_memory(5)
+    for _ in range(3):
+        controller(obs, memory, 0.1)
+        controller.errors(obs)
+    assert not bound
+    step = controller.prepare(obs, _rows(5))
+    for _ in range(3):
+        memory = step(memory, 0.1)
+    assert len(bound) == 2  # its two kernels, once each
+
+
 def test_lpsi_law_has_no_nan_at_its_edges():
     obs = Observation(
         pose=np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]),

@@ -377,7 +377,11 @@ def _fuzzy_gears(
            rows.speed_gear, rows.direction_gear, rows.speed, rows.turn_rate)  # fmt: skip
 
 
+# a controller's one-off calls (its __call__, errors): each argument a contiguous float array, a
+# float or a system's tables, of one set of types; a prepared step binds its own instead
+_SLOT_ERRORS = FastKernel(_slot_errors)
 _BEARING_ERRORS = FastKernel(_bearing_errors)
+_FUZZY_GEARS = FastKernel(_fuzzy_gears)
 
 
 @dataclass(frozen=True)
@@ -412,7 +416,8 @@ class FuzzyFormationController:
 
     def errors(self, observation: Observation) -> FloatArray:
         """(e_L [cm], e_psi [deg]) of each follower under this controller's reading."""
-        step = FuzzyStep(self, _as_floats(observation), _empty_rows(len(observation.pose)))
+        rows = _empty_rows(len(observation.pose))
+        step = FuzzyStep(self, _as_floats(observation), rows, once=True)
         step.find_errors()
         found = step.found
         if self.reading == "convergent":
@@ -428,7 +433,7 @@ class FuzzyFormationController:
         self, observation: Observation, memory: FloatArray, dt: float
     ) -> tuple[Command, FloatArray]:
         rows = _empty_rows(len(observation.pose))
-        memory = self.prepare(_as_floats(observation), rows)(memory, dt)
+        memory = FuzzyStep(self, _as_floats(observation), rows, once=True)(memory, dt)
         return Command(*rows), memory
 
 
@@ -439,18 +444,26 @@ class FuzzyStep:
 
     Three calls a step: the slot errors (:func:`_slot_errors`, compiled), numpy's ``arctan2``
     of the aim points (not the compiled one: on some CPUs they differ in the last bits), and
-    the rest (:func:`_fuzzy_gears`, compiled).
+    the rest (:func:`_fuzzy_gears`, compiled). ``once``: for a single step (the controller's
+    own call), whose kernels are called as they are rather than bound (binding costs more than
+    a step).
     """
 
     def __init__(
-        self, controller: FuzzyFormationController, observation: Observation, rows: CommandRows
+        self,
+        controller: FuzzyFormationController,
+        observation: Observation,
+        rows: CommandRows,
+        once: bool = False,
     ) -> None:
         m = len(observation.pose)
-        require_float_arrays(observation, "fuzzy controller")
-        rows.check(m, "fuzzy controller")
+        if not once:  # (the controller's own call makes its arrays as the kernels take them)
+            require_float_arrays(observation, "fuzzy controller")
+            rows.check(m, "fuzzy controller")
         self.controller, self.observation, self.rows = controller, observation, rows
         self.found = SlotErrors(np.empty((m, 2)), np.empty((m, 2)), np.empty(m))
         self._aim = np.empty((2, m))  # each aim point from its follower's controlled point
+        self._once = once
         self._slot_errors = BoundKernel(_slot_errors, FuzzyStep._slot_error_arguments)
         self._gears = BoundKernel(_fuzzy_gears, FuzzyStep._gear_arguments)
 
@@ -473,7 +486,10 @@ class FuzzyStep:
             errors, slot = _literal_errors(self.controller, self.observation)
             self.found.errors[:], self.found.slot[:] = errors, slot
             return
-        self._slot_errors(self)
+        if self._once:
+            _SLOT_ERRORS(*self._slot_error_arguments())
+        else:
+            self._slot_errors(self)
         np.arctan2(self._aim[1], self._aim[0], out=self.found.aim_angle)
 
     def __call__(self, memory: FloatArray, dt: float) -> FloatArray:
@@ -488,7 +504,10 @@ class FuzzyStep:
             )
         remembered = np.empty((m, 4))
         self.find_errors()
-        self._gears(self, previous, float(dt), remembered)
+        if self._once:
+            _FUZZY_GEARS(*self._gear_arguments(), previous, float(dt), remembered)
+        else:
+            self._gears(self, previous, float(dt), remembered)
         return remembered
 
 
@@ -508,11 +527,14 @@ def _literal_errors(
 
 def _as_floats(observation: Observation) -> Observation:
     """``observation`` with every array C-contiguous float64 (itself when they all are)."""
-    fields = {f.name: getattr(observation, f.name) for f in dataclasses.fields(observation)}
-    converted = {name: np.ascontiguousarray(v, dtype=float) for name, v in fields.items()}
-    if all(converted[name] is fields[name] for name in fields):
+    given = tuple(getattr(observation, name) for name in _OBSERVATION_FIELDS)
+    converted = tuple(np.ascontiguousarray(v, dtype=float) for v in given)
+    if all(a is b for a, b in zip(converted, given, strict=True)):
         return observation
-    return Observation(**converted)
+    return Observation(*converted)
+
+
+_OBSERVATION_FIELDS = tuple(field.name for field in dataclasses.fields(Observation))
 
 
 def _empty_rows(m: int) -> CommandRows:
