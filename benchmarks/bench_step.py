@@ -11,8 +11,8 @@ each stage over the run's steps (the median over the repeats), beside the whole 
 (the median run's time over its steps), and what reading the state after a step costs. A
 stage's time includes its Python and numba's dispatch. With ``--kernels``, also each stage's
 mean time per step inside the compiled kernels it calls (through
-:class:`~shoal.compiling.BoundKernel`, :class:`~shoal.compiling.FastKernel` or, for the l-psi
-law, numba's dispatcher: their arguments unboxed, the machine code run), and the mean of the
+:class:`~shoal.compiling.BoundKernel` or :class:`~shoal.compiling.FastKernel`: their
+arguments unboxed, the machine code run), and the mean of the
 stage's own time beside it: the difference is the Python around the kernels; then the kernel
 that keeps each step in the record, after the stages.
 """
@@ -31,7 +31,6 @@ import numpy as np
 
 from bench_simulation import school
 from shoal import compiling
-from shoal.controllers import lpsi
 from shoal.planning import plan_from_waypoints
 from shoal.sim import Simulation, Step
 from shoal.sim.state import keep_step
@@ -67,9 +66,9 @@ Watch = Callable[[Any, tuple[Any, ...], Callable[[], Any]], Any]
 def watching_kernels(watch: Watch) -> Iterator[None]:
     """Within, every call to a compiled kernel through ``FastKernel``, through a
     ``BoundKernel`` bound within (a simulation made or reset within, or its kernels told to
-    ``forget``), and the l-psi law's through numba's dispatcher, is made as
-    ``watch(kernel, args, call)``, ``call()`` making it."""
-    fast_call, bound_entry, law = compiling.FastKernel.__call__, compiling._bound_entry, lpsi._lpsi
+    ``forget``; the controllers' prepared steps among them), is made as ``watch(kernel, args,
+    call)``, ``call()`` making it."""
+    fast_call, bound_entry = compiling.FastKernel.__call__, compiling._bound_entry
 
     def fast(self: compiling.FastKernel, *args: Any) -> Any:
         return watch(self.kernel, args, lambda: fast_call(self, *args))
@@ -78,18 +77,13 @@ def watching_kernels(watch: Watch) -> Iterator[None]:
         call = bound_entry(kernel, fixed, varying)
         return lambda *given: watch(kernel, (*fixed, *given), lambda: call(*given))
 
-    def slow(*args: Any) -> Any:
-        return watch(law, args, lambda: law(*args))
-
     compiling.FastKernel.__call__ = fast  # type: ignore[method-assign]
     compiling._bound_entry = bound
-    lpsi._lpsi = slow
     try:
         yield
     finally:
         compiling.FastKernel.__call__ = fast_call  # type: ignore[method-assign]
         compiling._bound_entry = bound_entry
-        lpsi._lpsi = law
 
 
 #: The row of the kernel that keeps each step in the record, after the stages.
