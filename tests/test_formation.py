@@ -462,12 +462,25 @@ def test_a_collision_placed_on_purpose_is_detected():
     assert 10.0 - 1.0 - 0.1 - 0.05 <= x <= 10.0 - 1.0 - 0.1 + 0.05  # touching: centre at r + R
 
 
+class _Tailgate:
+    """A stage that puts fish 1 0.15 behind fish 0 after every step (radii 0.1: touching)."""
+
+    name = "tailgate"
+
+    def __call__(self, step) -> None:
+        step.next.pose[1] = step.next.pose[0] - (0.15, 0.0, 0.0)
+
+
 def test_fish_touching_each_other_is_a_collision():
     scenario = _open_water("l-psi")
     tour = plan_from_waypoints(scenario, PATHS["straight"])
-    initial = np.array([[-20.0, 0.0, 0.0], [-20.15, 0.0, 0.0]])  # 0.15 apart, radii 0.1
-    result = simulate(scenario, tour, initial_poses=initial)
-    assert (0.0, 0, "fish 1") in result.collisions
+    simulation = shoal.Simulation(scenario, tour)
+    simulation.add_stage(_Tailgate(), after="fish")
+    for _ in range(5):
+        simulation.step()
+    result = simulation.result()
+    dt = scenario.simulation.dt
+    assert result.collisions == [(dt, 0, "fish 1")]  # (a start that touches is refused)
 
 
 def test_same_scenario_same_trajectories():

@@ -10,6 +10,7 @@ import pytest
 
 import shoal
 from conftest import EXAMPLES, REPO
+from shoal.controllers import Command
 from shoal.errors import ScenarioError
 from shoal.fish import pku_fish, step
 from shoal.metrics import formation_errors, slot_errors
@@ -118,6 +119,56 @@ def test_a_result_is_read_only_and_outlives_the_next_run():
     np.testing.assert_array_equal(first.poses, kept)
 
 
+@pytest.mark.parametrize(
+    ("move", "message"),
+    [
+        (
+            lambda p: p.__setitem__((1, 0), -6.0),
+            r"^reset: fish 1 at \(-6, .*\) is outside the water",
+        ),
+        (
+            lambda p: p.__setitem__((2, slice(0, 2)), (4.0, 1.6)),
+            r"^reset: fish 2 .* the obstacle 0 ",
+        ),
+        (
+            lambda p: p.__setitem__((1, slice(0, 2)), (15.2, 7.2)),
+            r"^reset: fish 1 .* the obstacle 2 ",
+        ),
+        (lambda p: p.__setitem__((0, 0), -4.99), r"^reset: fish 0 .* touching the wall "),
+        (
+            lambda p: p.__setitem__((2, slice(0, 2)), p[1, :2] + 0.1),
+            r"^reset: fish 1 and fish 2 touch",
+        ),
+        (
+            lambda p: p.__setitem__((1, 1), np.nan),
+            r"^reset: poses\[1\] = \(.*nan.*\): x and y must",
+        ),
+        (lambda p: p.__setitem__((2, 2), 2e6), r"^reset: poses\[2\] = .* heading within \+-1e\+06"),
+    ],
+)
+def test_a_start_where_a_fish_touches_anything_is_refused_and_changes_nothing(move, message):
+    # (the paper's water: x from -5 to 20 dm, y from -2 to 10; circle 0 at (4, 1.6), radius 1;
+    # polygon 2 has its edge from (15.2, 6.6) to (15.6, 8.0); a fish is a disc of radius 0.25 dm)
+    scenario, tour = _paper("l-psi")
+    simulation = shoal.Simulation(scenario, tour)
+    for _ in range(20):
+        simulation.step()
+    poses = simulation.state.poses.copy()
+    poses[:, :2] = [[0.0, 5.0], [2.0, 5.0], [4.0, 5.0]]  # clear of everything
+    simulation.reset(poses)  # accepted as it is
+    np.testing.assert_array_equal(simulation.state.poses, poses)
+    for _ in range(20):
+        simulation.step()
+    before = simulation.state
+    move(poses)
+    with pytest.raises(shoal.ShoalError, match=message):
+        simulation.reset(poses)
+    after = simulation.state
+    assert after.step == before.step == 20
+    np.testing.assert_array_equal(after.poses, before.poses)
+    np.testing.assert_array_equal(simulation.result().poses, simulation.run().poses[:21])
+
+
 def _lone_fish(safety: bool, drive: str = "gears") -> tuple[Scenario, shoal.Plan]:
     scenario = Scenario(
         world=World(bounds=(-50.0, -50.0, 50.0, 50.0)),
@@ -129,6 +180,88 @@ def _lone_fish(safety: bool, drive: str = "gears") -> tuple[Scenario, shoal.Plan
         scenario, simulation=dataclasses.replace(scenario.simulation, safety=safety)
     )
     return scenario, shoal.plan(scenario)
+
+
+class _Scripted:
+    """A controller of the user's whose command for m followers is ``make(m)``; with
+    ``prepared``, one prepared for the run that writes ``make(m)`` into the step's rows."""
+
+    def __init__(self, make, prepared: bool = False) -> None:
+        self.make, self.chooses_gears = make, prepared
+        if prepared:
+            self.prepare = self._prepare
+
+    def initial_memory(self, m):
+        return None
+
+    def __call__(self, observation, memory, dt):
+        return self.make(len(observation.pose)), memory
+
+    def _prepare(self, observation, rows):
+        def step(memory, dt):
+            command = self.make(len(observation.pose))
+            rows.speed[:], rows.turn_rate[:] = command.speed, command.turn_rate
+            rows.speed_gear[:], rows.direction_gear[:] = command.speed_gear, command.direction_gear
+            return memory
+
+        return step
+
+
+def _full(m, v=0.1, w=0.0, gears=(8, 0)):
+    return Command(np.full(m, v), np.full(m, w), np.full(m, gears[0]), np.full(m, gears[1]))
+
+
+@pytest.mark.parametrize(
+    ("make", "prepared", "message"),
+    [
+        (lambda m: _full(m, v=np.nan), False, r"^controller: speed of follower 1 \(row 0\) is nan"),
+        (
+            lambda m: _full(m, w=np.inf),
+            True,
+            r"^controller: turn_rate of follower 1 .* inf: it must",
+        ),
+        (lambda m: _full(m, gears=(16, 0)), False, r"^controller: speed_gear .* 16.0: .* 0..15$"),
+        (
+            lambda m: _full(m, gears=(3, -8)),
+            True,
+            r"^controller: direction_gear .* -8.0: .* -7..7$",
+        ),
+        (lambda m: Command(np.ones(m + 1), np.zeros(m + 1)), False, r"expected 2 values, one per"),
+        (lambda m: Command(np.ones(m), np.zeros(m), np.full(m, 2.5), np.zeros(m)), False, r"2.5"),
+        (
+            lambda m: (np.ones(m), np.zeros(m)),
+            False,
+            r"^controller: expected a Command, got tuple$",
+        ),
+        (
+            lambda m: Command(np.array(["a"] * m), np.zeros(m)),
+            False,
+            r"^controller: speed: expected",
+        ),
+    ],
+)
+def test_a_controllers_command_the_step_cannot_carry_out_is_refused(make, prepared, message):
+    # (the stages index the gear tables by a controller's gears: 99 would read past them)
+    scenario, tour = _paper("l-psi")
+    simulation = shoal.Simulation(scenario, tour, controller=_Scripted(make, prepared))
+    with pytest.raises(shoal.ShoalError, match=message):
+        simulation.step()
+    assert simulation.state.step == 0
+    good = shoal.Simulation(scenario, tour, controller=_Scripted(_full, prepared))
+    for _ in range(5):  # the same controller with a command it can carry out
+        state = good.step()
+    np.testing.assert_array_equal(state.speed_gears[1:], 8)
+
+
+def test_a_controller_that_returns_no_pair_is_refused():
+    scenario, tour = _paper("l-psi")
+
+    class Lone(_Scripted):
+        def __call__(self, observation, memory, dt):
+            return _full(len(observation.pose))  # forgot the memory
+
+    with pytest.raises(shoal.ShoalError, match=r"^controller: expected \(Command, memory\)"):
+        shoal.Simulation(scenario, tour, controller=Lone(_full)).step()
 
 
 @pytest.mark.parametrize("drive", ["gears", "continuous"])

@@ -8,10 +8,10 @@ from typing import NamedTuple
 import numpy as np
 
 from ..controllers import CONTROLLERS, Command, CommandRows, Controller, Observation
-from ..errors import ScenarioError
+from ..errors import ScenarioError, ShoalError
 from .state import Setup, Step
 
-__all__ = ["ControllerStage", "GivenCommands", "check_commands"]
+__all__ = ["ControllerStage", "GivenCommands", "check_command", "check_commands"]
 
 
 class ControllerStage:
@@ -32,6 +32,7 @@ class ControllerStage:
         self.controller: Controller = controller or CONTROLLERS[scenario.controller.kind](
             scenario.controller, setup.fish, scenario.world.metres_per_unit
         )
+        self._checked = controller is not None  # a controller of the user's: its commands
         self.reset(setup)
 
     def reset(self, setup: Setup) -> None:
@@ -73,11 +74,23 @@ class ControllerStage:
             return
         observation, rows, run = self._prepared(step)
         if run is not None:
-            self.memory = run(self.memory, self.setup.dt)
+            memory = run(self.memory, self.setup.dt)
             chosen = bool(getattr(self.controller, "chooses_gears", False))
+            if self._checked:
+                gears = (rows.speed_gear, rows.direction_gear) if chosen else (None, None)
+                check_command(Command(rows.v, rows.w, *gears), len(rows.v))
         else:
-            command, self.memory = self.controller(observation, self.memory, self.setup.dt)
+            returned = self.controller(observation, self.memory, self.setup.dt)
+            if not (isinstance(returned, tuple) and len(returned) == 2):
+                raise ShoalError(
+                    "controller: expected (Command, memory) from the controller's call, got "
+                    f"{type(returned).__name__}"
+                )
+            command, memory = returned
+            if self._checked:
+                check_command(command, len(rows.v))
             chosen = _copied(command, rows)
+        self.memory = memory
         np.copyto(rows.requested_v, rows.v)
         np.copyto(rows.requested_w, rows.w)
         rows.gears_chosen.fill(chosen)
@@ -110,6 +123,44 @@ def _copied(command: Command, rows: _FollowerRows) -> bool:
         return False
     rows.speed_gear[:], rows.direction_gear[:] = command.speed_gear, command.direction_gear
     return True
+
+
+def check_command(command: object, m: int) -> None:
+    """Refuse a command for ``m`` followers, from a controller of the user's, that the step
+    could not carry out: not a :class:`~shoal.controllers.Command`, not ``m`` values a field,
+    (v, w) not finite, or gears (where it chose them) that are not whole numbers within
+    0..15 and -7..7 (the stages index the gear tables by them). Raises a one-line
+    :class:`~shoal.errors.ShoalError` naming the field and the follower (fish k + 1 for row
+    k)."""
+    if not isinstance(command, Command):
+        raise ShoalError(f"controller: expected a Command, got {type(command).__name__}")
+    fields: dict[str, object] = {"speed": command.speed, "turn_rate": command.turn_rate}
+    if command.speed_gear is not None and command.direction_gear is not None:
+        fields |= {"speed_gear": command.speed_gear, "direction_gear": command.direction_gear}
+    for name, values in fields.items():
+        try:
+            array = np.asarray(values, dtype=float)
+        except (TypeError, ValueError):
+            raise ShoalError(f"controller: {name}: expected numbers, got {values!r}") from None
+        if array.shape != (m,):
+            raise ShoalError(
+                f"controller: {name}: expected {m} values, one per follower, got shape "
+                f"{array.shape}"
+            )
+        low, high = _GEAR_RANGES.get(name, (-np.inf, np.inf))
+        wrong = ~np.isfinite(array) | (array < low) | (array > high)
+        if name in _GEAR_RANGES:
+            wrong |= array != np.round(array)
+        for k in np.flatnonzero(wrong)[:1]:
+            allowed = f"a whole number {low:g}..{high:g}" if name in _GEAR_RANGES else "finite"
+            raise ShoalError(
+                f"controller: {name} of follower {k + 1} (row {k}) is {float(array[k])!r}: it "
+                f"must be {allowed}"
+            )
+
+
+#: What a controller's gears may be (the gear tables' rows)
+_GEAR_RANGES = {"speed_gear": (0.0, 15.0), "direction_gear": (-7.0, 7.0)}
 
 
 def check_commands(given: object, n_fish: int, gear_drive: bool) -> dict[int, tuple[float, float]]:

@@ -101,6 +101,57 @@ def _start_poses(trail: Trail, followers: FloatArray) -> FloatArray:
     return poses
 
 
+#: rad: the largest heading a start pose may have (a float's step there is 1e-10 rad)
+MAX_HEADING = 1e6
+
+
+def _given_poses(poses: object, setup: Setup) -> FloatArray:
+    """``poses`` as the (n, 3) float array a run starts from, checked: finite, headings within
+    ``MAX_HEADING``, and no fish touching anything (:func:`_first_contact`); else a one-line
+    :class:`~shoal.errors.ShoalError` naming the first fish at fault."""
+    n = setup.n_fish
+    try:
+        start = np.array(poses, dtype=float)
+    except (TypeError, ValueError):
+        raise ShoalError(f"reset: poses must be {n} rows of numbers (x, y, heading)") from None
+    if start.shape != (n, 3):
+        raise ShoalError(f"reset: poses must be {n} rows (x, y, heading), got shape {start.shape}")
+    bad = np.flatnonzero(~np.all(np.isfinite(start), axis=1) | (np.abs(start[:, 2]) > MAX_HEADING))
+    if len(bad):
+        i = int(bad[0])
+        raise ShoalError(
+            f"reset: poses[{i}] = {tuple(start[i].tolist())}: x and y must be finite and the "
+            f"heading within +-{MAX_HEADING:g} rad"
+        )
+    problem = _first_contact(start, setup)
+    if problem:
+        raise ShoalError(f"reset: {problem}: a run starts with every fish clear of everything")
+    return start
+
+
+def _first_contact(start: FloatArray, setup: Setup) -> str:
+    """What the first fish at ``start`` that touches something touches, as the contacts stage
+    counts it (:mod:`shoal.sim.contacts`: discs of the fish's radius; touching counts), or
+    ``""``: a fish outside the water or touching an obstacle or a wall, then two fish
+    touching."""
+    from scipy.spatial import cKDTree  # here: only a run given its start needs it
+
+    radius = setup.fish.radius
+    gaps, which = setup.world.gaps(start[:, :2])
+    for i in np.flatnonzero(gaps <= radius):
+        what = setup.world.describe(int(which[i]))
+        x, y = start[i, 0], start[i, 1]
+        where = "outside the water" if what == "wall" and gaps[i] < 0.0 else f"touching the {what}"
+        return f"fish {i} at ({x:g}, {y:g}) is {where} (a fish is a disc of radius {radius:g})"
+    limit = 2.0 * radius
+    pairs = cKDTree(start[:, :2]).query_pairs(limit * (1.0 + 1e-9), output_type="ndarray")
+    for i, j in sorted(map(tuple, pairs)):
+        dx, dy = start[j, 0] - start[i, 0], start[j, 1] - start[i, 1]
+        if dx * dx + dy * dy <= limit * limit:
+            return f"fish {i} and fish {j} touch ({np.hypot(dx, dy):g} apart, {limit:g} or less)"
+    return ""
+
+
 class Simulation:
     """A run of the school swimming ``plan`` that can be stepped.
 
@@ -189,23 +240,16 @@ class Simulation:
         """Start again: the leader at the start heading along the path and the followers at
         their parking places (their first slots where those are clear, with their controlled
         points there; a rigid shape's followers there face the way the school does, the others
-        head for the start), or at ``poses`` ((n, 3): x, y, heading); every fish at rest."""
+        head for the start), or at ``poses`` ((n, 3): x, y, heading; refused, with nothing
+        changed, where a fish would start outside the water or touching an obstacle, a wall or
+        another fish); every fish at rest."""
         setup = self.setup
         n = setup.n_fish
-        self._record = Record.allocate(setup.n_steps, n, setup.dt)
         if poses is None:
             start = _start_poses(setup.trail, self._slots.start_poses)
-        else:
-            try:
-                start = np.array(poses, dtype=float)
-            except (TypeError, ValueError):
-                raise ShoalError(
-                    f"reset: poses must be {n} rows of numbers (x, y, heading)"
-                ) from None
-            if start.shape != (n, 3) or not np.all(np.isfinite(start)):
-                raise ShoalError(
-                    f"reset: poses must be {n} finite rows (x, y, heading), got shape {start.shape}"
-                )
+        else:  # checked before anything changes
+            start = _given_poses(poses, setup)
+        self._record = Record.allocate(setup.n_steps, n, setup.dt)
         self._record.poses[0] = start
         for stage in self.stages:
             reset = getattr(stage, "reset", None)
@@ -372,8 +416,9 @@ def simulate(
     progress : callable, optional
         Called now and then with the fraction of the run done (by the leader's progress).
     initial_poses : (n, 3) array, optional
-        Where the fish start (x, y, heading); by default the leader at the start heading along
-        the path and the followers in their slots.
+        Where the fish start (x, y, heading), each clear of everything (see
+        :meth:`Simulation.reset`); by default the leader at the start heading along the path
+        and the followers in their slots.
     controller : Controller, optional
         A formation controller to use instead of the scenario's ``[controller]``.
     """
