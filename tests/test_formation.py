@@ -20,7 +20,7 @@ from shoal.controllers.fuzzy import create_fuzzy_controller
 from shoal.controllers.lpsi import create_lpsi_controller, lpsi_law
 from shoal.fish import command_to_gears, gears_to_command, pku_fish, step
 from shoal.formation import build_formation
-from shoal.metrics import evaluate, formation_errors, slot_errors
+from shoal.metrics import evaluate, formation_errors, least_separation, slot_errors
 from shoal.planning import plan_from_waypoints
 from shoal.scenario import (
     ControllerSettings,
@@ -489,6 +489,38 @@ def test_same_scenario_same_trajectories():
     a, b = simulate(scenario, tour), simulate(scenario, tour)
     np.testing.assert_array_equal(a.poses, b.poses)
     np.testing.assert_array_equal(a.speed_gears, b.speed_gears)
+
+
+def _every_pair(positions):
+    """The least of np.hypot over every pair of fish at every step, one step at a time."""
+    least = np.inf
+    for frame in positions:
+        for i in range(len(frame)):
+            for j in range(i + 1, len(frame)):
+                least = min(least, float(np.hypot(*(frame[i] - frame[j]))))
+    return least
+
+
+@pytest.mark.parametrize("n", [2, 5, 64, 65, 150])
+def test_least_separation_is_the_least_of_every_pair(n):
+    rng = np.random.default_rng(n)
+    positions = rng.uniform(0.0, 10.0, (6, n, 2))
+    positions[3, n - 1] = positions[3, 0]  # two fish at one point: 0 apart
+    assert least_separation(positions) == 0.0
+    positions[3, n - 1] += 1e-3
+    assert least_separation(positions) == _every_pair(positions)
+    assert least_separation(positions[:, :1]) is None
+
+
+def test_least_separation_keeps_its_memory_small():
+    import tracemalloc
+
+    positions = np.random.default_rng(0).uniform(0.0, 100.0, (40, 400, 2))  # 256 kB
+    tracemalloc.start()
+    least_separation(positions)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 5e6  # every pair of every step at once: 40 x 400^2 x 24 bytes = 154 MB
 
 
 def test_metrics_clearance_matches_shapely():

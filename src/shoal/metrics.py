@@ -27,7 +27,14 @@ from .fish import wrap_angle
 from .scenario import Scenario, safety_margin
 from .sim import SimulationResult, obstacle_distances
 
-__all__ = ["Metrics", "evaluate", "formation_errors", "open_water_slots", "slot_errors"]
+__all__ = [
+    "Metrics",
+    "evaluate",
+    "formation_errors",
+    "least_separation",
+    "open_water_slots",
+    "slot_errors",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -148,6 +155,48 @@ def _rms(values: FloatArray) -> float:
     return float(np.sqrt(np.mean(values**2))) if values.size else 0.0
 
 
+def least_separation(positions: FloatArray) -> float | None:
+    """The least distance between the centres of two fish over a run, from their
+    ``positions`` (T, n, 2); None for a lone fish. Every distance is ``np.hypot``'s.
+
+    Up to ``_ALL_PAIRS_UP_TO`` fish, every pair at every step, a block of steps at a time
+    (at most ``_PAIRS_AT_ONCE`` distances in memory); beyond, each step's nearest neighbour
+    of every fish, found with a k-d tree (:class:`scipy.spatial.cKDTree`): time and memory
+    n log n a step. (All pairs of all steps at once took T n^2 x 24 bytes: 2 GB for 150 fish
+    over 3437 steps, more than the machine for a few hundred.)"""
+    n = positions.shape[1]
+    if n < 2:
+        return None
+    if n > _ALL_PAIRS_UP_TO:
+        return _least_to_nearest(positions)
+    least = np.inf
+    block = max(1, _PAIRS_AT_ONCE // (n * n))
+    for first in range(0, len(positions), block):
+        frames = positions[first : first + block]
+        apart = frames[:, :, None, :] - frames[:, None, :, :]
+        distance = np.hypot(apart[..., 0], apart[..., 1])
+        distance[:, np.arange(n), np.arange(n)] = np.inf
+        least = min(least, float(distance.min()))
+    return least
+
+
+_ALL_PAIRS_UP_TO = 64  # fish (beyond, a k-d tree a step is the quicker: about 65 us a step)
+_PAIRS_AT_ONCE = 2**22  # distances (100 MB of work space)
+
+
+def _least_to_nearest(positions: FloatArray) -> float:
+    """:func:`least_separation` through each step's nearest neighbours (a k-d tree)."""
+    from scipy.spatial import cKDTree  # here: scipy.spatial is slow to import
+
+    least = np.inf
+    for frame in positions:
+        _, nearest = cKDTree(frame).query(frame, k=2)
+        # (fish at one point: the second nearest may be the fish itself, at 0 as the other)
+        apart = frame - frame[nearest[:, 1]]
+        least = min(least, float(np.hypot(apart[:, 0], apart[:, 1]).min()))
+    return least
+
+
 def evaluate(result: SimulationResult, scenario: Scenario) -> Metrics:
     """The metrics of ``result`` (a run of ``scenario``)."""
     check_argument(result, SimulationResult, "evaluate: result")
@@ -164,13 +213,7 @@ def evaluate(result: SimulationResult, scenario: Scenario) -> Metrics:
         settled_rms_b.append(float(np.degrees(_rms(e_bearing[start:, k]))))
     positions = result.poses[:, :, :2]
     gaps = obstacle_distances(scenario, positions.reshape(-1, 2)) - result.fish.radius
-    separation = None
-    if positions.shape[1] > 1:
-        diff = positions[:, :, None, :] - positions[:, None, :, :]
-        d = np.hypot(diff[..., 0], diff[..., 1])
-        n = positions.shape[1]
-        d[:, np.arange(n), np.arange(n)] = np.inf
-        separation = float(d.min())
+    separation = least_separation(positions)
     swum = np.hypot(*np.diff(positions, axis=0).transpose(2, 0, 1)).sum(axis=0)
     changes = (np.diff(result.speed_gears, axis=0) != 0).sum(axis=0) + (
         np.diff(result.direction_gears, axis=0) != 0
