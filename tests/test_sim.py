@@ -352,6 +352,10 @@ def test_a_custom_stage_is_called_every_step_and_acts_on_the_school():
     assert drift.calls == len(result.times) - 1
     with pytest.raises(shoal.ShoalError, match="no stage 'current'"):
         simulation.add_stage(_Drift(0.1), after="current")
+    stages = list(simulation.stages)
+    with pytest.raises(shoal.ShoalError, match=r"^add_stage: the step has a stage named 'drift'"):
+        simulation.add_stage(_Drift(0.1), after="contacts")
+    assert simulation.stages == stages
 
 
 class _Watch:

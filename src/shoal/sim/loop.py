@@ -226,7 +226,8 @@ class Simulation:
         self.reset()
 
     def add_stage(self, stage: Stage, after: str = "fish") -> None:
-        """Put ``stage`` in the step right after the stage named ``after``."""
+        """Put ``stage`` in the step right after the stage named ``after`` (its name must be
+        new to the step)."""
         if not callable(stage) or not isinstance(getattr(stage, "name", None), str):
             raise ArgumentError(
                 f"add_stage: expected a stage (callable, with a name), got {type(stage).__name__}"
@@ -234,6 +235,11 @@ class Simulation:
         names = [s.name for s in self.stages]
         if after not in names:
             raise ShoalError(f"add_stage: no stage {after!r}; the stages are {names}")
+        if stage.name in names:  # (names are how stages are found: `after`, the timings)
+            raise ShoalError(
+                f"add_stage: the step has a stage named {stage.name!r} already; give this one "
+                "a name of its own"
+            )
         self.stages.insert(names.index(after) + 1, stage)
 
     def reset(self, poses: FloatArray | None = None) -> SimulationState:
