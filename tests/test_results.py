@@ -6,6 +6,7 @@ again from it, bit for bit."""
 from __future__ import annotations
 
 import json
+import shutil
 
 import numpy as np
 import pandas as pd
@@ -131,3 +132,61 @@ def test_a_folder_that_holds_no_run_is_one_line(written_run, tmp_path, damage):
     assert "\n" not in message and str(folder) in message
     wanted = "trajectory.parquet" if damage == "no-trajectory" else "result.json"
     assert wanted in message
+
+
+def _spoil_rows(table):
+    return table.iloc[:-1]  # a row short of the last step
+
+
+def _spoil_column(table):
+    return table.drop(columns=["heading"])
+
+
+def _spoil_pose(table):
+    table = table.copy()
+    table.loc[7, "x"] = np.nan
+    return table
+
+
+def _spoil_times(table):
+    table = table.copy()
+    table.loc[table["t"] > 1.0, "t"] = 0.0  # time going back
+    return table
+
+
+@pytest.mark.parametrize(
+    ("spoil_json", "spoil_table", "message"),
+    [
+        (
+            None,
+            _spoil_rows,
+            r"trajectory.parquet: its \d+ rows are not whole steps of the run's 3 fish",
+        ),
+        (None, _spoil_column, r"trajectory.parquet: not a trajectory of shoal run: .* 'heading'$"),
+        (None, _spoil_pose, r"trajectory.parquet: row 7: its pose is not finite$"),
+        (None, _spoil_times, r"trajectory.parquet: its times are not one a step, later at each"),
+        (("scenario", "formation", "followers", 5), None, r"not whole steps of the run's 6 fish"),
+        (("simulation", "metrics", "mission_time", "long"), None, r"metrics.mission_time: expec"),
+        (("simulation", "metrics", "gear_jumps", [1, True]), None, r"metrics.gear_jumps: expec"),
+    ],
+)
+def test_a_run_whose_files_do_not_agree_is_one_line(
+    written_run, tmp_path, spoil_json, spoil_table, message
+):
+    out, _ = written_run
+    folder = tmp_path / "spoiled"
+    shutil.copytree(out, folder)
+    if spoil_json is not None:
+        *keys, last, value = spoil_json
+        data = json.loads((folder / "result.json").read_text())
+        inner = data
+        for key in keys:
+            inner = inner[key]
+        inner[last] = value
+        (folder / "result.json").write_text(json.dumps(data))
+    if spoil_table is not None:
+        table = pd.read_parquet(folder / "trajectory.parquet")
+        spoil_table(table).to_parquet(folder / "trajectory.parquet")
+    with pytest.raises(shoal.ShoalError, match=message) as caught:
+        shoal.load_run(folder)
+    assert "\n" not in str(caught.value)

@@ -421,7 +421,7 @@ def load_run(directory: str | Path) -> Run:
         run = {
             "scenario": scenario_from_dict(data["scenario"], source=str(path)),
             "plan": Plan.from_dict(data["plan"]),
-            "metrics": Metrics(**simulation["metrics"]),
+            "metrics": _metrics_from(simulation["metrics"]),
             "status": str(simulation["status"]),
             "seed": int(data["seed"]),
             "version": str(data["shoal_version"]),
@@ -438,6 +438,56 @@ def load_run(directory: str | Path) -> Run:
     table = directory / "trajectory.parquet"
     try:
         trajectory = pd.read_parquet(table)
+    except FileNotFoundError:
+        raise ShoalError(f"{table}: no such file: the run's trajectory is missing") from None
     except (OSError, ValueError) as error:
         raise ShoalError(f"{table}: cannot read the trajectory: {error}") from None
+    _check_trajectory(trajectory, run["scenario"].formation.followers + 1, table)
     return Run(directory=directory, trajectory=trajectory, **run)
+
+
+def _metrics_from(data: object) -> Metrics:
+    """``result.json``'s metrics as :class:`~shoal.metrics.Metrics`, each value checked: the
+    status a string, every other a number (or null), or a list of them; a ``ValueError``
+    naming the first that is not."""
+    if not isinstance(data, dict):
+        raise ValueError(f"metrics: expected a table, got {type(data).__name__}")
+    for name, value in data.items():
+        values = value if isinstance(value, list) else [value]
+        if name == "status":
+            good = isinstance(value, str)
+        else:
+            good = all(v is None or _is_number(v) for v in values)
+        if not good:
+            raise ValueError(f"metrics.{name}: expected numbers, got {value!r}")
+    return Metrics(**data)
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _check_trajectory(trajectory: pd.DataFrame, n_fish: int, table: Path) -> None:
+    """Refuse, in one line naming ``table``, a trajectory that is not ``shoal run``'s for
+    ``n_fish`` fish: its columns (:data:`TRAJECTORY_UNITS`), a row for fish 0..n-1 in turn
+    at every step, one time a step and later each step, finite poses."""
+    missing = sorted(set(TRAJECTORY_UNITS) - set(trajectory.columns))
+    if missing:
+        raise ShoalError(f"{table}: not a trajectory of shoal run: it has no column {missing[0]!r}")
+    rows, fish = len(trajectory), trajectory["fish"].to_numpy()
+    if (
+        not rows
+        or rows % n_fish
+        or not np.array_equal(fish, np.tile(np.arange(n_fish), rows // n_fish))
+    ):
+        raise ShoalError(
+            f"{table}: its {rows} rows are not whole steps of the run's {n_fish} fish (fish "
+            f"0..{n_fish - 1} at each step, in turn)"
+        )
+    times = trajectory["t"].to_numpy().reshape(-1, n_fish)
+    if not (np.all(times == times[:, :1]) and np.all(np.diff(times[:, 0]) > 0)):
+        raise ShoalError(f"{table}: its times are not one a step, later at each step")
+    poses = trajectory[["x", "y", "heading"]].to_numpy()
+    if not np.all(np.isfinite(poses)):
+        row = int(np.flatnonzero(~np.all(np.isfinite(poses), axis=1))[0])
+        raise ShoalError(f"{table}: row {row}: its pose is not finite")
