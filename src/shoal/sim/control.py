@@ -159,8 +159,14 @@ def check_command(command: object, m: int) -> None:
             )
 
 
-#: What a controller's gears may be (the gear tables' rows)
+#: What a gear may be (the gear tables' rows), a controller's or one given for a step
 _GEAR_RANGES = {"speed_gear": (0.0, 15.0), "direction_gear": (-7.0, 7.0)}
+
+
+def _is_gear(value: float, name: str) -> bool:
+    """Whether ``value`` is a whole number within ``_GEAR_RANGES[name]``."""
+    low, high = _GEAR_RANGES[name]
+    return value == round(value) and low <= value <= high
 
 
 def check_commands(given: object, n_fish: int, gear_drive: bool) -> dict[int, tuple[float, float]]:
@@ -183,7 +189,7 @@ def check_commands(given: object, n_fish: int, gear_drive: bool) -> dict[int, tu
             raise ScenarioError(f"commands[{fish}]: expected two numbers, got {pair!r}") from None
         if not (np.isfinite(a) and np.isfinite(b)):
             raise ScenarioError(f"commands[{fish}]: {pair!r} is not finite")
-        if gear_drive and not (a == int(a) and b == int(b) and 0 <= a <= 15 and -7 <= b <= 7):
+        if gear_drive and not (_is_gear(a, "speed_gear") and _is_gear(b, "direction_gear")):
             raise ScenarioError(
                 f"commands[{fish}]: a gear-driven fish takes (speed gear 0..15, direction gear"
                 f" -7..7), got {pair!r}"

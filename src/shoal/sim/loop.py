@@ -49,7 +49,7 @@ from ..scenario import Scenario, check_for_simulation, check_scenario
 from .avoid import ReactiveStage
 from .barrier import BarrierStage
 from .bundles import FloatArray, School, SweepIndex
-from .contacts import ContactStage
+from .contacts import ContactStage, contacts
 from .control import ControllerStage, GivenCommands, check_commands
 from .drift import CompensationStage, DriftStage, FallbackStage
 from .guard import GuardStage
@@ -130,25 +130,24 @@ def _given_poses(poses: object, setup: Setup) -> FloatArray:
 
 
 def _first_contact(start: FloatArray, setup: Setup) -> str:
-    """What the first fish at ``start`` that touches something touches, as the contacts stage
-    counts it (:mod:`shoal.sim.contacts`: discs of the fish's radius; touching counts), or
-    ``""``: a fish outside the water or touching an obstacle or a wall, then two fish
-    touching."""
-    from scipy.spatial import cKDTree  # here: only a run given its start needs it
-
+    """What the first fish at ``start`` that touches something touches, or ``""``: the
+    contacts stage's own test (:func:`~shoal.sim.contacts.contacts`, on a memory of its own),
+    the obstacles and walls first."""
+    probe = ContactStage(setup)
+    sweep = SweepIndex(np.arange(setup.n_fish), np.zeros(1, dtype=np.int64))
     radius = setup.fish.radius
-    gaps, which = setup.world.gaps(start[:, :2])
-    for i in np.flatnonzero(gaps <= radius):
-        what = setup.world.describe(int(which[i]))
+    n_obstacle, n_pairs = contacts(start, radius, setup.world, probe.memory, sweep)
+    if n_obstacle:
+        i, which = (int(v) for v in probe.memory.hit_obstacle[0])
+        what = setup.world.describe(which)
+        outside = what == "wall" and setup.world.gaps(start[i, :2])[0][0] < 0.0
+        where = "outside the water" if outside else f"touching the {what}"
         x, y = start[i, 0], start[i, 1]
-        where = "outside the water" if what == "wall" and gaps[i] < 0.0 else f"touching the {what}"
         return f"fish {i} at ({x:g}, {y:g}) is {where} (a fish is a disc of radius {radius:g})"
-    limit = 2.0 * radius
-    pairs = cKDTree(start[:, :2]).query_pairs(limit * (1.0 + 1e-9), output_type="ndarray")
-    for i, j in sorted(map(tuple, pairs)):
-        dx, dy = start[j, 0] - start[i, 0], start[j, 1] - start[i, 1]
-        if dx * dx + dy * dy <= limit * limit:
-            return f"fish {i} and fish {j} touch ({np.hypot(dx, dy):g} apart, {limit:g} or less)"
+    if n_pairs:
+        i, j = min(tuple(int(v) for v in pair) for pair in probe.memory.hit_pair[:n_pairs])
+        apart = float(np.hypot(*(start[j, :2] - start[i, :2])))
+        return f"fish {i} and fish {j} touch ({apart:g} apart, {2.0 * radius:g} or less)"
     return ""
 
 
