@@ -29,13 +29,14 @@ import argparse
 import collections
 import signal
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from bench_collisions import record_digest
-from shoal import ShoalError, evaluate, plan, simulate
+from shoal import Scenario, ShoalError, evaluate, plan, simulate
 from shoal.studies.generate import generate
 
 KINDS = ["open-water", "narrow-gap", "u-bay", "circle-field", "polygons", "spur", "comb"]
@@ -87,25 +88,39 @@ def run_draw(seed: int, still: bool, timeout: int, schools: list[int]) -> dict[s
         scenario = generate(kind, seed=seed, targets=targets).with_changes(changes)
     except ShoalError as error:
         return row | {"status": "refused", "why": str(error)}
+    return row | outcome(lambda: scenario, timeout) | {"seconds": time.perf_counter() - started}
+
+
+def outcome(
+    scenario: Callable[[], Scenario], timeout: int, refused: str = "error"
+) -> dict[str, Any]:
+    """What became of the run of ``scenario()`` (made, planned, simulated and evaluated within
+    ``timeout`` s of wall clock; needs ``signal.SIGALRM`` set to :func:`_alarm`): its status,
+    contacts, whether its numbers are finite and its record's digest; ``refused`` (with its
+    message) for a :class:`~shoal.ShoalError`, ``"crash"`` for anything else raised."""
     signal.alarm(timeout)
     try:
-        result = simulate(scenario, plan(scenario))
-        metrics = evaluate(result, scenario)
+        made = scenario()
+        result = simulate(made, plan(made))
+        metrics = evaluate(result, made)
         numbers = [v for v in vars(metrics).values() if isinstance(v, float)]
         finite = bool(np.all(np.isfinite(result.poses))) and all(
             np.isfinite(v) or np.isnan(v) for v in numbers
         )
-        row |= {"status": result.status, "contacts": len(result.collisions), "finite": finite}
-        row["digest"] = record_digest(result)
+        return {
+            "status": result.status,
+            "contacts": len(result.collisions),
+            "finite": finite,
+            "digest": record_digest(result),
+        }
     except _Timeout:
-        row |= {"status": "timeout (wall clock)"}
+        return {"status": "timeout (wall clock)"}
     except ShoalError as error:
-        row |= {"status": "error", "why": str(error)}
+        return {"status": refused, "why": str(error)}
     except Exception as error:  # what the benchmark is looking for: anything that is no ShoalError
-        row |= {"status": "crash", "why": f"{type(error).__name__}: {error}"}
+        return {"status": "crash", "why": f"{type(error).__name__}: {error}"}
     finally:
         signal.alarm(0)
-    return row | {"seconds": time.perf_counter() - started}
 
 
 def main() -> None:

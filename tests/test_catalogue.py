@@ -235,3 +235,23 @@ def test_a_folder_in_place_of_a_result_file_is_one_line(tmp_path):
     result = run_cli("plan", str(path), "--out", str(tmp_path))
     assert result.returncode == 2
     assert "plan.json: cannot write it: a folder of that name is there" in result.stderr
+
+
+@pytest.mark.parametrize("max_time", [None, 5.0, 1e4])
+def test_a_time_limit_shorter_than_the_plan_is_told_before_the_run(tmp_path, max_time):
+    """``shoal run`` warns, before simulating, when the given ``max_time`` cannot see the
+    mission through at cruise speed (the planned time), and says nothing otherwise."""
+    from shoal import load_scenario, plan
+    from shoal.cli import short_time_limit
+
+    limit = "" if max_time is None else f"[simulation]\nmax_time = {max_time}\n"
+    path = tmp_path / "s.toml"
+    path.write_text(MINIMAL + limit)
+    scenario = load_scenario(path)
+    tour = plan(scenario)
+    warning = short_time_limit(scenario, tour)
+    if max_time is not None and max_time < tour.planned_time:
+        assert warning is not None
+        assert f"max_time = {max_time:g} s" in warning and f"{tour.planned_time:.4g} s" in warning
+    else:
+        assert warning is None

@@ -165,6 +165,19 @@ def describe_plan(scenario: Scenario, tour: Plan) -> str:
     return "\n".join(lines)
 
 
+def short_time_limit(scenario: Scenario, tour: Plan) -> str | None:
+    """A warning where ``[simulation] max_time``, given, is shorter than the plan's time at
+    cruise speed (the run would end in a timeout before the mission's end); else None."""
+    limit = scenario.simulation.max_time
+    if limit is None or not math.isfinite(tour.planned_time) or limit >= tour.planned_time:
+        return None
+    return (
+        f"simulation.max_time = {limit:g} s is shorter than the planned time "
+        f"{tour.planned_time:.4g} s: the run will time out before the mission ends (leave "
+        "max_time out to have it set from the plan)"
+    )
+
+
 def _views(args: argparse.Namespace, animate: bool = False) -> Views:
     """The pictures asked for on the command line, checked before any work."""
     if not MIN_DPI <= args.dpi <= MAX_DPI:
@@ -262,6 +275,9 @@ def _run(args: argparse.Namespace) -> int:
     ahead = compile_ahead(scenario)
     tour = plan(scenario)
     print(describe_plan(scenario, tour))
+    short = short_time_limit(scenario, tour)
+    if short:
+        print(f"shoal: {short}", file=sys.stderr)
     ahead.finish()
     result = simulate(scenario, tour, progress=_Progress("simulating"))
     metrics = evaluate(result, scenario)
