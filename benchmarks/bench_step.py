@@ -8,13 +8,14 @@ Run by hand::
 The diamond school of ``bench_simulation.py`` is simulated with every stage of the step wrapped
 in a timer (after a warm-up run that compiles the kernels); prints the median time per call of
 each stage over the run's steps (the median over the repeats), beside the whole step unwrapped
-(the median run's time over its steps), and what reading the state after a step costs. A
-stage's time includes its Python and numba's dispatch. With ``--kernels``, also each stage's
-mean time per step inside the compiled kernels it calls (through
+(the median run's time over its steps; stage by stage, and through the express loop where
+the step is one it takes: :mod:`shoal.sim.express`), and what reading the state after a step
+costs. A stage's time includes its Python and numba's dispatch. With ``--kernels``, also
+each stage's mean time per step inside the compiled kernels it calls (through
 :class:`~shoal.compiling.BoundKernel` or :class:`~shoal.compiling.FastKernel`: their
-arguments unboxed, the machine code run), and the mean of the
-stage's own time beside it: the difference is the Python around the kernels; then the kernel
-that keeps each step in the record, after the stages.
+arguments unboxed, the machine code run), and the mean of the stage's own time beside it:
+the difference is the Python around the kernels; then the kernel that keeps each step in the
+record, after the stages.
 """
 
 from __future__ import annotations
@@ -113,12 +114,14 @@ def main() -> None:
     tour = plan_from_waypoints(scenario, np.array([[0.0, 0.0], [200.0, 0.0]]))
     simulation = Simulation(scenario, tour)
     simulation.run()  # warm-up: compile
-    whole = []
+    whole: dict[bool, list[float]] = {True: [], False: []}
+    simulation.run(express=True)  # warm-up: compile the express loop
     for _ in range(args.repeats):
-        simulation.reset()
-        started = time.perf_counter()
-        result = simulation.run()
-        whole.append((time.perf_counter() - started) / len(result.times))
+        for express in (False, True):
+            simulation.reset()
+            started = time.perf_counter()
+            result = simulation.run(express=express)
+            whole[express].append((time.perf_counter() - started) / len(result.times))
     per_stage: dict[str, list[float]] = {}
     for _ in range(args.repeats):
         timed = Simulation(scenario, tour)
@@ -129,8 +132,9 @@ def main() -> None:
             per_stage.setdefault(stage.name, []).append(statistics.median(stage.times))
     print(f"| {args.fish} fish, diamond, {args.controller} | median per call |")
     print("|---|---|")
-    print(f"| whole step (median of {args.repeats} runs, time / steps) | "
-          f"{1e6 * statistics.median(whole):.1f} us |")  # fmt: skip
+    for express, label in ((False, "stage by stage"), (True, "express, where it applies")):
+        print(f"| whole step, {label} (median of {args.repeats} runs, time / steps) | "
+              f"{1e6 * statistics.median(whole[express]):.1f} us |")  # fmt: skip
     for name, times in per_stage.items():
         print(f"| {name} | {1e6 * statistics.median(times):.1f} us |")
     for label, read in _state_reads(simulation).items():

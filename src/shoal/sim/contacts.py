@@ -162,8 +162,12 @@ class ContactStage:
         return (step.now.pose, self.setup.fish.radius, self.setup.world, self.memory, step.sweep)
 
     def __call__(self, step: Step) -> None:
+        self.take(step, *self._contacts(step))
+
+    def take(self, step: Step, n_hits: int, n_pairs: int) -> None:
+        """What :func:`contacts` found this step (how many new contacts with obstacles and
+        walls, and between fish, listed in the memory): listed in ``collisions``."""
         setup = self.setup
-        n_hits, n_pairs = self._contacts(step)
         if n_hits or n_pairs:
             for i, which in self.memory.hit_obstacle[:n_hits]:
                 self.collisions.append((step.time, int(i), setup.world.describe(int(which))))

@@ -230,7 +230,12 @@ class LeaderStage:
         )
 
     def __call__(self, step: Step) -> None:
-        reached, self.progress, v, w = self._lead(step, self.next_target, self.progress)
+        self.take(step, *self._lead(step, self.next_target, self.progress))
+
+    def take(self, step: Step, reached: int, progress: float, v: float, w: float) -> None:
+        """What :func:`lead` worked out this step (targets reached, progress, the command):
+        kept, the run ended once every target is reached, the command written."""
+        self.progress = progress
         if reached > self.next_target:
             self.target_times[self.next_target : reached] = step.time
         self.next_target = reached

@@ -30,6 +30,11 @@ the :class:`~shoal.sim.state.Step` in place:
 14. ``watchdog``: the run ends as ``stalled`` when the leader has made no progress for
     ``[simulation] stall_time`` (:mod:`shoal.sim.watchdog`).
 
+:meth:`Simulation.run` takes a step of exactly these stages with the l-psi controller in
+still water (and the barrier layer, the leader not easing off) in one compiled loop,
+:mod:`shoal.sim.express`, which hands a step back to the stages whenever one needs its Python;
+the run is the same to the last bit.
+
 The status is ``completed`` (the leader is back at the end of the plan), ``stalled``,
 ``overpowered``, ``timeout`` or ``collision`` (the run goes on after a collision, so that all
 of it can be seen).
@@ -38,10 +43,11 @@ of it can be seen).
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
-from ..compiling import BoundKernel
+from ..compiling import BoundKernel, FastKernel
 from ..controllers import Controller
 from ..errors import ArgumentError, ShoalError, check_argument
 from ..planning import Plan
@@ -52,6 +58,17 @@ from .bundles import FloatArray, School, SweepIndex
 from .contacts import ContactStage, contacts
 from .control import ControllerStage, GivenCommands, check_commands
 from .drift import CompensationStage, DriftStage, FallbackStage
+from .express import (
+    BETWEEN_STEPS,
+    CONTACTS,
+    LEADER,
+    REJOIN,
+    WATCHDOG,
+    ExpressPlan,
+    ExpressState,
+    express_plan,
+    express_steps,
+)
 from .guard import GuardStage
 from .leader import LeaderStage
 from .motion import GearStage, MotionStage
@@ -100,6 +117,10 @@ def _start_poses(trail: Trail, followers: FloatArray) -> FloatArray:
     poses[1:] = followers
     return poses
 
+
+#: fish-steps: the least run :meth:`Simulation.run` takes express by default (a run that
+#: long takes about 0.1 s stage by stage; compiling the express loop takes 8-15 s, once)
+EXPRESS_FROM = 100_000
 
 #: rad: the largest heading a start pose may have (a float's step there is 1e-10 rad)
 MAX_HEADING = 1e6
@@ -197,6 +218,7 @@ class Simulation:
         self._watchdog = WatchdogStage(setup, self._leader)
         steering = setup.scenario.simulation.steering
         layer = BarrierStage(setup) if steering == "barrier" else ReactiveStage(setup)
+        self._barrier = layer
         safety: list[Stage] = [layer] if setup.safety else []
         control = ControllerStage(setup, controller)
         field = setup.current
@@ -219,6 +241,7 @@ class Simulation:
             *([DriftStage(setup, field)] if field is not None else []),
             self._watchdog,
         ]
+        self._express_steps = FastKernel(express_steps)
         self._keep = BoundKernel(
             keep_step, lambda step: (self._record, step.now, step.next, step.commands, step.slots)
         )
@@ -309,10 +332,24 @@ class Simulation:
             step.water[:] = field(step.now.pose[:, :2], step.time)
         return step
 
-    def _advance(self, given: dict[int, tuple[float, float]] | None = None) -> None:
+    def _advance(
+        self,
+        given: dict[int, tuple[float, float]] | None = None,
+        resume: tuple[int, tuple[Any, ...] | None] | None = None,
+    ) -> None:
+        """Step ``k`` through the stages; with ``resume`` = (i, result), the step the
+        express run stopped in (:mod:`shoal.sim.express`): stage i takes ``result`` of its
+        kernel, and the stages after it run (with ``result`` None, stage i and those after)."""
         k = self._k
         step = self._begin(k, given)
-        for stage in self.stages:
+        stages = self.stages
+        if resume is not None:
+            first, result = resume
+            if result is not None:
+                stages[first].take(step, *result)  # type: ignore[attr-defined]
+                first += 1
+            stages = stages[first:] if step.ended is None else []
+        for stage in stages:
             stage(step)
             if step.ended is not None:
                 break
@@ -330,6 +367,56 @@ class Simulation:
         self._k = k + 1
         if self._k == self.setup.n_steps:
             self._status = "timeout"
+
+    def _express(self, express: ExpressPlan) -> None:
+        """Steps taken by :func:`~shoal.sim.express.express_steps` as far as they go (the
+        stages' counts and memories brought up to date), then the step it stopped in, if
+        any, through the stages."""
+        leader, watchdog = self._leader, self._watchdog
+        state = ExpressState(
+            k=np.full(1, self._k, dtype=np.int64),
+            next_target=np.full(1, leader.next_target, dtype=np.int64),
+            progress=np.full(1, leader.progress),
+            best=np.full(1, watchdog.best),
+            since=np.full(1, watchdog.since),
+            moved=np.zeros(1, dtype=np.int64),
+            stopped_commands=np.zeros(1, dtype=np.int64),
+            replaced=np.zeros(1, dtype=np.int64),
+            stopped=np.zeros(1, dtype=np.int64),
+            counts=np.zeros(2, dtype=np.int64),
+            command=np.zeros(3),
+        )
+        start = self._k
+        self._express_steps(*express, state)
+        rules = express.rules
+        self._k = int(state.k[0])
+        if self._k > start:
+            self._last = self._k - 1
+        leader.progress = float(state.progress[0])
+        watchdog.best, watchdog.since = float(state.best[0]), float(state.since[0])
+        layer = self._barrier
+        assert isinstance(layer, BarrierStage)  # (the express run's layer)
+        layer.moved += int(state.moved[0])
+        layer.stopped += int(state.stopped_commands[0])
+        self._guard.replaced += int(state.replaced[0])
+        place = int(state.stopped[0])
+        if place == BETWEEN_STEPS:
+            if self._k == self.setup.n_steps:
+                self._status = "timeout"
+            return
+        counts, command = state.counts, state.command
+        result: dict[int, tuple[Any, ...] | None] = {
+            int(rules.places[CONTACTS]): (int(counts[0]), int(counts[1])),
+            int(rules.places[LEADER]): (
+                int(counts[0]),
+                float(command[0]),
+                float(command[1]),
+                float(command[2]),
+            ),
+            int(rules.places[REJOIN]): (int(counts[0]),),
+            int(rules.places[WATCHDOG]): None,
+        }
+        self._advance(resume=(place, result[place]))
 
     @property
     def status(self) -> str:
@@ -353,17 +440,35 @@ class Simulation:
             float(self._slots.memory.narrowing[0]),
         )
 
-    def run(self, progress: Callable[[float], None] | None = None) -> SimulationResult:
+    def run(
+        self, progress: Callable[[float], None] | None = None, express: bool | None = None
+    ) -> SimulationResult:
         """Step until the run ends, and return it whole. ``progress`` is called now and then
-        with the fraction done (by the leader's progress along the path)."""
+        with the fraction done (by the leader's progress along the path). ``express``: take
+        the steps in one compiled loop where the step is the one it takes
+        (:mod:`shoal.sim.express`; the same run, faster, its loop compiled once for some
+        seconds), True; stage by stage, False; by default, express for a run of at least
+        ``EXPRESS_FROM`` fish-steps (its record's steps times its fish)."""
         if progress is not None and not callable(progress):
             raise ArgumentError(
                 f"run: progress: expected a function, got {type(progress).__name__}"
             )
+        if express is not None and not isinstance(express, bool):
+            raise ArgumentError(f"run: express: expected True, False or None, got {express!r}")
         length = max(self.setup.trail.length, 1e-12)
         reported = -1.0
+        if express is None:
+            express = self.setup.n_steps * self.setup.n_fish >= EXPRESS_FROM
+        plan = express_plan(self.stages, self.setup, self._step, self._record) if express else None
         while not self.done:
-            self._advance()
+            if plan is None:
+                self._advance()
+            else:
+                if progress is not None:
+                    plan = plan._replace(
+                        rules=plan.rules._replace(length=length, reported=reported)
+                    )
+                self._express(plan)
             if progress is not None and self._leader.progress / length - reported >= 0.01:
                 reported = self._leader.progress / length
                 progress(reported)

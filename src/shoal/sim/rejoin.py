@@ -492,8 +492,12 @@ class RejoinStage:
     def __call__(self, step: Step) -> None:
         if not self.setup.formation.followers:
             return
+        self.take(step, self._rejoin(step, float(self.slots.memory.progress[0])))
+
+    def take(self, step: Step, count: int) -> None:
+        """What :func:`rejoin` did this step (``count`` followers rejoining): a route for each
+        follower just lost, their commands kept as requested."""
         commands = step.commands
-        count = self._rejoin(step, float(self.slots.memory.progress[0]))
         if count:  # (a follower that wants a route is rejoining)
             for k in np.flatnonzero(self.memory.wants_route):
                 self._find_route(int(k), step.now.pose[k + 1, :2])
