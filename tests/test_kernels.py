@@ -15,7 +15,7 @@ import pytest
 
 import shoal
 from shoal.compiling import _CompileNotice, notify_compiling, package_stamp
-from shoal.fish import nearest_gear, wrap, wrap_angle
+from shoal.fish import nearest_gear, nearest_in_order, wrap, wrap_angle
 from shoal.paper import paper_scenario
 from shoal.scenario import fish_model
 from shoal.sim.arrays import (
@@ -64,6 +64,51 @@ def test_wrap_is_numpys_modulo_formula_bit_for_bit() -> None:
     assert np.array_equal(array_wrap, formula, equal_nan=True)
     inside = np.abs(got[np.isfinite(got)])
     assert inside.max() <= np.pi
+
+
+def _ordered_tables(rng: np.random.Generator) -> list[np.ndarray]:
+    """Tables that never fall: the preset's gears, runs of equal entries, two entries a
+    rounding apart, a constant one, and random ones."""
+    preset = fish_model(paper_scenario()).speed_table
+    tables = [
+        preset,
+        np.array([0.0, 0.1, 0.1, 0.1, 0.2, 0.3, 0.3]),
+        np.array([0.0, 0.3, np.nextafter(0.3, 1.0), 0.6]),
+        np.full(5, 0.25),
+        np.array([0.0]),
+    ]
+    tables += [np.sort(rng.choice([0.0, 0.05, 0.1, 0.2], size=16)) for _ in range(20)]
+    tables += [np.sort(rng.uniform(-1.0, 1.0, size=int(rng.integers(1, 17)))) for _ in range(20)]
+    return tables
+
+
+def test_nearest_in_order_is_nearest_gears_scan_on_ordered_tables() -> None:
+    """Oracle: nearest_gear's scan (the first of the nearest), on tables that never fall and,
+    reversed, never rise, at values on, between, beside and beyond their entries, ties
+    between neighbours, NaN and infinities."""
+    rng = np.random.default_rng(9)
+    for table in _ordered_tables(rng):
+        middles = 0.5 * (table[1:] + table[:-1])
+        values = np.concatenate(
+            [
+                table,
+                middles,
+                np.nextafter(table, np.inf),
+                np.nextafter(table, -np.inf),
+                rng.uniform(table[0] - 1.0, table[-1] + 1.0, size=50),
+                [np.nan, np.inf, -np.inf, 0.0, -0.0, 1e300, -1e300],
+            ]
+        )
+        falling = table[::-1].copy()
+        for value in values:
+            assert nearest_in_order(value, table, True) == nearest_gear(value, table), (
+                table,
+                value,
+            )
+            assert nearest_in_order(value, falling, False) == nearest_gear(value, falling), (
+                falling,
+                value,
+            )
 
 
 def test_searches_match_numpy() -> None:
@@ -247,8 +292,8 @@ def test_every_kernel_of_shoal_is_stamped_with_the_whole_package() -> None:
 
 @pytest.mark.skipif(os.environ.get("SHOAL_KERNEL_STAMP") == "file", reason="stamp switched off")
 def test_an_edit_to_a_kernel_another_file_calls_is_not_hidden_by_the_cache(tmp_path: Path) -> None:
-    # sim/motion.py's to_gears calls fish.py's nearest_gear, compiled into it: numba's own
-    # stamp (motion.py alone) would load the old to_gears after nearest_gear changed
+    # sim/motion.py's to_gears calls fish.py's nearest_in_order, compiled into it: numba's own
+    # stamp (motion.py alone) would load the old to_gears after nearest_in_order changed
     source = tmp_path / "src"
     shutil.copytree(
         Path(shoal.__file__).parent, source / "shoal", ignore=shutil.ignore_patterns("__pycache__")
@@ -276,5 +321,9 @@ def test_an_edit_to_a_kernel_another_file_calls_is_not_hidden_by_the_cache(tmp_p
     before = int(run())
     assert before == nearest_gear(0.1, fish_model(paper_scenario()).speed_table)
     fish = source / "shoal" / "fish.py"
-    fish.write_text(fish.read_text().replace("    return found\n", "    return found + 1\n"))
-    assert int(run()) == before + 1  # to_gears compiled again, with the edited nearest_gear
+    edited = fish.read_text().replace(
+        "        return left\n    return low\n", "        return left + 1\n    return low + 1\n"
+    )
+    assert edited != fish.read_text()
+    fish.write_text(edited)
+    assert int(run()) == before + 1  # to_gears compiled again, with the edited nearest_in_order

@@ -149,6 +149,37 @@ def nearest_gear(value: float, table: FloatArray) -> int:  # pragma: no cover - 
 
 
 @numba.njit(cache=True)
+def nearest_in_order(value: float, table: FloatArray, rising: bool) -> int:  # pragma: no cover
+    """:func:`nearest_gear`'s answer for a ``table`` that never falls (``rising``) or never
+    rises, as a validated fish's gear tables are: found by bisection.
+
+    On either side of where ``value`` would go in the table the distances to it only grow
+    away from it (rounding keeps that order), so the nearest entry is the last before that
+    place (the first of its equals in distance) or the first at or after it, the earlier on
+    a tie; a NaN gives 0, as the scan does.
+    """
+    sign = 1.0 if rising else -1.0
+    if value != value:
+        return 0
+    low, high = 0, table.shape[0]
+    while low < high:  # the first entry at or beyond value, in the table's order
+        middle = (low + high) // 2
+        if sign * table[middle] < sign * value:
+            low = middle + 1
+        else:
+            high = middle
+    if low == 0:
+        return 0
+    left = low - 1
+    distance = abs(value - table[left])
+    while left > 0 and abs(value - table[left - 1]) == distance:
+        left -= 1
+    if low == table.shape[0] or distance <= abs(value - table[low]):
+        return left
+    return low
+
+
+@numba.njit(cache=True)
 def nearest_gears(values: FloatArray, table: FloatArray, out: IntArray) -> None:  # pragma: no cover
     """:func:`nearest_gear` of each of ``values``, into ``out``."""
     for i in range(values.shape[0]):

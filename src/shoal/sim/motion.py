@@ -11,7 +11,7 @@ from typing import Any
 import numba
 
 from ..compiling import BoundKernel
-from ..fish import advance, nearest_gear
+from ..fish import advance, nearest_in_order
 from .bundles import Commands, FishModel
 from .state import Setup, Step
 
@@ -34,8 +34,8 @@ def to_gears(commands: Commands, fish: FishModel, safety: bool) -> None:  # prag
         commands.held[i] = v[i] <= 0.0 and commands.requested_v[i] > 0.0
         changed = safety and (v[i] != commands.requested_v[i] or w[i] != commands.requested_w[i])
         if not commands.gears_chosen[i] or changed:
-            commands.speed_gear[i] = nearest_gear(v[i], speed_table)
-            commands.direction_gear[i] = nearest_gear(w[i], turn_table) - 7
+            commands.speed_gear[i] = nearest_in_order(v[i], speed_table, True)
+            commands.direction_gear[i] = nearest_in_order(w[i], turn_table, False) - 7
             if changed and v[i] > 0.0 and commands.speed_gear[i] == 0:
                 commands.speed_gear[i] = 1  # a crawl asked for is not rounded to a stop
         if fish.gear_drive:
