@@ -118,6 +118,21 @@ def test_a_leader_alone_and_followers_that_never_rejoin_are_the_same_both_ways(f
     assert runs[0][0].status == "completed"
 
 
+def test_a_run_taken_on_after_some_steps_is_the_same_both_ways():
+    """``run()`` after ``step()``: the express loop starts where the stages left off."""
+    scenario = _scenario(followers=3)
+    tour = shoal.plan(scenario)
+    results = []
+    for express in (True, False):
+        simulation = shoal.Simulation(scenario, tour)
+        for _ in range(25):
+            simulation.step()
+        results.append(simulation.run(express=express))
+    for name in RECORD_FIELDS:
+        np.testing.assert_array_equal(getattr(results[0], name), getattr(results[1], name))
+    assert results[0].status == results[1].status == "completed"
+
+
 def test_a_step_resumed_after_the_contact_checks_is_the_step_taken_whole():
     """The hand-back after the contact checks (a contact to describe, which the safety
     layers keep from happening here): their kernel's counts given to the stage, then the rest
