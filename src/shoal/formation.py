@@ -10,6 +10,7 @@ leader at +-angle from straight behind) and ``diamond`` (a diamond lattice behin
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -58,10 +59,18 @@ class Formation:
             )
         return points
 
+    @functools.cached_property
+    def at_origin(self) -> FloatArray:
+        """:meth:`nominal_positions` of a leader at the origin heading along x, worked out
+        once (read-only)."""
+        points = self.nominal_positions()
+        points.flags.writeable = False
+        return points
+
     def trail_distances(self) -> FloatArray:
         """How far behind the leader, along its trail, each follower sits when squeezed into
         single file: followers in order of their distance behind, one spacing apart."""
-        behind = -self.nominal_positions()[1:, 0]
+        behind = -self.at_origin[1:, 0]
         order = np.argsort(behind, kind="stable")
         spacing = float(np.min(self.distance)) if self.followers else 0.0
         out = np.empty(self.followers)
@@ -121,7 +130,7 @@ def build_formation(settings: FormationSettings, fish_length: float) -> Formatio
 
 def check_formation(formation: Formation, radius: float, margin: float, source: str) -> None:
     """Reject a formation whose fish would touch each other while holding their slots."""
-    points = formation.nominal_positions()
+    points = formation.at_origin
     gaps = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
     np.fill_diagonal(gaps, np.inf)
     i, j = np.unravel_index(int(np.argmin(gaps)), gaps.shape)

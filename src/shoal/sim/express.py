@@ -12,11 +12,14 @@ describe, a target reached, a follower rejoining, a stall, the end of the record
 to report. It stops right after the kernel whose result needs it and hands that result back
 (:class:`ExpressState`); the run then finishes that step through the stages themselves (the
 stage takes the result, :meth:`~shoal.sim.Simulation._advance`), so a run is the same, to the
-last bit, whichever way its steps were taken (``tests/test_sim.py`` compares them).
+last bit, whichever way its steps were taken (``tests/test_express.py`` compares them).
 
 Any other step (another controller, the reactive layer, a current, the safety layers off, an
 eased-off leader, a stage added or taken out, commands given to :meth:`~shoal.sim.Simulation.
-step`) runs stage by stage, as every step taken through ``step()`` does.
+step`) runs stage by stage, as every step taken through ``step()`` does. The loop is one
+kernel calling all the others: numba compiles it, once, in 8-15 s (it optimises its callees
+again), so by default ``run()`` takes it only for a run long enough to gain more than that
+over the runs to come (:data:`~shoal.sim.loop.EXPRESS_FROM` fish-steps).
 """
 
 from __future__ import annotations

@@ -162,15 +162,19 @@ def _place(
     to_slots = np.hypot(*(slots - trail.points[0]).T)
     out = slots.copy()
     placed = np.ones(len(slots), dtype=bool)
+    unseen: list[int] = []  # followers placed since to_candidates last took them in
     for k in np.argsort(rank[1:], kind="stable"):
         if not (slot_clear[k] and to_slots[k] >= enough):
+            for j in unseen:  # (the same minimums in the same order: taken in when needed)
+                to_candidates = np.minimum(to_candidates, np.hypot(*(candidates - out[j]).T))
+            unseen.clear()
             free = to_candidates >= enough
             if free.any():
                 pool = np.flatnonzero(free)
                 out[k] = candidates[pool[np.argmin(np.hypot(*(candidates[pool] - slots[k]).T))]]
             else:
                 placed[k] = False
-        to_candidates = np.minimum(to_candidates, np.hypot(*(candidates - out[k]).T))
+        unseen.append(k)
         to_slots = np.minimum(to_slots, np.hypot(*(slots - out[k]).T))
     return out, placed
 

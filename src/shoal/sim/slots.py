@@ -501,7 +501,7 @@ def slot_output(m: int) -> SlotOutput:
 def _layout(setup: Setup) -> SlotLayout:
     """The formation of ``setup`` as :class:`SlotLayout` (parking places still to be found)."""
     formation, fish, m = setup.formation, setup.fish, setup.formation.followers
-    nominal = formation.nominal_positions() if m else np.zeros((1, 2))
+    nominal = formation.at_origin if m else np.zeros((1, 2))
     behind = np.ascontiguousarray(-nominal[1:, 0])
     beside = np.ascontiguousarray(nominal[1:, 1])
     reach = float(np.max(np.hypot(behind, beside))) if m else 1.0

@@ -49,6 +49,15 @@ def trail_point(trail: Trail, s: float) -> tuple[float, float]:  # pragma: no co
 
 
 @numba.njit(cache=True)
+def trail_points(trail: Trail, arcs: FloatArray) -> FloatArray:  # pragma: no cover - compiled
+    """:func:`trail_point` at each of ``arcs``, as rows (one compiled call, not one a point)."""
+    points = np.empty((arcs.shape[0], 2))
+    for q in range(arcs.shape[0]):
+        points[q, 0], points[q, 1] = trail_point(trail, arcs[q])
+    return points
+
+
+@numba.njit(cache=True)
 def trail_frame(trail: Trail, s: float) -> tuple[float, float, float]:  # pragma: no cover
     """The point at arc length ``s`` and the path's heading there, from the chord between
     ``s - delta`` and ``s + delta`` (a path's corners are turned smoothly over 2 delta)."""
@@ -245,7 +254,7 @@ def followers_trail(
     step = width / 4.0
     arcs = np.arange(0.0, trail.length + step, step)
     arcs[-1] = min(arcs[-1], trail.length)
-    samples = np.array([trail_point(trail, s) for s in arcs])
+    samples = trail_points(trail, arcs)
     pairs = scipy.spatial.cKDTree(samples).query_pairs(width, output_type="ndarray")
     if len(pairs):
         gap = arcs[pairs[:, 1]] - arcs[pairs[:, 0]]
@@ -300,8 +309,8 @@ def _left_normals(trail: Trail, arcs: FloatArray, reach: float) -> FloatArray:
     """The path's unit left normal at each of ``arcs``, from the chord ``reach`` either side
     that stays within ``arcs`` ahead (not round the hairpin that follows)."""
     last = float(arcs[-1])
-    ahead = np.array([trail_point(trail, min(s + reach, last)) for s in arcs]).reshape(-1, 2)
-    behind = np.array([trail_point(trail, s - reach) for s in arcs]).reshape(-1, 2)
+    ahead = trail_points(trail, np.minimum(arcs + reach, last))
+    behind = trail_points(trail, arcs - reach)
     along = ahead - behind
     normal: FloatArray = np.column_stack([-along[:, 1], along[:, 0]])
     normal /= np.maximum(np.hypot(normal[:, 0], normal[:, 1]), 1e-12)[:, None]
@@ -402,14 +411,9 @@ def lay_lanes(
         arcs = np.append(np.arange(first, begin, step), begin)
         share = np.clip((arcs - first) / ramp, 0.0, 1.0)
         lift = lane * share * share * (3.0 - 2.0 * share)  # smooth in and out of the ramp
-        way_out = np.array(
-            [
-                trail_point(leader, s)
-                for s in np.arange(leader_end, leader_end + school + ramp, step)
-            ]
-        ).reshape(-1, 2)
+        way_out = trail_points(leader, np.arange(leader_end, leader_end + school + ramp, step))
         waiting = arcs >= begin - school
-        stretch = np.array([trail_point(followers, s) for s in arcs]).reshape(-1, 2)
+        stretch = trail_points(followers, arcs)
         way_back = scipy.spatial.cKDTree(way_out)
         if np.mean(way_back.query(stretch[waiting])[0] < lane) < 0.5:
             continue  # the way back leaves the waiting school (a V): no lane
