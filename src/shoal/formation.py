@@ -50,13 +50,12 @@ class Formation:
         x, y, heading = leader_pose
         points = np.zeros((self.followers + 1, 2))
         points[0] = (x, y)
+        back_x, back_y = control_offset * math.cos(heading), control_offset * math.sin(heading)
         for k in range(self.followers):
-            reference = points[self.reference[k]]
+            reference, distance = self.reference[k], self.distance[k]
             angle = heading + self.bearing[k]
-            controlled = reference + self.distance[k] * np.array([math.cos(angle), math.sin(angle)])
-            points[k + 1] = controlled - control_offset * np.array(
-                [math.cos(heading), math.sin(heading)]
-            )
+            points[k + 1, 0] = points[reference, 0] + distance * math.cos(angle) - back_x
+            points[k + 1, 1] = points[reference, 1] + distance * math.sin(angle) - back_y
         return points
 
     @functools.cached_property
