@@ -119,3 +119,29 @@ def test_the_helper_writes_its_stages_into_numbas_cache(tmp_path):
     written = [p.name for p in cache.rglob("*.nbi")]
     assert any(name.startswith("motion.to_gears") for name in written), written
     assert not any(name.startswith("guard.guard") for name in written), written
+
+
+def test_no_kernel_is_compiled_for_read_only_arrays():
+    """A read-only array (a cached one handed out as it is, say) has a type of its own to
+    numba: a kernel called with one compiles a second time (measured: the slots' kernels, 3 s
+    more on a first run for a school of one follower). After runs of one and of several
+    followers, no kernel of shoal has a read-only array among its compiled signatures."""
+    import importlib
+    import pkgutil
+
+    from numba.core.registry import CPUDispatcher
+
+    for followers in (1, 4):
+        scenario = shoal.load_scenario(EXAMPLES / "paper_2013.toml")
+        scenario = scenario.with_changes({"formation.followers": followers})
+        shoal.simulate(scenario, shoal.plan(scenario))
+    compiled = []
+    for module in pkgutil.walk_packages(shoal.__path__, "shoal."):
+        if module.name.endswith("__main__"):  # (importing it runs the command line)
+            continue
+        loaded = importlib.import_module(module.name)
+        for value in vars(loaded).values():
+            if isinstance(value, CPUDispatcher) and value.py_func.__module__ == module.name:
+                compiled += [(module.name, value.__name__, str(sig)) for sig in value.signatures]
+    assert compiled  # (the runs compiled or loaded kernels)
+    assert not [entry for entry in compiled if "readonly" in entry[2]]

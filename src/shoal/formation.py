@@ -58,13 +58,16 @@ class Formation:
             points[k + 1, 1] = points[reference, 1] + distance * math.sin(angle) - back_y
         return points
 
-    @functools.cached_property
+    @property
     def at_origin(self) -> FloatArray:
-        """:meth:`nominal_positions` of a leader at the origin heading along x, worked out
-        once (read-only)."""
-        points = self.nominal_positions()
-        points.flags.writeable = False
-        return points
+        """:meth:`nominal_positions` of a leader at the origin heading along x (a copy of
+        those worked out once: arrays a kernel takes must stay writable, or numba compiles
+        it again for read-only ones)."""
+        return self._at_origin.copy()
+
+    @functools.cached_property
+    def _at_origin(self) -> FloatArray:
+        return self.nominal_positions()
 
     def trail_distances(self) -> FloatArray:
         """How far behind the leader, along its trail, each follower sits when squeezed into
