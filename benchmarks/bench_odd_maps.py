@@ -84,111 +84,131 @@ def _free_points(
     return points
 
 
-def _map(kind: str, rng: np.random.Generator) -> tuple[tuple[float, ...], list[str], Any, Any]:
-    """The bounds, the obstacles (scenario text), the start and the targets of a ``kind``."""
+def _maze(rng: np.random.Generator) -> Any:
+    """A grid of cells 2.5-4 m wide, thin walls with one gap in most of them."""
     obstacles: list[str] = []
-    if kind == "maze":
-        cell, cells = rng.uniform(2.5, 4.0), int(rng.integers(3, 6))
-        size = cell * cells
-        bounds = (0.0, 0.0, size, size)
-        thick = rng.uniform(0.1, 0.3)
-        for a in range(1, cells):
-            for b in range(cells):
-                if rng.random() < 0.75:  # a wall with a gap in it, else open
-                    gap = rng.uniform(0.3, 0.7) * cell
-                    low, high = b * cell, (b + 1) * cell
-                    mid = rng.uniform(low + gap / 2, high - gap / 2)
-                    for y0, y1 in ((low, mid - gap / 2), (mid + gap / 2, high)):
-                        if y1 - y0 > 0.05:
-                            horizontal = rng.random() < 0.5
-                            box = (
-                                _box((y0 + y1) / 2, a * cell, y1 - y0, thick)
-                                if horizontal
-                                else _box(a * cell, (y0 + y1) / 2, thick, y1 - y0)
-                            )
-                            obstacles.append(_polygon(box))
-        start = (0.5 * cell, 0.5 * cell)
-        targets = [
-            ((int(rng.integers(0, cells)) + 0.5) * cell, (int(rng.integers(0, cells)) + 0.5) * cell)
-            for _ in range(int(rng.integers(1, 5)))
+    cell, cells = rng.uniform(2.5, 4.0), int(rng.integers(3, 6))
+    size = cell * cells
+    bounds = (0.0, 0.0, size, size)
+    thick = rng.uniform(0.1, 0.3)
+    for a in range(1, cells):
+        for b in range(cells):
+            if rng.random() < 0.75:  # a wall with a gap in it, else open
+                gap = rng.uniform(0.3, 0.7) * cell
+                low, high = b * cell, (b + 1) * cell
+                mid = rng.uniform(low + gap / 2, high - gap / 2)
+                for y0, y1 in ((low, mid - gap / 2), (mid + gap / 2, high)):
+                    if y1 - y0 > 0.05:
+                        horizontal = rng.random() < 0.5
+                        box = (
+                            _box((y0 + y1) / 2, a * cell, y1 - y0, thick)
+                            if horizontal
+                            else _box(a * cell, (y0 + y1) / 2, thick, y1 - y0)
+                        )
+                        obstacles.append(_polygon(box))
+    start = (0.5 * cell, 0.5 * cell)
+    targets = [
+        ((int(rng.integers(0, cells)) + 0.5) * cell, (int(rng.integers(0, cells)) + 0.5) * cell)
+        for _ in range(int(rng.integers(1, 5)))
+    ]
+    return bounds, obstacles, start, targets
+
+
+def _channel(rng: np.random.Generator) -> Any:
+    """A water 60-150 m long and 5-9 m wide, rocks on both banks."""
+    length, width = rng.uniform(60, 150), rng.uniform(5, 9)
+    bounds = (0.0, 0.0, length, width)
+    rocks = []
+    for _ in range(int(rng.integers(5, 20))):
+        r = rng.uniform(0.3, 1.0)
+        x = rng.uniform(5, length - 5)
+        y = r * 0.5 if rng.random() < 0.5 else width - r * 0.5
+        rocks.append((x, y, r))
+    obstacles = [_circle(*rock) for rock in rocks]
+    start = (2.0, width / 2)
+    targets = _free_points(rng, bounds, rocks, int(rng.integers(1, 5)), 1.0)
+    return bounds, obstacles, start, targets
+
+
+def _gravel(rng: np.random.Generator) -> Any:
+    """60-150 small rocks."""
+    size = rng.uniform(15, 30)
+    bounds = (0.0, 0.0, size, size)
+    rocks = [
+        (rng.uniform(0, size), rng.uniform(0, size), rng.uniform(0.05, 0.25))
+        for _ in range(int(rng.integers(60, 150)))
+    ]
+    rocks = [r for r in rocks if math.hypot(r[0] - 1.5, r[1] - 1.5) > r[2] + 1.0]
+    obstacles = [_circle(*rock) for rock in rocks]
+    targets = _free_points(rng, bounds, rocks, int(rng.integers(1, 6)), 0.6)
+    return bounds, obstacles, (1.5, 1.5), targets
+
+
+def _stars(rng: np.random.Generator) -> Any:
+    """4-10 spiky concave polygons."""
+    obstacles: list[str] = []
+    size = rng.uniform(20, 35)
+    bounds = (0.0, 0.0, size, size)
+    rocks = []
+    for _ in range(int(rng.integers(4, 11))):
+        cx, cy, outer = rng.uniform(4, size - 2), rng.uniform(4, size - 2), rng.uniform(1, 3)
+        points, spin = int(rng.integers(5, 10)), rng.uniform(0, math.pi)
+        star = [
+            (
+                cx + (outer if k % 2 == 0 else outer / 3) * math.cos(spin + math.pi * k / points),
+                cy + (outer if k % 2 == 0 else outer / 3) * math.sin(spin + math.pi * k / points),
+            )
+            for k in range(2 * points)
         ]
-        return bounds, obstacles, start, targets
-    if kind == "channel":
-        length, width = rng.uniform(60, 150), rng.uniform(5, 9)
-        bounds = (0.0, 0.0, length, width)
-        rocks = []
-        for _ in range(int(rng.integers(5, 20))):
-            r = rng.uniform(0.3, 1.0)
-            x = rng.uniform(5, length - 5)
-            y = r * 0.5 if rng.random() < 0.5 else width - r * 0.5
-            rocks.append((x, y, r))
-        obstacles = [_circle(*rock) for rock in rocks]
-        start = (2.0, width / 2)
-        targets = _free_points(rng, bounds, rocks, int(rng.integers(1, 5)), 1.0)
-        return bounds, obstacles, start, targets
-    if kind == "gravel":
-        size = rng.uniform(15, 30)
-        bounds = (0.0, 0.0, size, size)
-        rocks = [
-            (rng.uniform(0, size), rng.uniform(0, size), rng.uniform(0.05, 0.25))
-            for _ in range(int(rng.integers(60, 150)))
-        ]
-        rocks = [r for r in rocks if math.hypot(r[0] - 1.5, r[1] - 1.5) > r[2] + 1.0]
-        obstacles = [_circle(*rock) for rock in rocks]
-        targets = _free_points(rng, bounds, rocks, int(rng.integers(1, 6)), 0.6)
-        return bounds, obstacles, (1.5, 1.5), targets
-    if kind == "stars":
-        size = rng.uniform(20, 35)
-        bounds = (0.0, 0.0, size, size)
-        rocks = []
-        for _ in range(int(rng.integers(4, 11))):
-            cx, cy, outer = rng.uniform(4, size - 2), rng.uniform(4, size - 2), rng.uniform(1, 3)
-            points, spin = int(rng.integers(5, 10)), rng.uniform(0, math.pi)
-            star = [
-                (
-                    cx
-                    + (outer if k % 2 == 0 else outer / 3) * math.cos(spin + math.pi * k / points),
-                    cy
-                    + (outer if k % 2 == 0 else outer / 3) * math.sin(spin + math.pi * k / points),
-                )
-                for k in range(2 * points)
-            ]
-            obstacles.append(_polygon(star))
-            rocks.append((cx, cy, outer))
-        targets = _free_points(rng, bounds, rocks, int(rng.integers(1, 6)), 0.8)
-        return bounds, obstacles, (1.5, 1.5), targets
-    if kind == "hugging":
-        size = rng.uniform(15, 25)
-        bounds = (0.0, 0.0, size, size)
-        rocks = _free_points(rng, bounds, [(2, 2, 2.5)], int(rng.integers(2, 6)), 2.5)
-        rocks_r = [(x, y, rng.uniform(0.5, 1.5)) for x, y in rocks]
-        obstacles = [_circle(*rock) for rock in rocks_r]
-        targets = []
-        for x, y, r in rocks_r:  # just beyond the planner's clearance (0.4, set below)
-            a = rng.uniform(0, 2 * math.pi)
-            d = r + 0.4 + rng.uniform(0.01, 0.1)
-            targets.append((x + d * math.cos(a), y + d * math.sin(a)))
-        return bounds, obstacles, (1.5, 1.5), targets
-    if kind == "tiny":
-        size = rng.uniform(3, 6)
-        bounds = (0.0, 0.0, size, size)
-        rock = (size / 2, size / 2, rng.uniform(0.1, 0.4))
-        targets = _free_points(rng, bounds, [rock], int(rng.integers(1, 4)), 0.5)
-        return bounds, [_circle(*rock)], (0.5, 0.5), targets
-    if kind == "overlapping":
-        size = rng.uniform(20, 30)
-        bounds = (0.0, 0.0, size, size)
-        rocks = []
-        for _ in range(int(rng.integers(6, 15))):
-            cx, cy = rng.uniform(0, size), rng.uniform(0, size)
-            w, h, a = rng.uniform(0.5, 5), rng.uniform(0.3, 2), rng.uniform(0, math.pi)
-            if math.hypot(cx - 1.5, cy - 1.5) < 3 + max(w, h):
-                continue
-            obstacles.append(_polygon(_box(cx, cy, w, h, a)))
-            rocks.append((cx, cy, 0.5 * math.hypot(w, h)))
-        targets = _free_points(rng, bounds, rocks, int(rng.integers(1, 6)), 0.6)
-        return bounds, obstacles, (1.5, 1.5), targets
-    # far
+        obstacles.append(_polygon(star))
+        rocks.append((cx, cy, outer))
+    targets = _free_points(rng, bounds, rocks, int(rng.integers(1, 6)), 0.8)
+    return bounds, obstacles, (1.5, 1.5), targets
+
+
+def _hugging(rng: np.random.Generator) -> Any:
+    """Rocks, each with a target just beyond the planner's clearance of it."""
+    size = rng.uniform(15, 25)
+    bounds = (0.0, 0.0, size, size)
+    rocks = _free_points(rng, bounds, [(2, 2, 2.5)], int(rng.integers(2, 6)), 2.5)
+    rocks_r = [(x, y, rng.uniform(0.5, 1.5)) for x, y in rocks]
+    obstacles = [_circle(*rock) for rock in rocks_r]
+    targets = []
+    for x, y, r in rocks_r:  # just beyond the planner's clearance (0.4, set below)
+        a = rng.uniform(0, 2 * math.pi)
+        d = r + 0.4 + rng.uniform(0.01, 0.1)
+        targets.append((x + d * math.cos(a), y + d * math.sin(a)))
+    return bounds, obstacles, (1.5, 1.5), targets
+
+
+def _tiny(rng: np.random.Generator) -> Any:
+    """A water 3-6 m across with one rock."""
+    size = rng.uniform(3, 6)
+    bounds = (0.0, 0.0, size, size)
+    rock = (size / 2, size / 2, rng.uniform(0.1, 0.4))
+    targets = _free_points(rng, bounds, [rock], int(rng.integers(1, 4)), 0.5)
+    return bounds, [_circle(*rock)], (0.5, 0.5), targets
+
+
+def _overlapping(rng: np.random.Generator) -> Any:
+    """6-14 rotated boxes overlapping one another and the walls."""
+    obstacles: list[str] = []
+    size = rng.uniform(20, 30)
+    bounds = (0.0, 0.0, size, size)
+    rocks = []
+    for _ in range(int(rng.integers(6, 15))):
+        cx, cy = rng.uniform(0, size), rng.uniform(0, size)
+        w, h, a = rng.uniform(0.5, 5), rng.uniform(0.3, 2), rng.uniform(0, math.pi)
+        if math.hypot(cx - 1.5, cy - 1.5) < 3 + max(w, h):
+            continue
+        obstacles.append(_polygon(_box(cx, cy, w, h, a)))
+        rocks.append((cx, cy, 0.5 * math.hypot(w, h)))
+    targets = _free_points(rng, bounds, rocks, int(rng.integers(1, 6)), 0.6)
+    return bounds, obstacles, (1.5, 1.5), targets
+
+
+def _far(rng: np.random.Generator) -> Any:
+    """A water 400-1000 m across, a few large rocks, targets far apart."""
     size = rng.uniform(400, 1000)
     bounds = (0.0, 0.0, size, size)
     rocks = [
@@ -200,11 +220,24 @@ def _map(kind: str, rng: np.random.Generator) -> tuple[tuple[float, ...], list[s
     return bounds, obstacles, (10.0, 10.0), targets
 
 
+#: Each kind's map: (bounds, obstacles as scenario text, start, targets)
+MAPS = {
+    "maze": _maze,
+    "channel": _channel,
+    "gravel": _gravel,
+    "stars": _stars,
+    "hugging": _hugging,
+    "tiny": _tiny,
+    "overlapping": _overlapping,
+    "far": _far,
+}
+
+
 def scenario_text(seed: int, schools: list[int]) -> tuple[str, str]:
     """The kind and the scenario file of draw ``seed``."""
     rng = np.random.default_rng(seed)
     kind = KINDS[seed % len(KINDS)]
-    bounds, obstacles, start, targets = _map(kind, rng)
+    bounds, obstacles, start, targets = MAPS[kind](rng)
     followers = int(rng.choice(schools))
     shape = str(rng.choice(SHAPES))
     controller = str(rng.choice(["fuzzy", "l-psi"]))

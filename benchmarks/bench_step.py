@@ -113,9 +113,10 @@ def main() -> None:
     scenario = school(args.fish, args.controller)
     tour = plan_from_waypoints(scenario, np.array([[0.0, 0.0], [200.0, 0.0]]))
     simulation = Simulation(scenario, tour)
-    simulation.run()  # warm-up: compile
+    simulation.run(express=False)  # warm-up: compile the stages
+    simulation.reset()
+    simulation.run(express=True)  # and the express loop
     whole: dict[bool, list[float]] = {True: [], False: []}
-    simulation.run(express=True)  # warm-up: compile the express loop
     for _ in range(args.repeats):
         for express in (False, True):
             simulation.reset()

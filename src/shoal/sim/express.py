@@ -50,6 +50,7 @@ __all__ = [
     "ExpressState",
     "express_plan",
     "express_steps",
+    "handed_back",
 ]
 
 #: Where :func:`express_steps` stopped (``ExpressState.stopped``): after a stage's kernel whose
@@ -124,6 +125,20 @@ def _hand_back(
     state.stopped[0] = place
     state.counts[0], state.counts[1] = a, b
     state.command[0], state.command[1], state.command[2] = progress, v, w
+
+
+def handed_back(state: ExpressState, rules: ExpressRules) -> tuple[Any, ...] | None:
+    """The result :func:`express_steps` handed back (``state.stopped`` a stage's place), as
+    that stage's ``take`` takes it: the contacts' counts, the leader's (targets reached,
+    progress, v, w), the followers rejoining; None for the watchdog, which has no kernel."""
+    place, counts, command = int(state.stopped[0]), state.counts, state.command
+    if place == rules.places[CONTACTS]:
+        return int(counts[0]), int(counts[1])
+    if place == rules.places[LEADER]:
+        return int(counts[0]), float(command[0]), float(command[1]), float(command[2])
+    if place == rules.places[REJOIN]:
+        return (int(counts[0]),)
+    return None
 
 
 @numba.njit(cache=True)

@@ -60,14 +60,11 @@ from .control import ControllerStage, GivenCommands, check_commands
 from .drift import CompensationStage, DriftStage, FallbackStage
 from .express import (
     BETWEEN_STEPS,
-    CONTACTS,
-    LEADER,
-    REJOIN,
-    WATCHDOG,
     ExpressPlan,
     ExpressState,
     express_plan,
     express_steps,
+    handed_back,
 )
 from .guard import GuardStage
 from .leader import LeaderStage
@@ -388,7 +385,6 @@ class Simulation:
         )
         start = self._k
         self._express_steps(*express, state)
-        rules = express.rules
         self._k = int(state.k[0])
         if self._k > start:
             self._last = self._k - 1
@@ -404,19 +400,7 @@ class Simulation:
             if self._k == self.setup.n_steps:
                 self._status = "timeout"
             return
-        counts, command = state.counts, state.command
-        result: dict[int, tuple[Any, ...] | None] = {
-            int(rules.places[CONTACTS]): (int(counts[0]), int(counts[1])),
-            int(rules.places[LEADER]): (
-                int(counts[0]),
-                float(command[0]),
-                float(command[1]),
-                float(command[2]),
-            ),
-            int(rules.places[REJOIN]): (int(counts[0]),),
-            int(rules.places[WATCHDOG]): None,
-        }
-        self._advance(resume=(place, result[place]))
+        self._advance(resume=(place, handed_back(state, express.rules)))
 
     @property
     def status(self) -> str:
