@@ -14,6 +14,8 @@ import pytest
 
 import shoal
 from conftest import EXAMPLES
+from shoal.controllers.lpsi import create_lpsi_controller
+from shoal.scenario import fish_model
 from shoal.sim.express import express_plan
 from shoal.sim.state import RECORD_FIELDS
 
@@ -27,12 +29,17 @@ class _Nothing:
         pass
 
 
-def _scenario(followers: int = 4, shape: str = "diamond", **simulation) -> shoal.Scenario:
+CONTROLLERS = ["l-psi", "fuzzy"]
+
+
+def _scenario(
+    followers: int = 4, shape: str = "diamond", controller: str = "l-psi", **simulation
+) -> shoal.Scenario:
     scenario = shoal.load_scenario(EXAMPLES / "paper_2013.toml")
     return dataclasses.replace(
         scenario,
         formation=dataclasses.replace(scenario.formation, shape=shape, followers=followers),
-        controller=dataclasses.replace(scenario.controller, kind="l-psi"),
+        controller=dataclasses.replace(scenario.controller, kind=controller),
         simulation=dataclasses.replace(scenario.simulation, **simulation),
     )
 
@@ -78,18 +85,22 @@ def _assert_same(express, staged) -> None:
             stages["watchdog"].since,
         )
     assert counts[id(sim_a)] == counts[id(sim_b)]
+    # the controller's memory (the fuzzy controller's last errors and slots) where it ended
+    np.testing.assert_array_equal(sim_a._control.memory, sim_b._control.memory)
     assert reports_a == reports_b
 
 
-def test_a_completed_run_is_the_same_both_ways():
-    runs = _both(_scenario())
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_a_completed_run_is_the_same_both_ways(controller):
+    runs = _both(_scenario(controller=controller))
     _assert_same(*runs)
     assert runs[0][0].status == "completed"
     assert np.all(np.isfinite(runs[0][0].target_times))  # every target a hand-back
 
 
-def test_followers_rejoining_from_far_off_are_the_same_both_ways():
-    scenario = _scenario(followers=3, shape="column")
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_followers_rejoining_from_far_off_are_the_same_both_ways(controller):
+    scenario = _scenario(followers=3, shape="column", controller=controller)
     tour = shoal.plan(scenario)
     start = shoal.Simulation(scenario, tour).state.poses.copy()
     start[1:, :2] = [[12.0, -1.0], [16.0, 1.0], [4.0, 8.0]]  # clear water, far from the slots
@@ -99,14 +110,16 @@ def test_followers_rejoining_from_far_off_are_the_same_both_ways():
     assert rejoin.rejoining > 0  # every step of it handed back
 
 
-def test_a_stall_is_the_same_both_ways():
-    runs = _both(_scenario(stall_time=1.0))
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_a_stall_is_the_same_both_ways(controller):
+    runs = _both(_scenario(controller=controller, stall_time=1.0))
     _assert_same(*runs)
     assert runs[0][0].status == "stalled"
 
 
-def test_the_records_end_and_progress_reports_are_the_same_both_ways():
-    runs = _both(_scenario(max_time=20.0), progress=True)
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_the_records_end_and_progress_reports_are_the_same_both_ways(controller):
+    runs = _both(_scenario(controller=controller, max_time=20.0), progress=True)
     _assert_same(*runs)
     assert runs[0][0].status == "timeout" and len(runs[0][2]) > 5
 
@@ -118,9 +131,11 @@ def test_a_leader_alone_and_followers_that_never_rejoin_are_the_same_both_ways(f
     assert runs[0][0].status == "completed"
 
 
-def test_a_run_taken_on_after_some_steps_is_the_same_both_ways():
-    """``run()`` after ``step()``: the express loop starts where the stages left off."""
-    scenario = _scenario(followers=3)
+@pytest.mark.parametrize("controller", CONTROLLERS)
+def test_a_run_taken_on_after_some_steps_is_the_same_both_ways(controller):
+    """``run()`` after ``step()``: the express loop starts where the stages left off (the
+    fuzzy controller's memory with it)."""
+    scenario = _scenario(followers=3, controller=controller)
     tour = shoal.plan(scenario)
     results = []
     for express in (True, False):
@@ -154,7 +169,7 @@ def test_a_step_resumed_after_the_contact_checks_is_the_step_taken_whole():
 @pytest.mark.parametrize(
     "change",
     [
-        {"controller": "fuzzy"},
+        {"controller": "a user's"},
         {"steering": "reactive"},
         {"safety": False},
         {"ease_off": 0.3},
@@ -164,11 +179,10 @@ def test_a_step_resumed_after_the_contact_checks_is_the_step_taken_whole():
 def test_any_other_step_goes_stage_by_stage(change):
     settings = {k: v for k, v in change.items() if k not in ("controller", "stage")}
     scenario = _scenario(**settings)
-    if "controller" in change:
-        scenario = dataclasses.replace(
-            scenario, controller=dataclasses.replace(scenario.controller, kind=change["controller"])
-        )
-    simulation = shoal.Simulation(scenario, shoal.plan(scenario))
+    controller = None
+    if "controller" in change:  # (the l-psi law, but given: its commands are checked)
+        controller = create_lpsi_controller(scenario.controller, fish_model(scenario))
+    simulation = shoal.Simulation(scenario, shoal.plan(scenario), controller)
     if "stage" in change:
         simulation.add_stage(_Nothing())
     assert (

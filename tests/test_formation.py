@@ -348,7 +348,10 @@ def _convergent_errors_in_numpy(observation, offset, centimetres):
     ex = reference[:, 0] + lead * np.cos(slot_angle) - pose[:, 0] - offset * np.cos(pose[:, 2])
     ey = reference[:, 1] + lead * np.sin(slot_angle) - pose[:, 1] - offset * np.sin(pose[:, 2])
     e_distance = ex * np.cos(heading) + ey * np.sin(heading)
-    to_aim = np.arctan2(ey + lead * np.sin(heading), ex + lead * np.cos(heading)) - pose[:, 2]
+    # libm's atan2, as the compiled kernel's (numpy's arctan2 has SIMD loops of its own on CPUs
+    # with AVX-512, which differ from it in the last bit)
+    aim_y, aim_x = ey + lead * np.sin(heading), ex + lead * np.cos(heading)
+    to_aim = np.frompyfunc(math.atan2, 2, 1)(aim_y, aim_x).astype(float) - pose[:, 2]
     e_bearing = -(np.pi - np.mod(np.pi - to_aim, 2.0 * np.pi))
     e_distance = e_distance * centimetres
     e_distance = np.where(e_distance > 0, e_distance * np.cos(e_bearing), e_distance)

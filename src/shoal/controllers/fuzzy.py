@@ -202,14 +202,15 @@ def _slot_errors(
     offset: float,
     centimetres: float,
     errors: FloatArray,
-    aim: FloatArray,
+    aim_angle: FloatArray,
     slot: FloatArray,
 ) -> None:  # pragma: no cover - compiled
     """The convergent reading's e_L [cm] into ``errors[:, 0]``, the slot S into ``slot``
-    (m, 2), and the aim point A relative to
-    each follower's controlled point into ``aim`` (2, m): the slot S at (l_d, psi_d) from the
-    reference, its error S - P_f along the slot's way h_S; A = S + l_d h_S (so that a follower
-    in its slot aims straight ahead)."""
+    (m, 2), and the world's angle of the aim point A seen from each follower's controlled
+    point into ``aim_angle`` (m,): the slot S at (l_d, psi_d) from the reference, its error
+    S - P_f along the slot's way h_S; A = S + l_d h_S (so that a follower in its slot aims
+    straight ahead). (libm's ``atan2``, which numpy's ``arctan2`` calls too but where numpy
+    has its own SIMD loops, on CPUs with AVX-512.)"""
     for k in range(pose.shape[0]):
         slot_angle = reference[k, 2] + bearing[k]
         slot[k, 0] = reference[k, 0] + lead[k] * math.cos(slot_angle)
@@ -220,8 +221,7 @@ def _slot_errors(
         ey -= offset * math.sin(pose[k, 2])
         cos_h, sin_h = math.cos(heading[k]), math.sin(heading[k])
         errors[k, 0] = (ex * cos_h + ey * sin_h) * centimetres
-        aim[0, k] = ex + lead[k] * cos_h
-        aim[1, k] = ey + lead[k] * sin_h
+        aim_angle[k] = math.atan2(ey + lead[k] * sin_h, ex + lead[k] * cos_h)
 
 
 @numba.njit(cache=True)
@@ -442,9 +442,8 @@ class FuzzyStep:
     writes: its work space made and its kernels bound once; each call is a step (see
     :class:`~shoal.controllers.Controller`).
 
-    Three calls a step: the slot errors (:func:`_slot_errors`, compiled), numpy's ``arctan2``
-    of the aim points (not the compiled one: on some CPUs they differ in the last bits), and
-    the rest (:func:`_fuzzy_gears`, compiled). ``once``: for a single step (the controller's
+    Two compiled calls a step: the slot errors and aim angles (:func:`_slot_errors`) and the
+    rest (:func:`_fuzzy_gears`). ``once``: for a single step (the controller's
     own call), whose kernels are called as they are rather than bound (binding costs more than
     a step).
     """
@@ -462,7 +461,6 @@ class FuzzyStep:
             rows.check(m, "fuzzy controller")
         self.controller, self.observation, self.rows = controller, observation, rows
         self.found = SlotErrors(np.empty((m, 2)), np.empty((m, 2)), np.empty(m))
-        self._aim = np.empty((2, m))  # each aim point from its follower's controlled point
         self._once = once
         self._slot_errors = BoundKernel(_slot_errors, FuzzyStep._slot_error_arguments)
         self._gears = BoundKernel(_fuzzy_gears, FuzzyStep._gear_arguments)
@@ -471,8 +469,8 @@ class FuzzyStep:
         o, c = self.observation, self.controller
         offset, centimetres = float(c.fish.control_offset), float(c.centimetres_per_unit)
         return (o.pose, o.reference_pose, o.desired_distance, o.desired_bearing,
-                o.desired_heading, offset, centimetres, self.found.errors, self._aim,
-                self.found.slot)  # fmt: skip
+                o.desired_heading, offset, centimetres, self.found.errors,
+                self.found.aim_angle, self.found.slot)  # fmt: skip
 
     def _gear_arguments(self) -> tuple[object, ...]:
         o, c = self.observation, self.controller
@@ -490,7 +488,6 @@ class FuzzyStep:
             _SLOT_ERRORS(*self._slot_error_arguments())
         else:
             self._slot_errors(self)
-        np.arctan2(self._aim[1], self._aim[0], out=self.found.aim_angle)
 
     def __call__(self, memory: FloatArray, dt: float) -> FloatArray:
         """One step: the followers' gears and (v, w) into the rows; returns the new memory

@@ -3,23 +3,25 @@
 A step of the built-in stages is a dozen compiled kernels with a little Python between them;
 with 100 fish the crossings into compiled code (each kernel's arguments unboxed) and that
 Python cost about 30 us a step, a third of it. :meth:`~shoal.sim.Simulation.run` on a step
-made only of the built-in stages of still water with the l-psi controller (the contact checks,
-the leader, the slots, the l-psi law, rejoining, the barrier layer, the gears, the guard, the
-fish, the watchdog) runs it here instead: :func:`express_steps` calls the same kernels, in the
-same order, on the same arrays, with what those stages do in Python written alongside in
-compiled form, and takes step after step until one needs the Python of a stage: a contact to
-describe, a target reached, a follower rejoining, a stall, the end of the record, or progress
-to report. It stops right after the kernel whose result needs it and hands that result back
-(:class:`ExpressState`); the run then finishes that step through the stages themselves (the
-stage takes the result, :meth:`~shoal.sim.Simulation._advance`), so a run is the same, to the
-last bit, whichever way its steps were taken (``tests/test_express.py`` compares them).
+made only of the built-in stages of still water (the contact checks, the leader, the slots,
+the followers' controller, rejoining, the barrier layer, the gears, the guard, the fish, the
+watchdog), with the scenario's own controller, l-psi or fuzzy, runs it here instead:
+:func:`express_steps` calls the same kernels, in the same order, on the same arrays, with
+what those stages do in Python written alongside in compiled form, and takes step after step
+until one needs the Python of a stage: a contact to describe, a target reached, a follower
+rejoining, a stall, the end of the record, or progress to report. It stops right after the
+kernel whose result needs it and hands that result back (:class:`ExpressState`); the run
+then finishes that step through the stages themselves (the stage takes the result,
+:meth:`~shoal.sim.Simulation._advance`), so a run is the same, to the last bit, whichever
+way its steps were taken (``tests/test_express.py`` compares them).
 
-Any other step (another controller, the reactive layer, a current, the safety layers off, an
-eased-off leader, a stage added or taken out, commands given to :meth:`~shoal.sim.Simulation.
-step`) runs stage by stage, as every step taken through ``step()`` does. The loop is one
-kernel calling all the others: numba compiles it, once, in 8-15 s (it optimises its callees
-again), so by default ``run()`` takes it only for a run long enough to gain more than that
-over the runs to come (:data:`~shoal.sim.loop.EXPRESS_FROM` fish-steps).
+Any other step (a controller of the user's, the reactive layer, a current, the safety layers
+off, an eased-off leader, a stage added or taken out, commands given to
+:meth:`~shoal.sim.Simulation.step`) runs stage by stage, as every step taken through
+``step()`` does. The loop is one kernel calling all the others: numba compiles it, once for
+each controller, in 8-15 s (it optimises its callees again), so by default ``run()`` takes it
+only for a run long enough to gain more than that over the runs to come
+(:data:`~shoal.sim.loop.EXPRESS_FROM` fish-steps).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from typing import Any, NamedTuple
 import numba
 import numpy as np
 
+from ..controllers.fuzzy import FuzzyStep, _fuzzy_gears, _slot_errors
 from ..controllers.lpsi import LPsiStep, _lpsi
 from ..fish import advance
 from .barrier import BarrierStage, barrier
@@ -45,6 +48,7 @@ from .watchdog import WatchdogStage
 
 __all__ = [
     "ExpressArguments",
+    "ExpressFuzzy",
     "ExpressPlan",
     "ExpressRules",
     "ExpressState",
@@ -62,7 +66,7 @@ class ExpressArguments(NamedTuple):
     """Each kernel's arguments but those that change from step to step, as its stage gives
     them to it (:meth:`~shoal.compiling.BoundKernel.arguments`), and the arrays the stages'
     Python writes: the commands, the slots' progress, the record's times. (The slots', the
-    law's and rejoining's are given apart: :func:`express_steps`.)"""
+    controller's and rejoining's are given apart: :func:`express_steps`.)"""
 
     contacts: tuple[Any, ...]
     lead: tuple[Any, ...]
@@ -150,19 +154,44 @@ def _leader_command(commands: Commands, v: float, w: float) -> None:  # pragma: 
 
 
 @numba.njit(cache=True)
-def _followers_requested(commands: Commands) -> None:  # pragma: no cover - compiled
-    """The controller stage's Python after the l-psi law: the followers' commands kept as
-    requested, their gears not chosen."""
+def _followers_requested(commands: Commands, chosen: bool) -> None:  # pragma: no cover
+    """The controller stage's Python after the controller: the followers' commands kept as
+    requested, their gears ``chosen`` by it (the fuzzy controller's) or not (the l-psi law's)."""
     for i in range(1, commands.v.shape[0]):
         commands.requested_v[i] = commands.v[i]
         commands.requested_w[i] = commands.w[i]
-        commands.gears_chosen[i] = False
+        commands.gears_chosen[i] = chosen
+
+
+class ExpressFuzzy(NamedTuple):
+    """The fuzzy controller's step (:class:`~shoal.controllers.fuzzy.FuzzyStep`, the
+    convergent reading) as the express run takes it: its two kernels' leading arguments, the
+    memory the controller stage keeps from step to step (copied in and out at each call,
+    :meth:`~shoal.sim.Simulation._express`), a work array for the next one, and ``dt``."""
+
+    errors: tuple[Any, ...]
+    gears: tuple[Any, ...]
+    memory: FloatArray
+    remembered: FloatArray
+    dt: float
+
+
+@numba.njit(cache=True)
+def _fuzzy_step(fuzzy: ExpressFuzzy) -> None:  # pragma: no cover - compiled
+    """The fuzzy controller's step as :meth:`FuzzyStep.__call__` takes it: its slot errors
+    and aim angles, then its gears, remembering into ``remembered`` what then becomes the
+    memory (the stage keeps the array the call returns, the same values)."""
+    _slot_errors(*fuzzy.errors)
+    _fuzzy_gears(*fuzzy.gears, fuzzy.memory, fuzzy.dt, fuzzy.remembered)  # type: ignore[call-arg]
+    fuzzy.memory[:] = fuzzy.remembered
 
 
 @numba.njit(cache=True)
 def express_steps(
     arguments: ExpressArguments,
-    following: tuple[tuple[Any, ...], tuple[Any, ...]] | None,
+    following: tuple[Any, ...] | None,
+    law: tuple[Any, ...] | None,
+    fuzzy: ExpressFuzzy | None,
     rejoining: tuple[Any, ...] | None,
     rules: ExpressRules,
     state: ExpressState,
@@ -170,9 +199,10 @@ def express_steps(
     """Steps from ``state.k`` as the built-in stages take them (see the module), until one
     needs a stage's Python (``state.stopped``: that stage's index, its kernel's result in
     ``state``) or a step ends on the record's last row or with progress to report
-    (``BETWEEN_STEPS``). ``following``: the slots' and the l-psi law's arguments, None for a
-    leader alone; ``rejoining``: the rejoin kernel's, None without rejoining (numba compiles
-    a kernel of its own for each None, without the branch)."""
+    (``BETWEEN_STEPS``). ``following``: the slots' arguments, None for a leader alone; then
+    the followers' controller, either the l-psi law's arguments (``law``) or the fuzzy
+    controller's (``fuzzy``), the other None; ``rejoining``: the rejoin kernel's, None without
+    rejoining (numba compiles a kernel of its own for each None, without the branch)."""
     a, places = arguments, rules.places
     while True:
         k = state.k[0]
@@ -186,9 +216,12 @@ def express_steps(
         state.progress[0] = progress
         _leader_command(a.commands, v, w)
         if following is not None:
-            formation_step(*following[0], progress, k == 0)  # type: ignore[call-arg]
-            _lpsi(*following[1])
-            _followers_requested(a.commands)
+            formation_step(*following, progress, k == 0)  # type: ignore[call-arg]
+            if law is not None:
+                _lpsi(*law)
+            if fuzzy is not None:
+                _fuzzy_step(fuzzy)
+            _followers_requested(a.commands, fuzzy is not None)
             if rejoining is not None:
                 count = rejoin(*rejoining, a.slot_progress[0])  # type: ignore[call-arg]
                 if count:
@@ -215,7 +248,9 @@ class ExpressPlan(NamedTuple):
     set at each call where progress is reported)."""
 
     arguments: ExpressArguments
-    following: tuple[tuple[Any, ...], tuple[Any, ...]] | None
+    following: tuple[Any, ...] | None
+    law: tuple[Any, ...] | None
+    fuzzy: ExpressFuzzy | None
     rejoining: tuple[Any, ...] | None
     rules: ExpressRules
 
@@ -253,12 +288,16 @@ def express_plan(stages: list[Any], setup: Setup, step: Step, record: Any) -> Ex
     if leader.ease_off > 0.0 or control._checked:
         return None
     slots, rejoin_stage = by_kind[SlotStage], by_kind.get(RejoinStage)
-    following = rejoining = None
+    following = law = fuzzy = rejoining = None
     if setup.formation.followers:
         run = control._prepared(step).run
-        if not isinstance(run, LPsiStep):
+        if isinstance(run, LPsiStep):
+            law = run._law.arguments(run)
+        elif isinstance(run, FuzzyStep) and run.controller.reading == "convergent":
+            fuzzy = _fuzzy_arguments(run, setup.dt)
+        else:
             return None
-        following = (slots._formation_step.arguments(step), run._law.arguments(run))
+        following = slots._formation_step.arguments(step)
         if rejoin_stage is not None:
             rejoining = rejoin_stage._rejoin.arguments(step)
     arguments = ExpressArguments(
@@ -284,4 +323,12 @@ def express_plan(stages: list[Any], setup: Setup, step: Step, record: Any) -> Ex
         length=1.0,
         reported=np.inf,
     )
-    return ExpressPlan(arguments, following, rejoining, rules)
+    return ExpressPlan(arguments, following, law, fuzzy, rejoining, rules)
+
+
+def _fuzzy_arguments(run: FuzzyStep, dt: float) -> ExpressFuzzy:
+    """The prepared fuzzy controller ``run``'s step as :func:`express_steps` takes it (its
+    memory still to be copied in)."""
+    m = len(run.found.errors)
+    errors, gears = run._slot_errors.arguments(run), run._gears.arguments(run)
+    return ExpressFuzzy(errors, gears, np.empty((m, 4)), np.empty((m, 4)), float(dt))

@@ -217,7 +217,7 @@ class Simulation:
         layer = BarrierStage(setup) if steering == "barrier" else ReactiveStage(setup)
         self._barrier = layer
         safety: list[Stage] = [layer] if setup.safety else []
-        control = ControllerStage(setup, controller)
+        self._control = control = ControllerStage(setup, controller)
         field = setup.current
         feedforward = field is not None and getattr(
             control.controller, "current_feedforward", False
@@ -384,7 +384,12 @@ class Simulation:
             command=np.zeros(3),
         )
         start = self._k
+        fuzzy, control = express.fuzzy, self._control
+        if fuzzy is not None:  # (its memory, the stage's, in and out: a step may replace it)
+            fuzzy.memory[:] = control.memory
         self._express_steps(*express, state)
+        if fuzzy is not None:
+            control.memory = fuzzy.memory.copy()
         self._k = int(state.k[0])
         if self._k > start:
             self._last = self._k - 1
