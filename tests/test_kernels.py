@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import collections
 import io
+import itertools
 import os
 import shutil
 import subprocess
@@ -210,6 +212,54 @@ def test_fast_kernel_gives_the_kernels_results_through_its_entry_point() -> None
     assert fast._entry is not None
     for factor in (0.5, 3.0, -1.0):  # later calls: the entry point, same types
         assert fast(values, factor) == scaled_sum(values, factor)
+
+
+def _values_numba_might_type_alike() -> list[object]:
+    """Arguments of many kinds, some of which numba types alike and some not."""
+    base = np.arange(12.0).reshape(3, 4)
+    read_only = base.copy()
+    read_only.flags.writeable = False
+    misaligned = np.frombuffer(bytes(8 * 5 + 1), dtype=np.uint8)[1:].view(np.float64)
+    pair = collections.namedtuple("pair", "a b")
+    other = collections.namedtuple("other", "a b")
+    return [
+        base, base.copy(), base[:, 1:], base.T, base[::2], read_only, misaligned, base[0],
+        base.astype(np.float32), base.astype(np.int64), np.zeros((0, 4)), np.zeros((3, 4, 1)),
+        np.float64(1.0), np.float32(1.0), np.int64(3), np.bool_(True), 1.0, 2.5, 3, -4, 2**63,
+        -(2**63), True, False, None, 1j, (base, 1.0), (base, 2.0), (base, base), (base, base.T),
+        (base.copy(), base), (), (1, 2), (1, 2.0), pair(base, 1.0), other(base, 1.0),
+        pair(base, 2), ((base, 1.0), None), "text",
+    ]  # fmt: skip
+
+
+def test_type_key_is_the_same_only_where_numba_types_alike() -> None:
+    """Oracle: numba's own typing of the arguments (``typeof``): two values whose keys are
+    equal are typed alike (the keys may tell apart more than numba does)."""
+    from shoal.compiling import type_key
+
+    values = _values_numba_might_type_alike()
+    keys = [type_key(v) for v in values]
+    types = [numba.typeof(v) for v in values]
+    for i, j in itertools.combinations(range(len(values)), 2):
+        if keys[i] == keys[j]:
+            assert types[i] == types[j], (values[i], values[j])
+    assert type_key(values[0]) == type_key(values[1])  # (equal arrays of a kind: one key)
+    assert len(set(keys)) >= len(set(types))
+
+
+def test_an_entry_point_is_found_once_for_arguments_of_one_kind() -> None:
+    from shoal import compiling
+
+    @numba.njit
+    def total(values: np.ndarray, factor: float) -> float:
+        return float(values.sum() * factor)
+
+    first = compiling.entry_point(total, (np.arange(3.0), 1.0))
+    assert compiling.entry_point(total, (np.ones(7), 2.0)) is first  # the same kinds: reused
+    assert first(np.arange(4.0), 2.0) == 12.0
+    other = compiling.entry_point(total, (np.arange(3.0)[::2], 1.0))  # strided: its own code
+    assert other is not first and other(np.arange(6.0)[::2], 1.0) == 6.0
+    assert len(total.signatures) == 2
 
 
 @numba.njit

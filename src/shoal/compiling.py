@@ -21,16 +21,20 @@ import hashlib
 import os
 import sys
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, TextIO, cast
 
+import numpy as np
+from numba import typeof
 from numba.core import caching, event
 
 __all__ = [
     "BoundKernel",
     "FastKernel",
+    "entry_point",
     "notify_compiling",
     "package_stamp",
     "stamp_with_package_sources",
+    "type_key",
 ]
 
 PACKAGE = Path(__file__).resolve().parent
@@ -174,21 +178,60 @@ class FastKernel:
         self._entry: Any = None
 
     def __call__(self, *args: Any) -> Any:
-        if self._entry is not None:
-            return self._entry(*args)
-        result = self.kernel(*args)
-        types = tuple(self.kernel.typeof_pyval(a) for a in args)
-        compiled = self.kernel.overloads.get(types)
-        if compiled is not None:  # else (a numba without this) keep to the dispatcher
-            self._entry = compiled.entry_point
-        return result
+        if self._entry is None:
+            self._entry = entry_point(self.kernel, args)
+        return self._entry(*args)
 
 
 def _bound_entry(kernel: Any, fixed: tuple[Any, ...], varying: tuple[Any, ...]) -> Any:
     """The machine code of ``kernel`` for the types of ``fixed`` then ``varying`` (loaded from
     the cache or compiled, not run), with ``fixed`` bound as its leading arguments."""
-    types = tuple(kernel.typeof_pyval(a) for a in (*fixed, *varying))
-    return functools.partial(kernel.compile(types), *fixed)
+    return functools.partial(entry_point(kernel, (*fixed, *varying)), *fixed)
+
+
+#: The machine code found for each kernel and :func:`type_key` of its arguments
+_ENTRY_POINTS: dict[tuple[Any, tuple[object, ...]], Any] = {}
+
+
+def entry_point(kernel: Any, args: tuple[Any, ...]) -> Any:
+    """The machine code of the numba ``kernel`` for the types of ``args`` (loaded from the cache
+    or compiled, not run). Found once for each :func:`type_key` of ``args``: numba's own
+    typing of the arguments, 0.3 us an array, is done only the first time (a run's kernels
+    take some 220 arrays: 3-5 ms a run)."""
+    key = (kernel, tuple(type_key(a) for a in args))
+    found = _ENTRY_POINTS.get(key)
+    if found is None:
+        found = kernel.compile(tuple(kernel.typeof_pyval(a) for a in args))
+        _ENTRY_POINTS[key] = found
+    return found
+
+
+def type_key(value: Any) -> object:
+    """A key that is the same for two values only where numba types them alike (it may tell
+    apart values that numba types alike, never the other way): for an array its class, dtype,
+    dimensions, layout, alignment and whether it is writeable; for a tuple (a NamedTuple too)
+    its class and its items' keys; for a float, bool, None or numpy scalar its class; for an
+    int its class and whether it fits in int64 (numba types a larger one uint64); for anything
+    else numba's own type of it."""
+    kind = type(value)
+    if kind is np.ndarray or isinstance(value, np.ndarray):
+        flags = value.flags
+        return (kind, value.dtype, value.ndim, flags.c_contiguous, flags.f_contiguous,
+                flags.aligned, flags.writeable)  # fmt: skip
+    if isinstance(value, tuple):
+        return (kind, *(type_key(item) for item in value))
+    if kind is int:
+        return (int, -(2**63) <= value < 2**63)
+    if kind in _PLAIN_SCALARS or isinstance(value, np.generic):
+        return kind
+    try:
+        return cast(object, typeof(value))  # type: ignore[no-untyped-call]
+    except ValueError:  # (numba cannot type it: the kernel's compile says so)
+        return (kind, "untyped")
+
+
+#: Python scalars that numba types by their class alone
+_PLAIN_SCALARS = frozenset({float, bool, complex, type(None)})
 
 
 class BoundKernel:
