@@ -164,8 +164,9 @@ class FastKernel:
     kernel: for a NamedTuple of arrays about 0.3 us per array, 10 us for the guard's eight
     bundles, more than some kernels take to run. A stage calls its kernel with arguments of the
     same types at every step (the arrays of one run, whose dtypes and layouts never change), so
-    after the first call, which compiles or loads the kernel through the dispatcher, this calls
-    the compiled entry point for those types directly. It does not check the types again: give
+    its first call finds the compiled entry point for those types (:func:`entry_point`, which
+    compiles or loads it) and every call goes there directly. It does not check the types
+    again: give
     each caller whose argument types are fixed its own ``FastKernel``. Layouts count as types:
     a column slice such as ``a[:, 2:]`` of an (m, 4) array is contiguous for m = 1 and strided
     for m > 1, so a kernel first called with it for one follower would read the wrong memory
