@@ -13,6 +13,7 @@ smoothed by line of sight, which only shortens them and keeps them in the free w
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -208,32 +209,69 @@ def _legs_from_paths(lengths: FloatArray, paths: dict[tuple[int, int], FloatArra
 # The colony on the grid (compiled)
 
 
+class Adjacency(NamedTuple):
+    """A grid's edges in CSR form, as the walks' kernel takes them: node i's edges are
+    ``indptr[i]..indptr[i + 1]`` of ``indices`` (the node each reaches) and ``weights`` (its
+    length)."""
+
+    indptr: IntArray
+    indices: IntArray
+    weights: FloatArray
+
+
+class AntRule(NamedTuple):
+    """How an ant picks its next node j from i: with weight tau_j^alpha (``attraction``, per
+    node) times eta^beta, where eta is the inverse of ``heuristic_excess`` (per edge); and
+    whether each walk is shortcut on the grid once it arrives."""
+
+    attraction: FloatArray
+    heuristic_excess: FloatArray
+    beta: float
+    shortcut: bool
+
+
+class AntWalks(NamedTuple):
+    """The ants' walks, a row each (n_ants, max_steps + 1): the nodes, how many of them, and
+    the walk's length (inf: the ant never arrived)."""
+
+    nodes: IntArray
+    sizes: IntArray
+    lengths: FloatArray
+
+
+class Taboo(NamedTuple):
+    """The walks' work space, a value per node: the last ant that visited it (``stamp``, an
+    ant's mark being the iteration's base plus its index, so it is never cleared) and its
+    place in the walk being shortcut (``position``, -1 between walks)."""
+
+    stamp: IntArray
+    position: IntArray
+
+
 @numba.njit(cache=True)
 def _walk_all(
-    indptr: IntArray,
-    indices: IntArray,
-    weights: FloatArray,
-    attraction: FloatArray,
-    heuristic_excess: FloatArray,
+    adjacency: Adjacency,
     source: int,
     goal: int,
     uniforms: FloatArray,
-    beta: float,
-    shortcut: bool,
-    stamp: IntArray,
+    rule: AntRule,
+    taboo: Taboo,
     stamp_base: int,
-    walks: IntArray,
-    walk_sizes: IntArray,
-    walk_lengths: FloatArray,
-    position: IntArray,
+    out: AntWalks,
 ) -> None:  # pragma: no cover - compiled
-    """Every ant walks from ``source`` to ``goal`` with a taboo list (the ``stamp`` array).
+    """Every ant walks from ``source`` to ``goal`` with a taboo list (the ``taboo.stamp``
+    array; ant k's mark ``stamp_base + k``), drawing its steps from its row of ``uniforms``
+    (n_ants, max_steps), into ``out``.
 
-    ``attraction[j]`` is tau_j^alpha; the heuristic of the step i -> j is
-    ``(excess(i, j))^-beta`` where ``heuristic_excess`` gives, per edge, the quantity whose inverse
-    is eta. Dead end: the ant steps back along its own walk (the dead end stays taboo); an ant
-    back at the source with nowhere to go, or out of steps, fails (length inf).
+    The weight of the step i -> j is ``rule.attraction[j] * excess(i, j)^-beta`` (paper eq. 1
+    with the pheromone on nodes). Dead end: the ant steps back along its own walk (the dead
+    end stays taboo); an ant back at the source with nowhere to go, or out of steps, fails
+    (length inf). An ant that arrives has its walk shortcut (:func:`_shortcut`) where the rule
+    says so, then measured along the grid's edges.
     """
+    indptr, indices, weights = adjacency
+    stamp = taboo.stamp
+    walks = out.nodes
     n_ants, max_steps = uniforms.shape
     for k in range(n_ants):
         mark = stamp_base + k
@@ -247,7 +285,7 @@ def _walk_all(
             for e in range(indptr[current], indptr[current + 1]):
                 j = indices[e]
                 if stamp[j] != mark:
-                    total += attraction[j] * heuristic_excess[e] ** -beta
+                    total += rule.attraction[j] * rule.heuristic_excess[e] ** -rule.beta
             if total <= 0.0:
                 size -= 1  # dead end: back one node; it stays in the taboo list
                 step += 1
@@ -258,7 +296,7 @@ def _walk_all(
             for e in range(indptr[current], indptr[current + 1]):
                 j = indices[e]
                 if stamp[j] != mark:
-                    running += attraction[j] * heuristic_excess[e] ** -beta
+                    running += rule.attraction[j] * rule.heuristic_excess[e] ** -rule.beta
                     chosen = j
                     if running >= threshold:
                         break
@@ -267,31 +305,11 @@ def _walk_all(
             stamp[chosen] = mark
             step += 1
         if size == 0 or walks[k, size - 1] != goal:
-            walk_sizes[k] = 0
-            walk_lengths[k] = np.inf
+            out.sizes[k] = 0
+            out.lengths[k] = np.inf
             continue
-        if shortcut:
-            # Jump from each node to the latest node of the walk that neighbours it.
-            for p in range(size):
-                position[walks[k, p]] = p
-            out = 1
-            p = 0
-            while p < size - 1:
-                here = walks[k, p]
-                best = p + 1
-                for e in range(indptr[here], indptr[here + 1]):
-                    q = position[indices[e]]
-                    if q > best:
-                        best = q
-                # positions of the skipped nodes are cleared as they are passed over
-                for skipped in range(p + 1, best):
-                    position[walks[k, skipped]] = -1
-                position[here] = -1
-                walks[k, out] = walks[k, best]
-                out += 1
-                p = best
-            position[walks[k, size - 1]] = -1
-            size = out
+        if rule.shortcut:
+            size = _shortcut(walks[k], size, indptr, indices, taboo.position)
         total_length = 0.0
         for p in range(size - 1):
             a, b = walks[k, p], walks[k, p + 1]
@@ -299,8 +317,37 @@ def _walk_all(
                 if indices[e] == b:
                     total_length += weights[e]
                     break
-        walk_sizes[k] = size
-        walk_lengths[k] = total_length
+        out.sizes[k] = size
+        out.lengths[k] = total_length
+
+
+@numba.njit(cache=True)
+def _shortcut(
+    walk: IntArray, size: int, indptr: IntArray, indices: IntArray, position: IntArray
+) -> int:  # pragma: no cover - compiled
+    """The first ``size`` nodes of ``walk`` shortcut in place: from each node, a jump to the
+    latest node of the walk that neighbours it. Returns the new size; ``position`` (each
+    node's place in the walk, -1 elsewhere) is left all -1 again."""
+    for p in range(size):
+        position[walk[p]] = p
+    out = 1
+    p = 0
+    while p < size - 1:
+        here = walk[p]
+        best = p + 1
+        for e in range(indptr[here], indptr[here + 1]):
+            q = position[indices[e]]
+            if q > best:
+                best = q
+        # positions of the skipped nodes are cleared as they are passed over
+        for skipped in range(p + 1, best):
+            position[walk[skipped]] = -1
+        position[here] = -1
+        walk[out] = walk[best]
+        out += 1
+        p = best
+    position[walk[size - 1]] = -1
+    return out
 
 
 def grid_colony(
@@ -334,6 +381,8 @@ def grid_colony(
     walks = np.empty((n_ants, max_steps + 1), dtype=np.int64)
     sizes = np.zeros(n_ants, dtype=np.int64)
     lengths = np.zeros(n_ants)
+    adjacency = Adjacency(grid.indptr, grid.indices, grid.weights)
+    taboo, ants = Taboo(stamp, position), AntWalks(walks, sizes, lengths)
     best_nodes = np.zeros(0, dtype=np.int64)
     best_length = np.inf
     best_history, mean_history = [], []
@@ -341,24 +390,8 @@ def grid_colony(
     for iteration in range(settings.iterations):
         uniforms = rng.random((n_ants, max_steps))
         attraction = pheromone**settings.pheromone_weight
-        _walk_all(
-            grid.indptr,
-            grid.indices,
-            grid.weights,
-            attraction,
-            excess,
-            source,
-            goal,
-            uniforms,
-            settings.heuristic_weight,
-            bounded,
-            stamp,
-            iteration * n_ants,
-            walks,
-            sizes,
-            lengths,
-            position,
-        )
+        rule = AntRule(attraction, excess, settings.heuristic_weight, bounded)
+        _walk_all(adjacency, source, goal, uniforms, rule, taboo, iteration * n_ants, ants)
         arrived = np.isfinite(lengths)
         k_best = int(np.argmin(lengths))
         if lengths[k_best] < best_length:
