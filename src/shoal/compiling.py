@@ -258,11 +258,6 @@ class BoundKernel:
         self._owner: Any = None
         self._call: Any = None
 
-    def arguments(self, owner: Any) -> tuple[Any, ...]:
-        """The leading arguments ``owner`` gives (for a caller that calls the kernel from
-        compiled code: :mod:`shoal.sim.express`)."""
-        return tuple(self.fixed(owner))
-
     def forget(self) -> None:
         """Take the leading arguments again at the next call, whatever its owner (after a stage
         replaced one of the bundles it gives)."""

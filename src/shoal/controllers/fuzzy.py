@@ -462,17 +462,21 @@ class FuzzyStep:
         self.controller, self.observation, self.rows = controller, observation, rows
         self.found = SlotErrors(np.empty((m, 2)), np.empty((m, 2)), np.empty(m))
         self._once = once
-        self._slot_errors = BoundKernel(_slot_errors, FuzzyStep._slot_error_arguments)
-        self._gears = BoundKernel(_fuzzy_gears, FuzzyStep._gear_arguments)
+        self._slot_errors = BoundKernel(_slot_errors, FuzzyStep.slot_error_arguments)
+        self._gears = BoundKernel(_fuzzy_gears, FuzzyStep.gear_arguments)
 
-    def _slot_error_arguments(self) -> tuple[object, ...]:
+    def slot_error_arguments(self) -> tuple[object, ...]:
+        """What :func:`_slot_errors` takes: the observation, the fish's control offset, the
+        units, and the arrays it writes."""
         o, c = self.observation, self.controller
         offset, centimetres = float(c.fish.control_offset), float(c.centimetres_per_unit)
         return (o.pose, o.reference_pose, o.desired_distance, o.desired_bearing,
                 o.desired_heading, offset, centimetres, self.found.errors,
                 self.found.aim_angle, self.found.slot)  # fmt: skip
 
-    def _gear_arguments(self) -> tuple[object, ...]:
+    def gear_arguments(self) -> tuple[object, ...]:
+        """The leading arguments of :func:`_fuzzy_gears` (the memory, ``dt`` and what it
+        remembers follow): the systems' tables, the options, the errors, the rows."""
         o, c = self.observation, self.controller
         return (c.speed_system.tables(), c.direction_system.tables(), c.options, self.found,
                 o.pose, o.desired_heading, o.reference_speed, self.rows)  # fmt: skip
@@ -485,7 +489,7 @@ class FuzzyStep:
             self.found.errors[:], self.found.slot[:] = errors, slot
             return
         if self._once:
-            _SLOT_ERRORS(*self._slot_error_arguments())
+            _SLOT_ERRORS(*self.slot_error_arguments())
         else:
             self._slot_errors(self)
 
@@ -502,7 +506,7 @@ class FuzzyStep:
         remembered = np.empty((m, 4))
         self.find_errors()
         if self._once:
-            _FUZZY_GEARS(*self._gear_arguments(), previous, float(dt), remembered)
+            _FUZZY_GEARS(*self.gear_arguments(), previous, float(dt), remembered)
         else:
             self._gears(self, previous, float(dt), remembered)
         return remembered

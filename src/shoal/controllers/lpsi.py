@@ -172,9 +172,10 @@ class LPsiStep:
         require_float_arrays(observation, "l-psi controller")
         rows.check(len(observation.pose), "l-psi controller")
         self.controller, self.observation, self.rows = controller, observation, rows
-        self._law = BoundKernel(_lpsi, LPsiStep._law_arguments)
+        self._law = BoundKernel(_lpsi, LPsiStep.law_arguments)
 
-    def _law_arguments(self) -> tuple[object, ...]:
+    def law_arguments(self) -> tuple[object, ...]:
+        """What the law's kernel takes (:func:`_lpsi`): the observation, the gains, the rows."""
         o, c = self.observation, self.controller
         gains = (float(c.distance_gain), float(c.bearing_gain), float(c.fish.control_offset))
         return (o.pose, o.reference_pose, o.reference_speed, o.reference_turn_rate,

@@ -309,7 +309,7 @@ class ReactiveStage:
     def __init__(self, setup: Setup) -> None:
         fish = setup.fish
         self.setup = setup
-        self._avoid = BoundKernel(avoid, self._arguments)
+        self._avoid = BoundKernel(avoid, self.kernel_arguments)
         self.rules = AvoidRules(
             keep=setup.keep,
             horizon=fish.speed_time_constant + fish.turn_time_constant,
@@ -317,7 +317,7 @@ class ReactiveStage:
             rank=setup.rank,
         )
 
-    def _arguments(self, step: Step) -> tuple[Any, ...]:
+    def kernel_arguments(self, step: Step) -> tuple[Any, ...]:
         """What :func:`avoid` takes from ``step`` and this stage (the numbers that
         change from step to step are given at each call)."""
         return (

@@ -415,7 +415,7 @@ class BarrierStage:
             lag=LAG_TIMES * fish.speed_time_constant,
             rank=setup.rank,
         )
-        self._barrier = BoundKernel(barrier, self._arguments)
+        self._barrier = BoundKernel(barrier, self.kernel_arguments)
         self._still = np.zeros((setup.n_fish, 2))
         self.changed = np.zeros(setup.n_fish, dtype=np.int64)
         self.moved = self.stopped = 0
@@ -423,7 +423,7 @@ class BarrierStage:
     def reset(self, setup: Setup) -> None:
         self.moved = self.stopped = 0
 
-    def _arguments(self, step: Step) -> tuple[Any, ...]:
+    def kernel_arguments(self, step: Step) -> tuple[Any, ...]:
         """What :func:`barrier` takes from ``step`` and this stage (the numbers that
         change from step to step are given at each call)."""
         return (

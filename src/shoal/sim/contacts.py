@@ -142,7 +142,7 @@ class ContactStage:
 
     def __init__(self, setup: Setup) -> None:
         self.setup = setup
-        self._contacts = BoundKernel(contacts, self._arguments)
+        self._contacts = BoundKernel(contacts, self.kernel_arguments)
         self.reset(setup)
 
     def reset(self, setup: Setup) -> None:
@@ -156,7 +156,7 @@ class ContactStage:
         )
         self.collisions: list[tuple[float, int, str]] = []
 
-    def _arguments(self, step: Step) -> tuple[Any, ...]:
+    def kernel_arguments(self, step: Step) -> tuple[Any, ...]:
         """What :func:`contacts` takes from ``step`` and this stage (the numbers that
         change from step to step are given at each call)."""
         return (step.now.pose, self.setup.fish.radius, self.setup.world, self.memory, step.sweep)

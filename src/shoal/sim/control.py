@@ -32,7 +32,8 @@ class ControllerStage:
         self.controller: Controller = controller or CONTROLLERS[scenario.controller.kind](
             scenario.controller, setup.fish, scenario.world.metres_per_unit
         )
-        self._checked = controller is not None  # a controller of the user's: its commands
+        #: a controller of the user's: its commands are checked (and no express run)
+        self.checks_commands = controller is not None
         self.reset(setup)
 
     def reset(self, setup: Setup) -> None:
@@ -53,7 +54,7 @@ class ControllerStage:
             desired_heading=slots.slot_heading,
         )
 
-    def _prepared(self, step: Step) -> _Prepared:
+    def prepared(self, step: Step) -> _Prepared:
         """The observation, the followers' rows of ``step``'s commands and, for a controller
         that can be prepared, its prepared step: made once a step object (a run)."""
         if self._seen is None or self._seen[0] is not step:
@@ -72,11 +73,11 @@ class ControllerStage:
     def __call__(self, step: Step) -> None:
         if not self.setup.formation.followers:
             return
-        observation, rows, run = self._prepared(step)
+        observation, rows, run = self.prepared(step)
         if run is not None:
             memory = run(self.memory, self.setup.dt)
             chosen = bool(getattr(self.controller, "chooses_gears", False))
-            if self._checked:
+            if self.checks_commands:
                 gears = (rows.speed_gear, rows.direction_gear) if chosen else (None, None)
                 check_command(Command(rows.v, rows.w, *gears), len(rows.v))
         else:
@@ -87,7 +88,7 @@ class ControllerStage:
                     f"{type(returned).__name__}"
                 )
             command, memory = returned
-            if self._checked:
+            if self.checks_commands:
                 check_command(command, len(rows.v))
             chosen = _copied(command, rows)
         self.memory = memory

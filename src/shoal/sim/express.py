@@ -64,8 +64,7 @@ BETWEEN_STEPS = -1
 
 class ExpressArguments(NamedTuple):
     """Each kernel's arguments but those that change from step to step, as its stage gives
-    them to it (:meth:`~shoal.compiling.BoundKernel.arguments`), and the arrays the stages'
-    Python writes: the commands, the slots' progress, the record's times. (The slots', the
+    them to it (the stage's ``kernel_arguments``), and the arrays the stages' Python writes: the commands, the slots' progress, the record's times. (The slots', the
     controller's and rejoining's are given apart: :func:`express_steps`.)"""
 
     contacts: tuple[Any, ...]
@@ -285,28 +284,28 @@ def express_plan(stages: list[Any], setup: Setup, step: Step, record: Any) -> Ex
         return None
     by_kind = {type(stage): stage for stage in stages}
     leader, control = by_kind[LeaderStage], by_kind[ControllerStage]
-    if leader.ease_off > 0.0 or control._checked:
+    if leader.ease_off > 0.0 or control.checks_commands:
         return None
     slots, rejoin_stage = by_kind[SlotStage], by_kind.get(RejoinStage)
     following = law = fuzzy = rejoining = None
     if setup.formation.followers:
-        run = control._prepared(step).run
+        run = control.prepared(step).run
         if isinstance(run, LPsiStep):
-            law = run._law.arguments(run)
+            law = run.law_arguments()
         elif isinstance(run, FuzzyStep) and run.controller.reading == "convergent":
             fuzzy = _fuzzy_arguments(run, setup.dt)
         else:
             return None
-        following = slots._formation_step.arguments(step)
+        following = slots.kernel_arguments(step)
         if rejoin_stage is not None:
-            rejoining = rejoin_stage._rejoin.arguments(step)
+            rejoining = rejoin_stage.kernel_arguments(step)
     arguments = ExpressArguments(
-        contacts=by_kind[ContactStage]._contacts.arguments(step),
-        lead=leader._lead.arguments(step),
-        barrier=by_kind[BarrierStage]._barrier.arguments(step),
-        gears=by_kind[GearStage]._to_gears.arguments(step),
-        guard=by_kind[GuardStage]._guard.arguments(step),
-        advance=by_kind[MotionStage]._advance.arguments(step),
+        contacts=by_kind[ContactStage].kernel_arguments(step),
+        lead=leader.kernel_arguments(step),
+        barrier=by_kind[BarrierStage].kernel_arguments(step),
+        gears=by_kind[GearStage].kernel_arguments(step),
+        guard=by_kind[GuardStage].kernel_arguments(step),
+        advance=MotionStage.kernel_arguments(step),
         keep=(record, step.now, step.next, step.commands, step.slots),
         commands=step.commands,
         slot_progress=slots.memory.progress,
@@ -330,5 +329,5 @@ def _fuzzy_arguments(run: FuzzyStep, dt: float) -> ExpressFuzzy:
     """The prepared fuzzy controller ``run``'s step as :func:`express_steps` takes it (its
     memory still to be copied in)."""
     m = len(run.found.errors)
-    errors, gears = run._slot_errors.arguments(run), run._gears.arguments(run)
+    errors, gears = run.slot_error_arguments(), run.gear_arguments()
     return ExpressFuzzy(errors, gears, np.empty((m, 4)), np.empty((m, 4)), float(dt))

@@ -1060,7 +1060,7 @@ class GuardStage:
     def __init__(self, setup: Setup) -> None:
         fish = setup.fish
         self.setup = setup
-        self._guard = BoundKernel(guard, self._arguments)
+        self._guard = BoundKernel(guard, self.kernel_arguments)
         self.rules = GuardRules(
             buffer=max(0.5 * (setup.keep - fish.radius), 0.0),
             by_rank=np.argsort(setup.rank, kind="stable").astype(np.int64),
@@ -1092,7 +1092,7 @@ class GuardStage:
         self.replaced = 0
         self.least_bad = np.zeros(n, dtype=bool)
 
-    def _arguments(self, step: Step) -> tuple[Any, ...]:
+    def kernel_arguments(self, step: Step) -> tuple[Any, ...]:
         """What :func:`guard` takes from ``step`` and this stage (the numbers that
         change from step to step are given at each call)."""
         return (

@@ -194,7 +194,7 @@ class LeaderStage:
     def __init__(self, setup: Setup) -> None:
         settings, fish, trail = setup.scenario.simulation, setup.fish, setup.trail
         self.setup = setup
-        self._lead = BoundKernel(lead, self._arguments)
+        self._lead = BoundKernel(lead, self.kernel_arguments)
         self.pursuit = Pursuit(
             targets=trail.points[trail.visit_index],
             target_radius=settings.target_radius or 0.5 * fish.length,
@@ -218,7 +218,7 @@ class LeaderStage:
         """The water's velocity at the leader (a view of the step's: it changes with it)."""
         return self._still if step.water is None else step.water[0]
 
-    def _arguments(self, step: Step) -> tuple[Any, ...]:
+    def kernel_arguments(self, step: Step) -> tuple[Any, ...]:
         """What :func:`lead` takes from ``step`` and this stage (the numbers that
         change from step to step are given at each call)."""
         return (

@@ -52,9 +52,12 @@ class GearStage:
 
     def __init__(self, setup: Setup) -> None:
         self.setup = setup
-        self._to_gears = BoundKernel(
-            to_gears, lambda step: (step.commands, setup.model, setup.safety)
-        )
+        self._to_gears = BoundKernel(to_gears, self.kernel_arguments)
+
+    def kernel_arguments(self, step: Step) -> tuple[Any, ...]:
+        """What :func:`to_gears` takes, from ``step``: its commands, the fish model, and
+        whether the safety layers are on."""
+        return step.commands, self.setup.model, self.setup.safety
 
     def __call__(self, step: Step) -> None:
         self._to_gears(step)
@@ -68,26 +71,26 @@ class MotionStage:
 
     def __init__(self, setup: Setup) -> None:
         self.setup = setup
-        self._advance = BoundKernel(advance, _advance_arguments)
+        self._advance = BoundKernel(advance, MotionStage.kernel_arguments)
 
     def __call__(self, step: Step) -> None:
         self._advance(step)
 
-
-def _advance_arguments(step: Step) -> tuple[Any, ...]:
-    """What :func:`~shoal.fish.advance` takes, from ``step``: the school now, the commands,
-    the fish model's lags, and the school next, written."""
-    model, now, next_ = step.setup.model, step.now, step.next
-    return (
-        now.pose,
-        now.speed,
-        now.turn_rate,
-        step.commands.v,
-        step.commands.w,
-        model.speed_decay,
-        model.turn_decay,
-        model.dt,
-        next_.pose,
-        next_.speed,
-        next_.turn_rate,
-    )
+    @staticmethod
+    def kernel_arguments(step: Step) -> tuple[Any, ...]:
+        """What :func:`~shoal.fish.advance` takes, from ``step``: the school now, the
+        commands, the fish model's lags, and the school next, written."""
+        model, now, next_ = step.setup.model, step.now, step.next
+        return (
+            now.pose,
+            now.speed,
+            now.turn_rate,
+            step.commands.v,
+            step.commands.w,
+            model.speed_decay,
+            model.turn_decay,
+            model.dt,
+            next_.pose,
+            next_.speed,
+            next_.turn_rate,
+        )

@@ -425,7 +425,7 @@ class RejoinStage:
     def __init__(self, setup: Setup, slots: SlotStage) -> None:
         fish = setup.fish
         self.setup, self.slots = setup, slots
-        self._rejoin = BoundKernel(rejoin, self._arguments)
+        self._rejoin = BoundKernel(rejoin, self.kernel_arguments)
         lookahead = setup.scenario.simulation.lookahead or fish.length
         self.rules = RejoinRules(
             enter=ENTER * fish.length,
@@ -474,7 +474,7 @@ class RejoinStage:
         )
         self.rejoining = 0
 
-    def _arguments(self, step: Step) -> tuple[Any, ...]:
+    def kernel_arguments(self, step: Step) -> tuple[Any, ...]:
         """What :func:`rejoin` takes from ``step`` and this stage (the numbers that
         change from step to step are given at each call)."""
         return (

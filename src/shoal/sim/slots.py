@@ -611,7 +611,7 @@ class SlotStage:
 
     def __init__(self, setup: Setup) -> None:
         self.setup = setup
-        self._formation_step = BoundKernel(formation_step, self._arguments)
+        self._formation_step = BoundKernel(formation_step, self.kernel_arguments)
         self.layout = _layout(setup)
         layout, world, trail = self.layout, setup.world, setup.trail
         separation = setup.fish.radius + setup.keep
@@ -681,7 +681,7 @@ class SlotStage:
             clear_looks=np.zeros(1, dtype=np.int64),
         )
 
-    def _arguments(self, step: Step) -> tuple[Any, ...]:
+    def kernel_arguments(self, step: Step) -> tuple[Any, ...]:
         """What :func:`formation_step` takes from ``step`` and this stage (the numbers that
         change from step to step are given at each call)."""
         return (
