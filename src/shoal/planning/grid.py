@@ -270,6 +270,7 @@ def _walk_all(
     says so, then measured along the grid's edges.
     """
     indptr, indices, weights = adjacency
+    attraction, excess, beta = rule.attraction, rule.heuristic_excess, rule.beta
     stamp = taboo.stamp
     walks = out.nodes
     n_ants, max_steps = uniforms.shape
@@ -285,7 +286,7 @@ def _walk_all(
             for e in range(indptr[current], indptr[current + 1]):
                 j = indices[e]
                 if stamp[j] != mark:
-                    total += rule.attraction[j] * rule.heuristic_excess[e] ** -rule.beta
+                    total += attraction[j] * excess[e] ** -beta
             if total <= 0.0:
                 size -= 1  # dead end: back one node; it stays in the taboo list
                 step += 1
@@ -296,7 +297,7 @@ def _walk_all(
             for e in range(indptr[current], indptr[current + 1]):
                 j = indices[e]
                 if stamp[j] != mark:
-                    running += rule.attraction[j] * rule.heuristic_excess[e] ** -rule.beta
+                    running += attraction[j] * excess[e] ** -beta
                     chosen = j
                     if running >= threshold:
                         break

@@ -64,8 +64,9 @@ BETWEEN_STEPS = -1
 
 class ExpressArguments(NamedTuple):
     """Each kernel's arguments but those that change from step to step, as its stage gives
-    them to it (the stage's ``kernel_arguments``), and the arrays the stages' Python writes: the commands, the slots' progress, the record's times. (The slots', the
-    controller's and rejoining's are given apart: :func:`express_steps`.)"""
+    them to it (the stage's ``kernel_arguments``), and the arrays the stages' Python writes:
+    the commands, the slots' progress, the record's times. (The slots', the controller's and
+    rejoining's are given apart: :func:`express_steps`.)"""
 
     contacts: tuple[Any, ...]
     lead: tuple[Any, ...]
