@@ -396,3 +396,56 @@ def test_random_commands_in_a_uniform_current_never_make_a_fish_touch_anything(s
     guarded = run(guarded=True)
     assert run(guarded=False) < 0.0
     assert guarded > 0.0, f"a fish came {-guarded * 1e3:.2f} mm into something"
+
+
+#: A crowded tiny water in a current far below the lowest speed gear (draw 2205 of
+#: ``benchmarks/bench_odd_maps.py --first-seed 2200 --schools 20 40 60``)
+_TINY_CROWDED_WATER = """
+name = "odd-tiny-2205"
+[world]
+bounds = [0.000, 0.000, 4.366, 4.366]
+obstacles = [{ shape = "circle", center = [2.183, 2.183], radius = 0.311 }]
+[mission]
+start = [0.500, 0.500]
+targets = [[1.674, 1.406], [3.080, 2.355], [3.732, 2.728]]
+[planner]
+clearance = 0.4
+[formation]
+shape = "wedge"
+followers = 40
+[controller]
+kind = "l-psi"
+[simulation]
+steering = "reactive"
+[current]
+kind = "uniform"
+velocity = [%s, 0.0]
+"""
+
+
+@pytest.mark.parametrize(
+    "current",
+    [
+        "0.0",
+        pytest.param(
+            "0.0014",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="in moving water the guard is no proof: from 48.9 s the leader and fish "
+                "3 have no clear option, and over 74 s the least bad, which sums what each "
+                "option lacks over all neighbours, lets their gap close (9 um deep at 122.7 s)",
+            ),
+        ),
+    ],
+)
+def test_a_school_of_41_in_a_tiny_water_touches_nothing(current, tmp_path):
+    """Oracle: no contact over the whole run (the guard's invariant), for 41 fish in water
+    4.4 m square around a rock, the reactive layer steering; in still water it holds."""
+    import shoal
+
+    path = tmp_path / "tiny.toml"
+    path.write_text(_TINY_CROWDED_WATER % current)
+    scenario = shoal.load_scenario(path)
+    result = shoal.simulate(scenario, shoal.plan(scenario))
+    assert result.status == "completed"
+    assert not result.collisions
