@@ -209,8 +209,9 @@ def _slot_errors(
     (m, 2), and the world's angle of the aim point A seen from each follower's controlled
     point into ``aim_angle`` (m,): the slot S at (l_d, psi_d) from the reference, its error
     S - P_f along the slot's way h_S; A = S + l_d h_S (so that a follower in its slot aims
-    straight ahead). (libm's ``atan2``, which numpy's ``arctan2`` calls too but where numpy
-    has its own SIMD loops, on CPUs with AVX-512.)"""
+    straight ahead). The angle is libm's ``atan2``, as in every kernel of shoal; numpy's
+    ``arctan2`` is the same function but on CPUs with AVX-512, where numpy has SIMD loops of
+    its own."""
     for k in range(pose.shape[0]):
         slot_angle = reference[k, 2] + bearing[k]
         slot[k, 0] = reference[k, 0] + lead[k] * math.cos(slot_angle)
