@@ -30,10 +30,10 @@ the :class:`~shoal.sim.state.Step` in place:
 14. ``watchdog``: the run ends as ``stalled`` when the leader has made no progress for
     ``[simulation] stall_time`` (:mod:`shoal.sim.watchdog`).
 
-:meth:`Simulation.run` takes a step of exactly these stages with the l-psi controller in
-still water (and the barrier layer, the leader not easing off) in one compiled loop,
-:mod:`shoal.sim.express`, which hands a step back to the stages whenever one needs its Python;
-the run is the same to the last bit.
+:meth:`Simulation.run` takes a step of exactly these stages in still water, with the
+scenario's own controller (l-psi or fuzzy), the barrier layer and the leader not easing off,
+in one compiled loop, :mod:`shoal.sim.express`, which hands a step back to the stages whenever
+one needs its Python; the run is the same to the last bit.
 
 The status is ``completed`` (the leader is back at the end of the plan), ``stalled``,
 ``overpowered``, ``timeout`` or ``collision`` (the run goes on after a collision, so that all
@@ -116,7 +116,8 @@ def _start_poses(trail: Trail, followers: FloatArray) -> FloatArray:
 
 
 #: fish-steps: the least run :meth:`Simulation.run` takes express by default (a run that
-#: long takes about 0.1 s stage by stage; compiling the express loop takes 8-15 s, once)
+#: long takes about 0.1 s stage by stage; compiling the express loop takes 15-25 s, once for
+#: each controller)
 EXPRESS_FROM = 100_000
 
 #: rad: the largest heading a start pose may have (a float's step there is 1e-10 rad)
