@@ -19,7 +19,7 @@ Any other step (a controller of the user's, the reactive layer, a current, the s
 off, an eased-off leader, a stage added or taken out, commands given to
 :meth:`~shoal.sim.Simulation.step`) runs stage by stage, as every step taken through
 ``step()`` does. The loop is one kernel calling all the others: numba compiles it, once for
-each controller, in 8-15 s (it optimises its callees again), so by default ``run()`` takes it
+each controller, in 15-25 s (it optimises its callees again), so by default ``run()`` takes it
 only for a run long enough to gain more than that over the runs to come
 (:data:`~shoal.sim.loop.EXPRESS_FROM` fish-steps).
 """
