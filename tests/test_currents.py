@@ -639,6 +639,41 @@ def test_a_gear_driven_fish_holding_its_place_keeps_within_its_gears_dead_zone()
     assert worst_nearest > 5.0 * bound
 
 
+@pytest.mark.parametrize("water", [0.0014, 0.004, 0.008])
+def test_a_gear_driven_fish_holding_at_an_angle_to_slow_water_faces_upstream(water):
+    """A stop made good in gears (shoal.sim.guard.made_good_command) in a current too slow
+    for ``w' = -(c . n) / d`` to reach half a direction gear, the fish started 0.2-1.0 rad off
+    upstream on either side: it turns a gear at a time until, its yaw rate died away, it is
+    within one step of a gear (``dw dt``) of upstream; from 30 s to 60 s its controlled point
+    then moves across the stream no more than ``(|c| + dv / 2) sin(dw dt)`` a second (a fish
+    left at its angle would creep across at ``|c| sin(angle)``, over twice that here)."""
+    from shoal.fish import advance, pku_fish, wrap_angle
+    from shoal.sim.bundles import fish_model
+    from shoal.sim.guard import made_good_command
+
+    fish, dt = pku_fish(), 0.1
+    model = fish_model(fish, dt)
+    offset, one_gear = fish.control_offset, fish.turn_table[6] - fish.turn_table[7]
+    c = np.array([water, 0.0])
+    upstream = math.pi
+    for off in (0.2, -0.2, 0.6, -0.6, 1.0, -1.0):
+        pose, speed, turn = np.array([[0.0, 0.0, upstream + off]]), np.zeros(1), np.zeros(1)
+        across = []
+        for _ in range(600):
+            v, w = made_good_command(0.0, 0.0, pose[0, 2], speed[0], turn[0], *c, model, offset)
+            new = (np.empty((1, 3)), np.empty(1), np.empty(1))
+            commands = np.array([v]), np.array([w])
+            advance(pose, speed, turn, *commands, model.speed_decay, model.turn_decay, dt, *new)
+            pose, speed, turn = new
+            pose[0, :2] += dt * c  # a uniform current's drift, exactly
+            across.append(pose[0, 1] + offset * math.sin(pose[0, 2]))
+        assert abs(wrap_angle(pose[0, 2] - upstream)) <= one_gear * dt + 1e-12
+        creep = abs(across[-1] - across[299]) / 30.0
+        bound = (water + 0.5 * fish.speed_table[1]) * math.sin(one_gear * dt)
+        assert creep <= bound, (off, creep, bound)
+        assert water * math.sin(abs(off)) > 2.0 * bound
+
+
 @pytest.mark.parametrize("seed", range(8))
 def test_the_guards_plan_in_moving_water_is_what_the_step_carries_out(seed):
     """shoal.sim.guard._plan_holding (one step of a command made good, then holding its

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import functools
 import math
+import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -288,23 +291,7 @@ def test_in_moving_water_what_an_option_lacks_weighs_more_the_less_room_is_left(
         assert (worse < 0.0) == (margin - 0.01 < 0.0)  # its sign kept: clear stays clear
 
 
-_NO_PROOF_IN_MOVING_WATER = pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="in moving water the guard is no proof: a gear-driven fish holds its place only to "
-    "within its gears, a plan's last step can take what little margin the plan before it had, "
-    "and with no option clear the least bad can close in (seed 5 of 0-7: 1.07 mm deep at "
-    "worst, a radius of 100 mm; 2.35 mm before the least bad weighed what it lacks by the room "
-    "left; 4 of 8, 0.06-7.0 mm, before a stopped fish turning got the "
-    "deadbeat speed; 7 of 8, 0.4-5.7 mm, before the least bad summed what it lacks from "
-    "obstacles and from fish; 8 of 8, 1.9-21 mm, before held fish backed away from obstacles "
-    "and turned round at full rate)",
-)
-
-
-@pytest.mark.parametrize(
-    "seed", [pytest.param(s, marks=_NO_PROOF_IN_MOVING_WATER) if s == 5 else s for s in range(8)]
-)
+@pytest.mark.parametrize("seed", range(16))
 def test_random_commands_in_a_uniform_current_never_make_a_fish_touch_anything(seed):
     """The invariant above in moving water: a uniform current of 0.04-0.08 m/s in a random
     direction carries every fish, which start holding their places (facing upstream at the
@@ -313,7 +300,9 @@ def test_random_commands_in_a_uniform_current_never_make_a_fish_touch_anything(s
     step of a command, then holding its place), every command it replaced, or kept only as
     the least bad, is made good for the current as the fallback stage does
     (shoal.sim.drift.make_good), and no fish touches an obstacle, a wall or another fish.
-    Without the guard the same commands and current collide (checked too)."""
+    Without the guard the same commands and current collide (checked too). (Before fish
+    holding their places turned to face upstream, shoal.sim.guard._upstream_turn, 8 seeds of
+    0-31 touched, 0.03-4.45 mm deep, 3 of them here: 5, 8 and 9.)"""
     from shoal.sim.drift import make_good
     from shoal.sim.guard import holding_samples
 
@@ -423,6 +412,29 @@ velocity = [%s, 0.0]
 """
 
 
+@functools.cache
+def _tiny_crowded_run(current: str) -> object:
+    """The run of :data:`_TINY_CROWDED_WATER` in a current ``current`` m/s along x (once a
+    session for both tests)."""
+    import shoal
+
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "tiny.toml"
+        path.write_text(_TINY_CROWDED_WATER % current)
+        scenario = shoal.load_scenario(path)
+        return shoal.simulate(scenario, shoal.plan(scenario))
+
+
+@pytest.mark.parametrize("current", ["0.0", "0.0014"])
+def test_a_school_of_41_in_a_tiny_water_touches_nothing(current):
+    """Oracle: no contact over the whole run (the guard's invariant), for 41 fish in water
+    4.4 m square around a rock, the reactive layer steering, in still water and in a current
+    far below the lowest speed gear (there, before fish holding their places turned to face
+    upstream, the leader crept sideways into a follower holding beside it: 9 um deep at
+    122.7 s; :func:`shoal.sim.guard._upstream_turn`)."""
+    assert not _tiny_crowded_run(current).collisions
+
+
 @pytest.mark.parametrize(
     "current",
     [
@@ -431,21 +443,13 @@ velocity = [%s, 0.0]
             "0.0014",
             marks=pytest.mark.xfail(
                 strict=True,
-                reason="in moving water the guard is no proof: from 48.9 s the leader and fish "
-                "3 have no clear option, and over 74 s the least bad, which sums what each "
-                "option lacks over all neighbours, lets their gap close (9 um deep at 122.7 s)",
+                reason="a deadlock: the leader, back from its last target, is held inside "
+                "its school (followers in their slots 50 mm from it on both sides, holding "
+                "their places in the current) from 100 s until the run times out at 211 s",
             ),
         ),
     ],
 )
-def test_a_school_of_41_in_a_tiny_water_touches_nothing(current, tmp_path):
-    """Oracle: no contact over the whole run (the guard's invariant), for 41 fish in water
-    4.4 m square around a rock, the reactive layer steering; in still water it holds."""
-    import shoal
-
-    path = tmp_path / "tiny.toml"
-    path.write_text(_TINY_CROWDED_WATER % current)
-    scenario = shoal.load_scenario(path)
-    result = shoal.simulate(scenario, shoal.plan(scenario))
-    assert result.status == "completed"
-    assert not result.collisions
+def test_a_school_of_41_in_a_tiny_water_completes_its_mission(current):
+    """Oracle: the run's status; in still water the tiny crowded water's mission completes."""
+    assert _tiny_crowded_run(current).status == "completed"

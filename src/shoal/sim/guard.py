@@ -169,7 +169,8 @@ def made_good_command(
     less than half a speed gear, was given gear 0 and drifted 2.5 mm/s into a rock for 8 s),
     and one holding its place ((v, w) = (0, 0)), while ``w'`` is within half a gear of
     straight, the yaw rate that would bring its own (``turn_rate``) to ``w'`` in one step,
-    kept within a gear either side; then their nearest gears. Between two gears it dithers
+    with the turn that faces it upstream added (:func:`_upstream_turn`), kept within a gear
+    either side; then their nearest gears. Between two gears it dithers
     about ``v'`` and ``w'`` instead of keeping the nearest gear, which lets it creep up or
     down stream or sideways by up to half a gear for as long as it holds. (Deadbeat turns
     beyond a gear were measured and not taken: fish swinging their bodies at the river's
@@ -190,9 +191,28 @@ def made_good_command(
     if v == 0.0 and w == 0.0:  # holding: the direction gear nearest to the deadbeat turn
         one = fish.turn_table[6] - fish.turn_table[7]  # one direction gear (gear 0 is index 7)
         if abs(cw) < 0.5 * one:
+            cw += _upstream_turn(heading, cx, cy, fish)
             cw = min(max(_deadbeat(cw, turn_rate, fish.turn_decay), -one), one)
     speed_gear = nearest_gear(cv, fish.speed_table)
     return fish.speed_table[speed_gear], fish.turn_table[nearest_gear(cw, fish.turn_table)]
+
+
+@numba.njit(cache=True, inline="always")
+def _upstream_turn(heading: float, cx: float, cy: float, fish: FishModel) -> float:
+    """A gear-driven fish holding its place in the current (cx, cy): the yaw rate, added to
+    ``w' = -(c . n) / d``, that turns it to face upstream, ``e (1 - a) / (2 dt)`` for a heading
+    ``e`` off upstream (``a`` = exp(-dt / tau_w)): from rest, deadbeat (:func:`_deadbeat`), it
+    asks for half a direction gear (so rounds to one) while ``e`` is more than what a step of
+    a gear turns the fish, ``one dt``. Its point ahead holds still only to within half a gear
+    of turn, so a fish at an angle to slow water, whose ``w'`` is less than that, would creep
+    across the water at ``c . n`` for as long as it holds (measured, draw 2205 of
+    ``bench_odd_maps.py``: a leader at 34 degrees to a current of 1.4 mm/s crept 0.8 mm/s
+    sideways into a follower holding beside it, over 74 s); facing upstream, it creeps across
+    no more than ``|c| sin(one dt)``."""  # pragma: no cover - compiled
+    if cx == 0.0 and cy == 0.0:
+        return 0.0
+    off = wrap(math.atan2(-cy, -cx) - heading)
+    return off * (1.0 - fish.turn_decay) / (2.0 * fish.dt)
 
 
 @numba.njit(cache=True, inline="always")
