@@ -198,7 +198,9 @@ def made_good_command(
 
 
 @numba.njit(cache=True, inline="always")
-def _upstream_turn(heading: float, cx: float, cy: float, fish: FishModel) -> float:
+def _upstream_turn(
+    heading: float, cx: float, cy: float, fish: FishModel
+) -> float:  # pragma: no cover - compiled
     """A gear-driven fish holding its place in the current (cx, cy): the yaw rate, added to
     ``w' = -(c . n) / d``, that turns it to face upstream, ``e (1 - a) / (2 dt)`` for a heading
     ``e`` off upstream (``a`` = exp(-dt / tau_w)): from rest, deadbeat (:func:`_deadbeat`), it
@@ -208,7 +210,7 @@ def _upstream_turn(heading: float, cx: float, cy: float, fish: FishModel) -> flo
     across the water at ``c . n`` for as long as it holds (measured, draw 2205 of
     ``bench_odd_maps.py``: a leader at 34 degrees to a current of 1.4 mm/s crept 0.8 mm/s
     sideways into a follower holding beside it, over 74 s); facing upstream, it creeps across
-    no more than ``|c| sin(one dt)``."""  # pragma: no cover - compiled
+    no more than about ``|c| sin(one dt)``."""
     if cx == 0.0 and cy == 0.0:
         return 0.0
     off = wrap(math.atan2(-cy, -cx) - heading)
