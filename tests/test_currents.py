@@ -786,11 +786,11 @@ def test_a_fish_that_asks_to_stop_upstream_of_a_wall_holds_its_place_clear_of_it
         np.zeros((1, len(holding) + 1)),
         np.zeros(1),
         np.zeros(1, bool),
-        np.zeros((1, 3, 2)),
         np.zeros(1),
         np.zeros(1, bool),
     )
-    work.drift[0, 0] = flow, 0.0  # uniform, towards the wall at x = 4
+    drift = np.zeros((1, 3, 2))
+    drift[0, 0] = flow, 0.0  # uniform, towards the wall at x = 4
     memory = GuardMemory(*(np.zeros(1, np.int64) for _ in range(5)))
     pose = np.array([[4.0 - fish.radius - 0.02, 1.5, math.pi]])  # facing upstream
     speed, turn = np.array([flow]), np.zeros(1)  # at rest in the water: holding its place
@@ -811,12 +811,11 @@ def test_a_fish_that_asks_to_stop_upstream_of_a_wall_holds_its_place_clear_of_it
             memory,
             work,
             SweepIndex(np.zeros(1, np.int64), np.zeros(1, np.int64)),
+            drift,
         )
         if k == 0:  # the stop it chose has the command's value, and is marked
             assert work.replaced[0] and commands.v[0] == 0.0 and commands.w[0] == 0.0
-        make_good(
-            np.flatnonzero(work.replaced), commands, school, work.drift[:, 0], model, rules, world
-        )
+        make_good(np.flatnonzero(work.replaced), commands, school, drift[:, 0], model, rules, world)
         if k == 0:
             assert commands.v[0] > 0.0  # it swims against the water
         new = (np.empty((1, 3)), np.empty(1), np.empty(1))

@@ -56,13 +56,13 @@ def _guard(pose, speed, turn, held, v, w, gear_v, gear_p, world, fish, dt, buffe
         np.zeros((n, BRAKING_SAMPLES + 2)),
         np.zeros(n),
         np.zeros(n, bool),
-        np.zeros((n, 3, 2)),  # still water
         np.zeros(n),
         np.zeros(n, bool),
     )
     commands = Commands(v, w, gear_v, gear_p, v.copy(), w.copy(), np.ones(n, bool), held)
     school = School(pose, speed, turn)
-    return guard(school, commands, world, fish_model(fish, dt), rules, memory, work, sweep)
+    model = fish_model(fish, dt)
+    return guard(school, commands, world, model, rules, memory, work, sweep, None)  # still water
 
 
 def _start(rng: np.random.Generator, world: ObstacleArrays, n: int, radius: float):
@@ -341,7 +341,6 @@ def test_random_commands_in_a_uniform_current_never_make_a_fish_touch_anything(s
             np.zeros((n, len(holding) + 1)),
             np.zeros(n),
             np.zeros(n, bool),
-            drift,
             np.zeros(n),
             np.zeros(n, bool),
         )
@@ -355,7 +354,7 @@ def test_random_commands_in_a_uniform_current_never_make_a_fish_touch_anything(s
                 sweep = SweepIndex(np.arange(n), np.zeros(1, np.int64))
                 sweep_order(pose, sweep.order, sweep.axis)
                 school = School(pose, speed, turn)
-                guard(school, sent, world, model, rules, memory, work, sweep)
+                guard(school, sent, world, model, rules, memory, work, sweep, drift)
                 replaced = work.replaced | (work.margin <= 0.0)
                 make_good(np.flatnonzero(replaced), sent, school, water, model, rules, world)
             new_pose, new_speed, new_turn = np.empty_like(pose), np.empty(n), np.empty(n)

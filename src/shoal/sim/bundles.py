@@ -175,18 +175,16 @@ class GuardMemory(NamedTuple):
 class GuardWork(NamedTuple):
     """The guard's work space: each fish's braking plan, sampled (``plans`` (n, K + 2, 2),
     ``travel`` (n, K + 2), ``left`` (n,)) only where the cheap bound cannot clear it
-    (``planned`` (n,)); ``drift`` (n, 3, 2) the water's velocity at each fish this step and
-    its derivatives along x and y (zeros in still water); ``margin`` (n,) how clear the plan
-    it chose for each fish is (below 0: no option was clear, it took the least bad);
-    ``replaced`` (n,) whether it chose another option than the fish's command (even one of the
-    same value: a stop for a fish that asked to stop, which in moving water the current's
-    fallback makes good, as the option's plan assumes)."""
+    (``planned`` (n,)); ``margin`` (n,) how clear the plan it chose for each fish is (below
+    0: no option was clear, it took the least bad); ``replaced`` (n,) whether it chose another
+    option than the fish's command (even one of the same value: a stop for a fish that asked
+    to stop, which in moving water the current's fallback makes good, as the option's plan
+    assumes)."""
 
     plans: FloatArray
     travel: FloatArray
     left: FloatArray
     planned: BoolArray
-    drift: FloatArray
     margin: FloatArray
     replaced: BoolArray
 

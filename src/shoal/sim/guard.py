@@ -600,7 +600,6 @@ _CLEAR_OF, _CONTACT, _FARTHEST, _BRAKING, _MOVING, _RADIUS, _ESCAPE = range(7)
 def _begin(
     school: School,
     commands: Commands,
-    world: ObstacleArrays,
     fish: FishModel,
     rules: GuardRules,
     work: GuardWork,
@@ -625,39 +624,51 @@ def _begin(
         )
     work.planned[:] = False
     clear_of = fish.radius + max(rules.buffer, _LEAST_BUFFER * fish.radius)
-    farthest = largest(brief[_REACH])
-    moving = rules.holding.shape[0] > 0
-    if moving:  # every fish holding its place from now, sampled (farthest grows as they decide)
-        for i in range(n):
-            # (a bool, not the literal True: numba would compile _plan_holding twice)
-            left = _plan_holding(
-                i,
-                school,
-                0.0,
-                0.0,
-                moving,
-                fish,
-                rules,
-                world,
-                work.drift[i],
-                work.plans[i],
-                work.travel[i],
-            )
-            work.left[i], work.planned[i] = left, True
-            brief[_REACH, i] = _extent(work.plans[i], work.travel[i], left)
-        farthest = largest(brief[_REACH])
     limits = np.array(
         (
             clear_of,
             2.0 * clear_of,
-            farthest,
+            largest(brief[_REACH]),
             _braking(fish.dt, fish.speed_decay),
-            1.0 if moving else 0.0,
+            1.0 if rules.holding.shape[0] > 0 else 0.0,
             fish.radius,
             float(rules.escape_steps),
         )
     )
     return GuardPass(brief, ranks, np.empty((k, 2)), np.empty((3, k)), limits, work)
+
+
+@numba.njit(cache=True)
+def _hold_from_now(
+    school: School,
+    fish: FishModel,
+    rules: GuardRules,
+    world: ObstacleArrays,
+    drift: FloatArray,
+    step: GuardPass,
+) -> None:  # pragma: no cover - compiled
+    """In moving water, every fish's plan at the start of a step: holding its place from now
+    (:func:`_plan_holding`), sampled; its extent the fish's reach, and the farthest of them
+    the step's (it grows as the fish decide)."""
+    work, brief = step.work, step.brief
+    made_good = step.limits[_MOVING] > 0.0  # (True; a literal would compile _plan_holding twice)
+    for i in range(school.pose.shape[0]):
+        left = _plan_holding(
+            i,
+            school,
+            0.0,
+            0.0,
+            made_good,
+            fish,
+            rules,
+            world,
+            drift[i],
+            work.plans[i],
+            work.travel[i],
+        )
+        work.left[i], work.planned[i] = left, True
+        brief[_REACH, i] = _extent(work.plans[i], work.travel[i], left)
+    step.limits[_FARTHEST] = largest(brief[_REACH])
 
 
 @numba.njit(cache=True, inline="always")
@@ -966,14 +977,14 @@ def _holding_candidate(
     fish: FishModel,
     rules: GuardRules,
     world: ObstacleArrays,
+    drift: FloatArray,
     step: GuardPass,
 ) -> float:  # pragma: no cover - compiled
     """In moving water, fish ``i``'s candidate (v, w) as a plan that holds its place
     (:func:`_plan_holding`; ``made_good``: its first step made good for the current), sampled
     into ``step.candidate``, its extent made the fish's reach; returns what it swims after its
-    last sample."""
+    last sample. ``drift`` (3, 2): the current at the fish and its derivatives."""
     candidate, travel = step.candidate, step.samples[0]
-    drift = step.work.drift[i]
     left_here = _plan_holding(
         i, school, v, w, made_good, fish, rules, world, drift, candidate, travel
     )
@@ -1000,15 +1011,22 @@ def guard(
     memory: GuardMemory,
     work: GuardWork,
     sweep: SweepIndex,
+    drift: FloatArray | None,
 ) -> int:  # pragma: no cover - compiled
     """Replace, in place, every saturated command (``commands.v``, ``.w`` and gears) whose
     braking plan is not clear, the fish taken in the order ``rules.by_rank`` (see the module and
     :class:`~shoal.sim.bundles.GuardRules`, :class:`~shoal.sim.bundles.GuardMemory`). Returns
-    how many commands were replaced."""
+    how many commands were replaced.
+
+    ``drift`` (n, 3, 2): in moving water, the current at each fish and its derivatives along x
+    and y; None in still water, where numba then compiles none of the moving-water plans (the
+    branches on ``drift is not None`` are pruned by its type)."""
     pose, speed, v, w = school.pose, school.speed, commands.v, commands.w
     gear_v, gear_p, escape_steps = commands.speed_gear, commands.direction_gear, rules.escape_steps
     order, axis, horizon = sweep.order, sweep.axis[0], fish.dt + fish.speed_time_constant
-    step = _begin(school, commands, world, fish, rules, work, sweep)
+    step = _begin(school, commands, fish, rules, work, sweep)
+    if drift is not None:  # every fish holding its place from now
+        _hold_from_now(school, fish, rules, world, drift, step)
     brief, limits = step.brief, step.limits
     replaced = 0
     for i in rules.by_rank:
@@ -1029,8 +1047,12 @@ def guard(
                 continue
             made_good = option != _COMMAND or held  # the current's fallback will make it good
             left = -1.0  # in still water, not sampled yet
-            if limits[_MOVING]:  # (a helper taking bundles costs their reference counts: only here)
-                left = _holding_candidate(i, cv, cw, made_good, school, fish, rules, world, step)
+            if (
+                drift is not None
+            ):  # (a helper taking bundles costs their reference counts: only here)
+                left = _holding_candidate(
+                    i, cv, cw, made_good, school, fish, rules, world, drift[i], step
+                )
             near = gap - brief[_REACH, i] <= limits[_CLEAR_OF]  # to obstacles or walls
             summary = _summary(speed[i], school.turn_rate[i], cv, cw, fish)
             bound = _bound_neighbours(
@@ -1107,10 +1129,11 @@ class GuardStage:
             travel=np.zeros((n, samples)),
             left=np.zeros(n),
             planned=np.zeros(n, dtype=bool),
-            drift=np.zeros((n, 3, 2)),
             margin=np.zeros(n),
             replaced=np.zeros(n, dtype=bool),
         )
+        # the current at each fish and its derivatives, in moving water (:meth:`_water`)
+        self.drift = np.zeros((n, 3, 2)) if setup.current is not None else None
         self.replaced = 0
         self.least_bad = np.zeros(n, dtype=bool)
 
@@ -1126,6 +1149,7 @@ class GuardStage:
             self.memory,
             self.work,
             step.sweep,
+            self.drift,
         )
 
     def __call__(self, step: Step) -> None:
@@ -1145,11 +1169,12 @@ class GuardStage:
 
     def _water(self, step: Step) -> None:
         """The current at each fish now and its derivatives along x and y (central
-        differences over a tenth of a radius) into ``work.drift`` (n, 3, 2)."""
+        differences over a tenth of a radius) into ``drift`` (n, 3, 2)."""
         assert step.water is not None and self.setup.current is not None
+        assert self.drift is not None
         field, points, t = self.setup.current, step.now.pose[:, :2], step.time
         h = 0.1 * self.setup.fish.radius
-        drift = self.work.drift
+        drift = self.drift
         drift[:, 0] = step.water
         for axis in (0, 1):
             ahead, behind = points.copy(), points.copy()
