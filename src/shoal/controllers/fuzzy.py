@@ -68,7 +68,7 @@ import dataclasses
 import functools
 import math
 from dataclasses import dataclass
-from typing import Any, ClassVar, Literal, NamedTuple
+from typing import Any, ClassVar, Literal, NamedTuple, cast
 
 import numba
 import numpy as np
@@ -378,11 +378,11 @@ def _fuzzy_gears(
            rows.speed_gear, rows.direction_gear, rows.speed, rows.turn_rate)  # fmt: skip
 
 
-# a controller's one-off calls (its __call__, errors): each argument a contiguous float array, a
-# float or a system's tables, of one set of types; a prepared step binds its own instead
+# a controller's one-off calls (its __call__, errors): each argument a contiguous float array or
+# a float, of one set of types; a prepared step binds its own instead (the gears' kernel is
+# called through numba's dispatcher: a system's tables are typed by its defuzzification)
 _SLOT_ERRORS = FastKernel(_slot_errors)
 _BEARING_ERRORS = FastKernel(_bearing_errors)
-_FUZZY_GEARS = FastKernel(_fuzzy_gears)
 
 
 @dataclass(frozen=True)
@@ -507,7 +507,7 @@ class FuzzyStep:
         remembered = np.empty((m, 4))
         self.find_errors()
         if self._once:
-            _FUZZY_GEARS(*self.gear_arguments(), previous, float(dt), remembered)
+            cast(Any, _fuzzy_gears)(*self.gear_arguments(), previous, float(dt), remembered)
         else:
             self._gears(self, previous, float(dt), remembered)
         return remembered

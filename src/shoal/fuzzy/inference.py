@@ -9,6 +9,10 @@ Only the output sets that fire are aggregated, each only over the samples where 
 zero (``support``); the rest of the aggregated curve is zero, which adds exactly nothing to a
 centroid's sums and cannot be a maximum, so the result is the same, bit for bit, as
 aggregating the whole universe. The bisector, which walks the whole curve, gets it whole.
+
+A system packs the method of one phase and None for the other's (and no maxima tables for a
+system defuzzified from its curve): numba then compiles, for each kind of system, only its own
+phase (:func:`_defuzzify_rows`).
 """
 
 from __future__ import annotations
@@ -24,8 +28,6 @@ from .membership import membership
 
 __all__ = [
     "infer",
-    "infer_curve",
-    "infer_maxima",
     "infer_parallel",
     "infer_range",
     "scalar_function",
@@ -301,44 +303,59 @@ def _firing(rows: FloatArray, tables: tuple[Any, ...]) -> FloatArray:  # pragma:
 
 
 @numba.njit(cache=True)
+def _defuzzify_rows(
+    strength: FloatArray,
+    universe: FloatArray,
+    curves: FloatArray,
+    support: IntArray,
+    heights: FloatArray | None,
+    crests: IntArray | None,
+    curve_method: int | None,
+    maxima_method: int | None,
+    out: FloatArray,
+) -> None:  # pragma: no cover - compiled
+    """``out[row]``: the rules' ``strength`` (N, n_output_sets) defuzzified, from the aggregated
+    curve by ``curve_method`` (:func:`_aggregate_rows`) or from the maxima by
+    ``maxima_method`` (:func:`_maxima_rows`), whichever is not None. numba prunes the branch
+    of the method that is None by its type: each kind of system compiles its own phase only."""
+    if curve_method is not None:
+        _aggregate_rows(strength, curves, support, universe, curve_method, out)
+    if maxima_method is not None:  # (then heights and crests are arrays)
+        _maxima_rows(
+            strength,
+            curves,
+            support,
+            heights,  # type: ignore[arg-type]
+            crests,  # type: ignore[arg-type]
+            universe,
+            maxima_method,
+            out,
+        )
+
+
+@numba.njit(cache=True)
 def infer_range(
     inputs: FloatArray, tables: tuple[Any, ...], out: FloatArray, start: int, stop: int
 ) -> None:  # pragma: no cover - compiled
     """Mamdani inference for rows ``start..stop`` of a batch, with their own work space.
 
     ``tables`` = (low, high, kinds, params, antecedents, consequents, weights, product,
-    universe, output_curves, method, support, heights, crests, group_start, group_order): the
-    input ranges, the input sets as (n_inputs, max_sets) kinds and (n_inputs, max_sets, 4)
-    parameters, the rules, the output sets sampled on ``universe`` as (n_output_sets, K), the
-    defuzzification method, each output set's first and last sample above zero
-    (n_output_sets, 2), its highest sample and where a rising-then-falling one peaks (-1: it
-    does not; see :func:`_maxima_rows`), and the rules grouped by their set of the first input
-    (see :func:`_strengths`).
+    universe, output_curves, curve_method, support, heights, crests, group_start, group_order,
+    maxima_method): the input ranges, the input sets as (n_inputs, max_sets) kinds and
+    (n_inputs, max_sets, 4) parameters, the rules, the output sets sampled on ``universe`` as
+    (n_output_sets, K), the defuzzification method if it is a curve's (0 centroid, 1
+    bisector; else None), each output set's first and last sample above zero
+    (n_output_sets, 2), for a system defuzzified by its maxima each set's highest sample and
+    where a rising-then-falling one peaks (-1: it does not; see :func:`_maxima_rows`; else
+    None), the rules grouped by their set of the first input (see :func:`_strengths`), and
+    the method if it is by maxima (2 mean, 3 smallest, 4 largest; else None).
     """
-    universe, curves, method, support, heights, crests = tables[8:14]
+    universe, curves, curve_method, support, heights, crests = tables[8:14]
     strength = _firing(inputs[start:stop], tables)
-    if method >= _MEAN_OF_MAXIMA:
-        _maxima_rows(strength, curves, support, heights, crests, universe, method, out[start:stop])
-    else:
-        _aggregate_rows(strength, curves, support, universe, method, out[start:stop])
-
-
-@numba.njit(cache=True)
-def infer_maxima(inputs: FloatArray, tables: tuple[Any, ...], out: FloatArray) -> None:
-    """:func:`infer` for a system defuzzified by its maxima (mean, smallest or largest): only
-    that phase is compiled (a run needs one kind of system)."""
-    universe, curves, method, support, heights, crests = tables[8:14]  # pragma: no cover
-    strength = _firing(inputs, tables)
-    _maxima_rows(strength, curves, support, heights, crests, universe, method, out)
-
-
-@numba.njit(cache=True)
-def infer_curve(inputs: FloatArray, tables: tuple[Any, ...], out: FloatArray) -> None:
-    """:func:`infer` for a system defuzzified from its aggregated curve (centroid, bisector):
-    only that phase is compiled."""
-    universe, curves, method, support = tables[8:12]  # pragma: no cover - compiled
-    strength = _firing(inputs, tables)
-    _aggregate_rows(strength, curves, support, universe, method, out)
+    _defuzzify_rows(
+        strength, universe, curves, support, heights, crests, curve_method, tables[16],
+        out[start:stop],
+    )  # fmt: skip
 
 
 @numba.njit(cache=True)

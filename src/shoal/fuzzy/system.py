@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 from ..compiling import FastKernel
 from ..errors import ScenarioError
 from .defuzzification import DEFUZZIFICATION_METHODS, Defuzzification
-from .inference import infer_curve, infer_maxima, infer_parallel, scalar_function
+from .inference import infer, infer_parallel, scalar_function
 from .membership import SHAPES, FuzzyVariable
 
 __all__ = ["AndMethod", "MamdaniSystem", "QueryTable", "Rule"]
@@ -153,6 +153,8 @@ class MamdaniSystem:
                     params[i, s, : len(mf.params)] = mf.params
             universe = self.universe
             curves = np.stack([mf(universe) for mf in self.output.sets])
+            method = DEFUZZIFICATION_METHODS.index(self.defuzzification)
+            by_maxima = self.defuzzification in ("mom", "som", "lom")
             cached = (
                 np.array([v.range[0] for v in self.inputs], dtype=float),
                 np.array([v.range[1] for v in self.inputs], dtype=float),
@@ -166,11 +168,13 @@ class MamdaniSystem:
                 self.and_method == "prod",
                 universe,
                 np.ascontiguousarray(curves),
-                DEFUZZIFICATION_METHODS.index(self.defuzzification),
+                None if by_maxima else method,  # the curve's defuzzification
                 _supports(curves),
-                np.ascontiguousarray(curves.max(axis=1)),
-                _crests(curves),
+                # the maxima's tables, for a system defuzzified by its maxima only
+                np.ascontiguousarray(curves.max(axis=1)) if by_maxima else None,
+                _crests(curves) if by_maxima else None,
                 *_rule_groups(self.rules, len(self.inputs[0].sets)),
+                method if by_maxima else None,  # the maxima's
             )
             self._compiled["arrays"] = cached
         return cast(tuple[object, ...], cached)
@@ -199,10 +203,8 @@ class MamdaniSystem:
             infer_parallel(inputs, self.tables(), out)
         else:
             serial = self._compiled.get("serial")
-            if serial is None:  # the kernel of this system's defuzzification alone
-                by_maxima = self.defuzzification in ("mom", "som", "lom")
-                serial = FastKernel(infer_maxima if by_maxima else infer_curve)
-                self._compiled["serial"] = serial
+            if serial is None:
+                serial = self._compiled["serial"] = FastKernel(infer)
             cast(FastKernel, serial)(inputs, self.tables(), out)
 
     def __call__(self, *values: float) -> float:
