@@ -145,3 +145,43 @@ def test_no_kernel_is_compiled_for_read_only_arrays():
                 compiled += [(module.name, value.__name__, str(sig)) for sig in value.signatures]
     assert compiled  # (the runs compiled or loaded kernels)
     assert not [entry for entry in compiled if "readonly" in entry[2]]
+
+
+_PRUNED = """
+import json
+from shoal.paper import paper_scenario
+from shoal.sim import ahead, guard, rejoin
+from shoal.fuzzy import defuzzification
+scenario = paper_scenario()
+ahead.compile_stages(scenario, only={"guard", "rejoin", "controller"})
+kernels = {
+    "holding plans": guard._plan_holding, "holding from now": guard._hold_from_now,
+    "rejoin steering": rejoin.steer_rejoining, "lost followers": rejoin.find_lost,
+    "curve defuzzification": defuzzification.defuzzify_curve, "guard": guard.guard,
+}
+print(json.dumps({name: len(kernel.signatures) for name, kernel in kernels.items()}))
+"""
+
+
+def test_a_still_water_mission_compiles_no_code_it_never_runs(tmp_path):
+    """The paper's mission (still water, maximum-membership defuzzification, no follower lost
+    at its first step) compiled on an empty cache, in a fresh process: numba compiles the
+    guard and the search for lost followers, and not the moving-water holding plans, the
+    steering of rejoining followers (compiled when a follower is first lost) or the curve
+    phase of defuzzification: what numba's dispatchers record having compiled."""
+    from shoal.paper import paper_scenario
+
+    assert paper_scenario().current.kind == "none"  # still water
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"), SHOAL_COMPILE_AHEAD="0")
+    out = subprocess.run(
+        [sys.executable, "-c", _PRUNED], env=env, capture_output=True, text=True, check=True
+    ).stdout
+    compiled = json.loads(out.splitlines()[-1])
+    assert compiled == {
+        "holding plans": 0,
+        "holding from now": 0,
+        "rejoin steering": 0,
+        "lost followers": 1,
+        "curve defuzzification": 0,
+        "guard": 1,
+    }

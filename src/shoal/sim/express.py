@@ -41,7 +41,7 @@ from .control import ControllerStage, GivenCommands
 from .guard import GuardStage, guard
 from .leader import LeaderStage, lead
 from .motion import GearStage, MotionStage, to_gears
-from .rejoin import RejoinStage, rejoin
+from .rejoin import RejoinStage, find_lost
 from .slots import SlotStage, formation_step
 from .state import Setup, Step, keep_step
 from .watchdog import WatchdogStage
@@ -201,8 +201,9 @@ def express_steps(
     ``state``) or a step ends on the record's last row or with progress to report
     (``BETWEEN_STEPS``). ``following``: the slots' arguments, None for a leader alone; then
     the followers' controller, either the l-psi law's arguments (``law``) or the fuzzy
-    controller's (``fuzzy``), the other None; ``rejoining``: the rejoin kernel's, None without
-    rejoining (numba compiles a kernel of its own for each None, without the branch)."""
+    controller's (``fuzzy``), the other None; ``rejoining``: :func:`find_lost`'s, None without
+    rejoining (numba compiles a kernel of its own for each None, without the branch); a
+    follower rejoining hands the step back to the stage, which steers it."""
     a, places = arguments, rules.places
     while True:
         k = state.k[0]
@@ -222,8 +223,8 @@ def express_steps(
             if fuzzy is not None:
                 _fuzzy_step(fuzzy)
             _followers_requested(a.commands, fuzzy is not None)
-            if rejoining is not None:
-                count = rejoin(*rejoining, a.slot_progress[0])  # type: ignore[call-arg]
+            if rejoining is not None:  # a follower rejoining: the stage steers it
+                count = find_lost(*rejoining, a.slot_progress[0])  # type: ignore[call-arg]
                 if count:
                     return _hand_back(state, places[REJOIN], count, 0, 0.0, 0.0, 0.0)
         moved, short = barrier(*a.barrier)

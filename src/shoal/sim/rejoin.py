@@ -46,7 +46,16 @@ from .state import Setup, Step
 from .trail import Trail, trail_point, trail_project
 from .world import ObstacleArrays, point_gap
 
-__all__ = ["RejoinMemory", "RejoinRules", "RejoinStage", "pursue", "rejoin", "route_back"]
+__all__ = [
+    "RejoinMemory",
+    "RejoinRules",
+    "RejoinStage",
+    "find_lost",
+    "pursue",
+    "rejoin",
+    "route_back",
+    "steer_rejoining",
+]
 
 ENTER = 1.5  # body lengths from its slot beyond which a follower that makes no headway is lost
 LEAVE = 1.0  # body lengths from its slot within which a rejoining follower hands back
@@ -332,33 +341,41 @@ def _aim(
     return trail_point(trail, min(progress + rules.lookahead, goal))
 
 
+@numba.njit(cache=True, inline="always")
+def _slot_error(
+    k: int, pose: FloatArray, slot: FloatArray, offset: float
+) -> float:  # pragma: no cover - compiled
+    """How far follower ``k``'s controlled point (``offset`` ahead of its centre) is from its
+    slot."""
+    x, y, heading = pose[k + 1, 0], pose[k + 1, 1], pose[k + 1, 2]
+    px, py = x + offset * math.cos(heading), y + offset * math.sin(heading)
+    return math.hypot(px - slot[k, 0], py - slot[k, 1])
+
+
 @numba.njit(cache=True)
-def rejoin(
+def find_lost(
     trail: Trail,
     world: ObstacleArrays,
     rules: RejoinRules,
     pose: FloatArray,
     slot: FloatArray,
     memory: RejoinMemory,
-    water: FloatArray,
-    v: FloatArray,
-    w: FloatArray,
     followers_arc: float,
 ) -> int:  # pragma: no cover - compiled
-    """The command (``v``, ``w``, rows 1..m, in place) of every follower that is lost or still
-    rejoining (see the module); ``pose`` (n, 3) the school's, ``slot`` (m, 2) this step's
-    slots, ``followers_arc`` the leader's progress along the followers' trail, ``water``
-    (n, 2) the current at each fish (zeros in still water). Returns how many followers rejoin
-    this step."""
+    """The followers that are lost this step start rejoining (``memory.rejoining``, from a
+    trail point behind their place, :func:`trail_project`), and those rejoining that make no
+    headway want a route from where they are (see the module); ``pose`` (n, 3) the school's,
+    ``slot`` (m, 2) this step's slots, ``followers_arc`` the leader's progress along the
+    followers' trail. Returns how many followers are rejoining (:func:`steer_rejoining`
+    steers them)."""
     rejoining = 0
     for k in range(slot.shape[0]):
-        x, y, heading = pose[k + 1, 0], pose[k + 1, 1], pose[k + 1, 2]
+        x, y = pose[k + 1, 0], pose[k + 1, 1]
         near = math.hypot(x - slot[k, 0], y - slot[k, 1]) <= rules.enter - rules.offset
         if near and not memory.rejoining[k]:  # within enter of its slot: nothing to count
             _start_waiting(k, x, y, rules.enter, memory)  # (any least error <= enter will do)
             continue
-        px, py = x + rules.offset * math.cos(heading), y + rules.offset * math.sin(heading)
-        error = math.hypot(px - slot[k, 0], py - slot[k, 1])
+        error = _slot_error(k, pose, slot, rules.offset)
         goal = followers_arc - rules.single_file[k]
         if not memory.rejoining[k]:
             if goal <= 0.0:  # its place is not on the path yet: it is lining up at the start
@@ -372,6 +389,35 @@ def rejoin(
             _start_waiting(k, x, y, error, memory)  # its headway is judged from here on
         elif _held(k, x, y, rules, memory):  # rejoining, and no headway: a route from here
             memory.wants_route[k] = True
+        rejoining += 1
+    return rejoining
+
+
+@numba.njit(cache=True)
+def steer_rejoining(
+    trail: Trail,
+    world: ObstacleArrays,
+    rules: RejoinRules,
+    pose: FloatArray,
+    slot: FloatArray,
+    memory: RejoinMemory,
+    water: FloatArray,
+    v: FloatArray,
+    w: FloatArray,
+    followers_arc: float,
+) -> int:  # pragma: no cover - compiled
+    """The command (``v``, ``w``, rows 1..m, in place) of every follower rejoining after
+    :func:`find_lost`, or its hand back to its controller once it is near its slot or has it
+    in view (see the module); ``water`` (n, 2) the current at each fish (zeros in still
+    water). Returns how many followers rejoin this step. Compiled apart from
+    :func:`find_lost`: a run in which no follower is lost never compiles it."""
+    rejoining = 0
+    for k in range(slot.shape[0]):
+        if not memory.rejoining[k]:
+            continue
+        x, y, heading = pose[k + 1, 0], pose[k + 1, 1], pose[k + 1, 2]
+        error = _slot_error(k, pose, slot, rules.offset)
+        goal = followers_arc - rules.single_file[k]
         in_view = _clear_line(x, y, slot[k, 0], slot[k, 1], rules.clearance, world)
         if error <= rules.leave or (
             in_view and (error <= rules.in_view or memory.progress[k] >= goal - rules.lookahead)
@@ -392,6 +438,26 @@ def rejoin(
             )
         rejoining += 1
     return rejoining
+
+
+@numba.njit(cache=True)
+def rejoin(
+    trail: Trail,
+    world: ObstacleArrays,
+    rules: RejoinRules,
+    pose: FloatArray,
+    slot: FloatArray,
+    memory: RejoinMemory,
+    water: FloatArray,
+    v: FloatArray,
+    w: FloatArray,
+    followers_arc: float,
+) -> int:  # pragma: no cover - compiled
+    """A step of rejoining, as the stage takes it: :func:`find_lost`, then, if any follower is
+    rejoining, :func:`steer_rejoining`. Returns how many followers rejoin this step."""
+    if find_lost(trail, world, rules, pose, slot, memory, followers_arc) == 0:
+        return 0
+    return steer_rejoining(trail, world, rules, pose, slot, memory, water, v, w, followers_arc)
 
 
 def route_back(free: FreeSpace, start: FloatArray, join: FloatArray) -> FloatArray:
@@ -425,7 +491,8 @@ class RejoinStage:
     def __init__(self, setup: Setup, slots: SlotStage) -> None:
         fish = setup.fish
         self.setup, self.slots = setup, slots
-        self._rejoin = BoundKernel(rejoin, self.kernel_arguments)
+        self._find_lost = BoundKernel(find_lost, self.kernel_arguments)
+        self._steer = BoundKernel(steer_rejoining, self.steering_arguments)
         lookahead = setup.scenario.simulation.lookahead or fish.length
         self.rules = RejoinRules(
             enter=ENTER * fish.length,
@@ -475,8 +542,8 @@ class RejoinStage:
         self.rejoining = 0
 
     def kernel_arguments(self, step: Step) -> tuple[Any, ...]:
-        """What :func:`rejoin` takes from ``step`` and this stage (the numbers that
-        change from step to step are given at each call)."""
+        """What :func:`find_lost` takes from ``step`` and this stage (the leader's progress
+        along the followers' trail follows at each call)."""
         return (
             self.slots.trail,
             self.setup.world,
@@ -484,6 +551,13 @@ class RejoinStage:
             step.now.pose,
             step.slots.slot,
             self.memory,
+        )
+
+    def steering_arguments(self, step: Step) -> tuple[Any, ...]:
+        """What :func:`steer_rejoining` takes from ``step`` and this stage (the leader's
+        progress follows at each call)."""
+        return (
+            *self.kernel_arguments(step),
             self._still if step.water is None else step.water,
             step.commands.v,
             step.commands.w,
@@ -492,11 +566,15 @@ class RejoinStage:
     def __call__(self, step: Step) -> None:
         if not self.setup.formation.followers:
             return
-        self.take(step, self._rejoin(step, float(self.slots.memory.progress[0])))
+        self.take(step, self._find_lost(step, float(self.slots.memory.progress[0])))
 
-    def take(self, step: Step, count: int) -> None:
-        """What :func:`rejoin` did this step (``count`` followers rejoining): a route for each
-        follower just lost, their commands kept as requested."""
+    def take(self, step: Step, lost: int) -> None:
+        """What :func:`find_lost` found this step (``lost`` followers rejoining): their
+        commands (:func:`steer_rejoining`), kept as requested, and a route for each follower
+        just lost."""
+        if not lost:
+            return
+        count = self._steer(step, float(self.slots.memory.progress[0]))
         commands = step.commands
         if count:  # (a follower that wants a route is rejoining)
             for k in np.flatnonzero(self.memory.wants_route):
