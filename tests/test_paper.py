@@ -115,3 +115,33 @@ def test_paper_frames_out_of_range_is_one_line_before_any_work(tmp_path, frames)
     with pytest.raises(ShoalError, match=f"frames must be 2..5000, got {frames}"):
         run_paper(out, frames=int(frames))
     assert not out.exists()
+
+
+@pytest.mark.parametrize("cores", [1, 2])
+def test_a_job_started_in_the_background_writes_its_file_or_raises_here(
+    tmp_path, monkeypatch, cores
+):
+    """``shoal.paper._start_in_background`` (the animation, in a forked process where a second
+    core is free, else at once): once waited for, the job's file is there with what it wrote,
+    and a job that fails raises its own error here, whichever way it ran."""
+    import os
+
+    import shoal.paper as paper
+
+    monkeypatch.setattr(paper, "usable_cores", lambda: cores)
+    target = tmp_path / "written.txt"
+
+    def write() -> None:
+        target.write_text(f"written by {os.getpid()}")
+
+    wait = paper._start_in_background(write)
+    wait()
+    assert target.read_text().startswith("written by ")
+    forked = target.read_text() != f"written by {os.getpid()}"
+    assert forked == (cores > 1 and "fork" in paper.multiprocessing.get_all_start_methods())
+
+    def fail() -> None:
+        raise ValueError("the job's own error")
+
+    with pytest.raises(ValueError, match="the job's own error"):
+        paper._start_in_background(fail)()

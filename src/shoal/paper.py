@@ -12,7 +12,10 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.resources
+import multiprocessing
+import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,7 +31,7 @@ from .replay import write_replay
 from .results import load_run, result_dict, save_animation, save_figure, write_trajectory
 from .scenario import FormationSettings, PlannerSettings, Scenario, scenario_from_dict
 from .sim import SimulationResult, simulate
-from .sim.ahead import compile_ahead
+from .sim.ahead import compile_ahead, usable_cores
 
 __all__ = ["PAPER_VALUES", "paper_scenario", "run_paper", "tour_history"]
 
@@ -70,6 +73,29 @@ class _Run:
 def _simulate(scenario: Scenario, tour: Plan, progress: Any = None) -> _Run:
     result = simulate(scenario, tour, progress=progress)
     return _Run(scenario, tour, result, evaluate(result, scenario))
+
+
+def _start_in_background(job: Callable[[], None]) -> Callable[[], None]:
+    """Start ``job`` (it writes files and returns nothing) in a forked process where that puts
+    a second core to work (fork available, two cores or more, this process running one
+    thread), else run it now; returns what waits for it. A job that failed in the other
+    process is run again here when waited for, so that its error is raised here."""
+    if (
+        "fork" not in multiprocessing.get_all_start_methods()
+        or usable_cores() < 2
+        or threading.active_count() > 1
+    ):
+        job()
+        return lambda: None
+    process = multiprocessing.get_context("fork").Process(target=job, daemon=True)
+    process.start()
+
+    def wait() -> None:
+        process.join()
+        if process.exitcode != 0:
+            job()
+
+    return wait
 
 
 def _history_figure(
@@ -328,7 +354,12 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
     say("simulating two fish in column formation (fuzzy control)")
     paper_run = _simulate(scenario, paper_plan)
 
-    say("writing figures")
+    say(f"animating ({frames} frames) and writing figures")
+    animated = _start_in_background(
+        lambda: save_animation(
+            animate(scenario, paper_plan, paper_run.result, frames=frames), out / "formation.gif"
+        )
+    )
     save_figure(
         plot_trajectories(
             scenario,
@@ -343,10 +374,6 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
         figure = plot_gears(paper_run.result, fish=1, which=which)
         figure.axes[0].set_title(f"Fig. {number}: {which} gear of the follower")
         save_figure(figure, out / f"fig{number}_{which}_gear.png")
-    say(f"animating ({frames} frames)")
-    save_animation(
-        animate(scenario, paper_plan, paper_run.result, frames=frames), out / "formation.gif"
-    )
     write_trajectory(out, paper_run.result, unit)
     write_json(
         out / "result.json", result_dict(scenario, paper_plan, paper_run.result, paper_run.metrics)
@@ -370,6 +397,7 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
         out / "wedge_trajectory.png",
     )
 
+    animated()  # (the animation is written before the report and its time)
     numbers = {
         "paper": PAPER_VALUES,
         "paper_planner": {

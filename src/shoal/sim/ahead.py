@@ -35,7 +35,7 @@ from ..planning import plan_from_waypoints
 from ..scenario import Scenario, check_scenario
 from .loop import Simulation
 
-__all__ = ["HELPER_STAGES", "KernelsAhead", "compile_ahead", "compile_stages"]
+__all__ = ["HELPER_STAGES", "KernelsAhead", "compile_ahead", "compile_stages", "usable_cores"]
 
 HELPER_STAGES = frozenset({"guard", "barrier", "reactive", "fallback", "contacts", "leader"})
 """The stages whose kernels the helper process compiles: the guard, the safety layer, the
@@ -76,7 +76,8 @@ def serve(source: IO[bytes] | None = None) -> None:
     compile_stages(scenario, names)
 
 
-def _cores() -> int:
+def usable_cores() -> int:
+    """The cores this process may run on."""
     affinity = getattr(os, "sched_getaffinity", None)
     return len(affinity(0)) if affinity is not None else (os.cpu_count() or 1)
 
@@ -118,7 +119,7 @@ def compile_ahead(scenario: Scenario, stages: Collection[str] = HELPER_STAGES) -
     checked = check_scenario(scenario)
     names = frozenset(stages)
     wanted = os.environ.get("SHOAL_COMPILE_AHEAD", "1") != "0"
-    if not wanted or _cores() < 2 or _cached():
+    if not wanted or usable_cores() < 2 or _cached():
         return KernelsAhead(checked, names, None)
     try:
         payload = pickle.dumps((alone(checked), names))
