@@ -673,21 +673,13 @@ def _hold_from_now(
 
 @numba.njit(cache=True, inline="always")
 def _mode(
-    i: int,
-    wants_to_stop: bool,
-    held: bool,
-    memory: GuardMemory,
-    escape_steps: int,
-    pose: FloatArray,
-    sweep: SweepIndex,
-    step: GuardPass,
-    world: ObstacleArrays,
-) -> tuple[bool, bool, bool, int]:  # pragma: no cover - compiled
+    i: int, wants_to_stop: bool, held: bool, memory: GuardMemory, escape_steps: int
+) -> tuple[bool, bool, bool, int, bool]:  # pragma: no cover - compiled
     """How fish ``i`` is to be guarded this step: (it wants to stop, it is held (only creeping
-    or turning in place will do), it is making way, the direction gear of its way out: the one
-    it keeps, or for a fish held from now the one found now, :func:`_way_out`). Counts its
-    memory down."""
+    or turning in place will do), it is making way, the direction gear of its way out, whether
+    that way out is still to be found (:func:`_way_out`)). Counts its memory down."""
     turn_away = 7  # the direction gear that turns towards the way out (set by option 0)
+    find_way_out = False
     if memory.way_out[i] > 0:
         memory.way_out[i] -= 1
     making_way = memory.making_way[i] > 0
@@ -701,10 +693,8 @@ def _mode(
         turn_away = memory.escape_turn[i]
     elif held:
         memory.turning_free[i] = escape_steps
-        # int64: a literal would have numba compile _way_out a second time
-        turn_away = _way_out(i, np.int64(-2), pose, sweep, step, world)  # type: ignore[arg-type]
-        memory.escape_turn[i] = turn_away
-    return wants_to_stop, held, making_way, turn_away
+        find_way_out = True
+    return wants_to_stop, held, making_way, turn_away, find_way_out
 
 
 @numba.njit(cache=True, inline="always")
@@ -951,7 +941,6 @@ def _way_out_from(
 @numba.njit(cache=True, inline="always")
 def _make_way(
     i: int,
-    stopped_short: bool,
     threat: int,
     making_way: bool,
     turn_away: int,
@@ -961,15 +950,11 @@ def _make_way(
     sweep: SweepIndex,
     world: ObstacleArrays,
 ) -> None:  # pragma: no cover - compiled
-    """Fish ``i`` was left creeping or stopped (``stopped_short``; else it is no longer
-    blocked): remember its way out; if ``threat``, a fish of
+    """Fish ``i`` was left creeping or stopped: remember its way out; if ``threat``, a fish of
     lower priority (or, while fish ``i`` is making way itself and has been blocked for a while,
     any follower), kept it from its command, that fish makes way, turning towards its own way
     out from fish ``i`` and whatever else is near it (:func:`_way_out`; at once if it is still
     to come this step, else from the next)."""
-    if not stopped_short:
-        memory.blocked[i] = 0
-        return
     priority, escape_steps = step.ranks[_PRIORITY], int(step.limits[_ESCAPE])
     memory.escape_turn[i], memory.way_out[i] = turn_away, escape_steps
     memory.blocked[i] += 1
@@ -1028,24 +1013,32 @@ def guard(
     sweep: SweepIndex,
     drift: FloatArray | None,
 ) -> int:  # pragma: no cover - compiled
-    """Replace, in place, every saturated command (``commands.v``, ``.w``, gears) whose braking
-    plan is not clear, fish by fish in the order ``rules.by_rank`` (see the module); ``drift``
-    (n, 3, 2) the current at each fish and its derivatives, None in still water (numba then
-    prunes the moving-water plans by its type). Returns how many commands were replaced."""
+    """Replace, in place, every saturated command (``commands.v``, ``.w`` and gears) whose
+    braking plan is not clear, the fish taken in the order ``rules.by_rank`` (see the module and
+    :class:`~shoal.sim.bundles.GuardRules`, :class:`~shoal.sim.bundles.GuardMemory`). Returns
+    how many commands were replaced.
+
+    ``drift`` (n, 3, 2): in moving water, the current at each fish and its derivatives along x
+    and y; None in still water, where numba then compiles none of the moving-water plans (the
+    branches on ``drift is not None`` are pruned by its type)."""
     pose, speed, v, w = school.pose, school.speed, commands.v, commands.w
     gear_v, gear_p, escape_steps = commands.speed_gear, commands.direction_gear, rules.escape_steps
     order, axis, horizon = sweep.order, sweep.axis[0], fish.dt + fish.speed_time_constant
     step = _begin(school, commands, fish, rules, work, sweep)
     if drift is not None:  # every fish holding its place from now
         _hold_from_now(school, fish, rules, world, drift, step)
-    brief, limits, replaced = step.brief, step.limits, 0
+    brief, limits = step.brief, step.limits
+    replaced = 0
     for i in rules.by_rank:
         gap = point_gap(pose[i, 0], pose[i, 1], world)[0]
         best_margin, best, first_threat = -np.inf, _COMMAND, -2  # -2: no option tried yet
-        stops, held = v[i] <= 0.0 and not commands.held[i], commands.held[i]
-        wants_to_stop, held, making_way, turn_away = _mode(
-            i, stops, held, memory, escape_steps, pose, sweep, step, world
+        wants_to_stop, held, making_way, turn_away, find_way_out = _mode(
+            i, v[i] <= 0.0 and not commands.held[i], commands.held[i], memory, escape_steps
         )
+        if find_way_out:
+            # int64: a literal would have numba compile _way_out a second time
+            turn_away = _way_out(i, np.int64(-2), pose, sweep, step, world)  # type: ignore[arg-type]
+            memory.escape_turn[i] = turn_away
         for option in range(_OPTIONS):
             valid, speed_gear, direction_gear, cv, cw = _option(
                 option, (gear_v[i], gear_p[i]), v[i], w[i], fish, turn_away, wants_to_stop, held
@@ -1054,7 +1047,9 @@ def guard(
                 continue
             made_good = option != _COMMAND or held  # the current's fallback will make it good
             left = -1.0  # in still water, not sampled yet
-            if drift is not None:  # (a helper taking bundles costs their reference counts)
+            if (
+                drift is not None
+            ):  # (a helper taking bundles costs their reference counts: only here)
                 left = _holding_candidate(
                     i, cv, cw, made_good, school, fish, rules, world, drift[i], step
                 )
@@ -1069,7 +1064,8 @@ def guard(
                 margin, threat, left = _sampled_margin(
                     i, cv, cw, near, bound, best_margin, school, world, fish, rules, step, left
                 )
-            first_threat = threat if first_threat == -2 else first_threat
+            if first_threat == -2:
+                first_threat = threat
             if option == _COMMAND and margin <= 0.0 and not held:
                 turn_away = _way_out_from(i, threat, pose, sweep, step, world, memory)
             if margin > best_margin:
@@ -1084,10 +1080,10 @@ def guard(
         # decided: later fish compare against this plan (its samples now, or when needed)
         brief[_PLAN_V, i], brief[_PLAN_W, i], work.margin[i] = best_v, best_w, best_margin
         work.planned[i], work.replaced[i] = best_sampled, best != _COMMAND
-        stopped_short = best >= _CREEP
-        _make_way(
-            i, stopped_short, first_threat, making_way, turn_away, pose, memory, step, sweep, world
-        )
+        if best >= _CREEP:
+            _make_way(i, first_threat, making_way, turn_away, pose, memory, step, sweep, world)
+        else:
+            memory.blocked[i] = 0
         if best != _COMMAND:
             replaced += 1
             v[i], w[i] = best_v, best_w
