@@ -1013,32 +1013,26 @@ def guard(
     sweep: SweepIndex,
     drift: FloatArray | None,
 ) -> int:  # pragma: no cover - compiled
-    """Replace, in place, every saturated command (``commands.v``, ``.w`` and gears) whose
-    braking plan is not clear, the fish taken in the order ``rules.by_rank`` (see the module and
-    :class:`~shoal.sim.bundles.GuardRules`, :class:`~shoal.sim.bundles.GuardMemory`). Returns
-    how many commands were replaced.
-
-    ``drift`` (n, 3, 2): in moving water, the current at each fish and its derivatives along x
-    and y; None in still water, where numba then compiles none of the moving-water plans (the
-    branches on ``drift is not None`` are pruned by its type)."""
+    """Replace, in place, every saturated command (``commands.v``, ``.w``, gears) whose braking
+    plan is not clear, fish by fish in the order ``rules.by_rank`` (see the module); ``drift``
+    (n, 3, 2) the current at each fish and its derivatives, None in still water (numba then
+    prunes the moving-water plans by its type). Returns how many commands were replaced."""
     pose, speed, v, w = school.pose, school.speed, commands.v, commands.w
     gear_v, gear_p, escape_steps = commands.speed_gear, commands.direction_gear, rules.escape_steps
     order, axis, horizon = sweep.order, sweep.axis[0], fish.dt + fish.speed_time_constant
+    no_threat: int = np.int64(-2)  # type: ignore[assignment]
     step = _begin(school, commands, fish, rules, work, sweep)
     if drift is not None:  # every fish holding its place from now
         _hold_from_now(school, fish, rules, world, drift, step)
     brief, limits = step.brief, step.limits
-    replaced = 0
     for i in rules.by_rank:
         gap = point_gap(pose[i, 0], pose[i, 1], world)[0]
         best_margin, best, first_threat = -np.inf, _COMMAND, -2  # -2: no option tried yet
         wants_to_stop, held, making_way, turn_away, find_way_out = _mode(
             i, v[i] <= 0.0 and not commands.held[i], commands.held[i], memory, escape_steps
         )
-        if find_way_out:
-            # int64: a literal would have numba compile _way_out a second time
-            turn_away = _way_out(i, np.int64(-2), pose, sweep, step, world)  # type: ignore[arg-type]
-            memory.escape_turn[i] = turn_away
+        if find_way_out:  # (a literal threat would have numba compile _way_out a second time)
+            turn_away = memory.escape_turn[i] = _way_out(i, no_threat, pose, sweep, step, world)
         for option in range(_OPTIONS):
             valid, speed_gear, direction_gear, cv, cw = _option(
                 option, (gear_v[i], gear_p[i]), v[i], w[i], fish, turn_away, wants_to_stop, held
@@ -1047,25 +1041,21 @@ def guard(
                 continue
             made_good = option != _COMMAND or held  # the current's fallback will make it good
             left = -1.0  # in still water, not sampled yet
-            if (
-                drift is not None
-            ):  # (a helper taking bundles costs their reference counts: only here)
+            if drift is not None:  # (a helper taking bundles costs their reference counts)
                 left = _holding_candidate(
                     i, cv, cw, made_good, school, fish, rules, world, drift[i], step
                 )
             near = gap - brief[_REACH, i] <= limits[_CLEAR_OF]  # to obstacles or walls
             summary = _summary(speed[i], school.turn_rate[i], cv, cw, fish)
-            bound = _bound_neighbours(
+            margin, threat, n_close = bound = _bound_neighbours(
                 i, summary, pose, speed, order, axis, fish.dt, brief, step.ranks, limits
             )
-            margin, threat, n_close = bound
             sampled = limits[_MOVING] > 0.0 or near or n_close > 0
             if near or n_close > 0:  # the samples, only when something needs them
                 margin, threat, left = _sampled_margin(
                     i, cv, cw, near, bound, best_margin, school, world, fish, rules, step, left
                 )
-            if first_threat == -2:
-                first_threat = threat
+            first_threat = threat if first_threat == -2 else first_threat
             if option == _COMMAND and margin <= 0.0 and not held:
                 turn_away = _way_out_from(i, threat, pose, sweep, step, world, memory)
             if margin > best_margin:
@@ -1085,14 +1075,13 @@ def guard(
         else:
             memory.blocked[i] = 0
         if best != _COMMAND:
-            replaced += 1
             v[i], w[i] = best_v, best_w
             gear_v[i], gear_p[i] = best_gears
             brief[_REACH, i] = max(speed[i], best_v, fish.speed_table[1]) * horizon
         if limits[_MOVING]:  # its plan's extent; the sweep's window still holds every plan
             brief[_REACH, i] = best_reach
             limits[_FARTHEST] = max(limits[_FARTHEST], best_reach)
-    return replaced
+    return int(np.sum(work.replaced))  # every fish was decided: each is in rules.by_rank
 
 
 class GuardStage:
