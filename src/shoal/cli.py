@@ -7,11 +7,13 @@ Errors meant for the user print one line on stderr and set the exit code: 2 for 
 from __future__ import annotations
 
 import argparse
+import gc
 import math
 import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import NoReturn
 
 from .compiling import notify_compiling
 from .errors import ShoalError
@@ -24,7 +26,7 @@ from .results import FIGURE_FORMATS, MAX_DPI, MIN_DPI, Views
 from .scenario import Scenario, check_for_simulation, fish_model, leader_clearance, load_scenario
 from .version import __version__
 
-__all__ = ["main"]
+__all__ = ["main", "run"]
 
 
 def _plural(count: int, word: str) -> str:
@@ -595,3 +597,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("shoal: interrupted", file=sys.stderr)
         return 130
+
+
+def run() -> NoReturn:
+    """The ``shoal`` program: :func:`main`, then the process's end without a last sweep of the
+    garbage collector over all that the command left (``gc.freeze``; the sweep took 0.3-0.4 s
+    after `shoal paper`, measured, and every file is closed by then)."""
+    code = main()
+    gc.freeze()
+    sys.exit(code)
