@@ -377,3 +377,61 @@ def test_an_edit_to_a_kernel_another_file_calls_is_not_hidden_by_the_cache(tmp_p
     assert edited != fish.read_text()
     fish.write_text(edited)
     assert int(run()) == before + 1  # to_gears compiled again, with the edited nearest_in_order
+
+
+_INTERPRETED_RUN = """
+import sys, dataclasses, numpy as np, numba
+from shoal import Simulation
+from shoal.config import FormationSettings
+from shoal.paper import paper_scenario
+from shoal.planning import plan_from_waypoints
+import shoal.sim.guard
+
+def record(kind):
+    scenario = paper_scenario()
+    scenario = dataclasses.replace(
+        scenario,
+        controller=dataclasses.replace(scenario.controller, kind=kind),
+        formation=FormationSettings(shape="wedge", followers=3),
+    )
+    points = np.asarray(scenario.mission.points, dtype=float)
+    sim = Simulation(scenario, plan_from_waypoints(scenario, points[:3]))
+    rows = []
+    for _ in range(STEPS):
+        sim.step()
+        state = sim.state
+        rows.append(np.concatenate([state.poses.ravel(), state.speeds.ravel(),
+                                    state.speed_gears.ravel(), state.direction_gears.ravel()]))
+    return np.array(rows)
+
+if __name__ == "__main__":
+    assert numba.config.DISABLE_JIT and not hasattr(shoal.sim.guard.guard, "py_func")
+    np.savez(sys.argv[1], **{kind: record(kind) for kind in ("fuzzy", "l-psi")})
+"""
+
+
+def test_a_run_under_numbas_interpreter_steps_as_the_compiled_one(tmp_path: Path) -> None:
+    # NUMBA_DISABLE_JIT=1 (numba's switch for stepping through kernels in a debugger) runs the
+    # engine's kernels as Python: the same four fish, step for step, as the compiled kernels
+    script = tmp_path / "interpreted.py"
+    script.write_text(_INTERPRETED_RUN.replace("STEPS", "300"))
+    environment = {**os.environ, "NUMBA_DISABLE_JIT": "1", "SHOAL_COMPILE_AHEAD": "0"}
+    done = subprocess.run(
+        [sys.executable, str(script), str(tmp_path / "run.npz")],
+        env=environment,
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stderr
+    namespace: dict[str, object] = {}
+    exec(compile(_INTERPRETED_RUN.replace("STEPS", "300"), "compiled", "exec"), namespace)
+    interpreted = np.load(tmp_path / "run.npz")
+    record = namespace["record"]  # the same script's function, here with compiled kernels
+    assert callable(record)
+    for kind in ("fuzzy", "l-psi"):
+        compiled = np.asarray(record(kind))
+        assert compiled.shape == interpreted[kind].shape == (300, 4 * 3 + 4 * 3)
+        # the same to the last bits (CPython's math.hypot is not the C library's, which
+        # compiled code calls, so a long run could part by an ulp: not in these 300 steps)
+        np.testing.assert_allclose(interpreted[kind], compiled, rtol=0.0, atol=1e-12)
+        assert np.any(interpreted[kind][-1] != interpreted[kind][0])  # the fish moved

@@ -198,7 +198,11 @@ def entry_point(kernel: Any, args: tuple[Any, ...]) -> Any:
     """The machine code of the numba ``kernel`` for the types of ``args`` (loaded from the cache
     or compiled, not run). Found once for each :func:`type_key` of ``args``: numba's own
     typing of the arguments, 0.3 us an array, is done only the first time (a run's kernels
-    take some 220 arrays: 3-5 ms a run)."""
+    take some 220 arrays: 3-5 ms a run). With numba's JIT switched off
+    (``NUMBA_DISABLE_JIT=1``, numba's way to step through a kernel in a debugger), a kernel is
+    its Python function, and that is what is returned."""
+    if getattr(kernel, "compile", None) is None:  # numba's JIT is off: the Python function
+        return kernel
     key = (kernel, tuple(type_key(a) for a in args))
     found = _ENTRY_POINTS.get(key)
     if found is None:

@@ -15,7 +15,8 @@ the run calls.
 Nothing here changes a result: the helper writes numba's cache as a run would, and a kernel the
 cache does not hold when it is called is compiled in this process as before. The helper is
 started only where it can help: on a machine with two cores or more, when the cache does not
-already hold the guard's kernel, and unless ``SHOAL_COMPILE_AHEAD=0``.
+already hold the guard's kernel, with numba's JIT on (not ``NUMBA_DISABLE_JIT=1``), and unless
+``SHOAL_COMPILE_AHEAD=0``.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ import sys
 from collections.abc import Collection
 from typing import IO, Any, cast
 
+import numba
 import numpy as np
 
 from ..config import FormationSettings
@@ -82,6 +84,12 @@ def usable_cores() -> int:
     return len(affinity(0)) if affinity is not None else (os.cpu_count() or 1)
 
 
+def _jit_off() -> bool:
+    """Whether numba's JIT is switched off (``NUMBA_DISABLE_JIT=1``): then kernels run as
+    Python and there is nothing to compile."""
+    return bool(getattr(numba.config, "DISABLE_JIT", False))
+
+
 def _cached() -> bool:
     """Whether numba's cache already holds the guard's kernel for this source (then the rest
     is cached too, as far as a guess goes: a helper would only load what is there)."""
@@ -119,7 +127,7 @@ def compile_ahead(scenario: Scenario, stages: Collection[str] = HELPER_STAGES) -
     checked = check_scenario(scenario)
     names = frozenset(stages)
     wanted = os.environ.get("SHOAL_COMPILE_AHEAD", "1") != "0"
-    if not wanted or usable_cores() < 2 or _cached():
+    if not wanted or _jit_off() or usable_cores() < 2 or _cached():
         return KernelsAhead(checked, names, None)
     try:
         payload = pickle.dumps((alone(checked), names))
