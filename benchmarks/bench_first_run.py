@@ -2,7 +2,7 @@
 
 Run by hand::
 
-    python benchmarks/bench_first_run.py [--runs 3] [--before SRC] [--timeline]
+    python benchmarks/bench_first_run.py [--runs 3] [--before SRC] [--timeline | --warm]
 
 Each run is ``python -m shoal paper`` in a new process with everything a fresh install lacks:
 an empty numba cache (``NUMBA_CACHE_DIR``), a new matplotlib configuration directory
@@ -15,7 +15,9 @@ runs alternate between that source and this one, so that both see the same host.
 ``--timeline``, each run also logs when each kernel's compile began and ended in each process
 (a numba event listener, through ``sitecustomize``): the table gives when the helper's last
 compile ended, and when the run's own process ended the compiles it began before that (then
-it waits for the helper, if that is still compiling).
+it waits for the helper, if that is still compiling). With ``--warm``, the runs are the ones
+after the first instead: each source keeps its own numba cache and matplotlib directory
+through the benchmark, filled by one run that is not timed.
 """
 
 from __future__ import annotations
@@ -67,15 +69,17 @@ def _clear_byte_code(source: Path) -> None:
         compiled.unlink(missing_ok=True)
 
 
-def first_run(source: Path, timeline: bool) -> dict[str, float]:
-    """One `shoal paper` from ``source`` on empty caches: its wall time (s), and with
-    ``timeline`` when the last compile ended in this process and in the helper."""
+def first_run(source: Path, timeline: bool, caches: Path | None = None) -> dict[str, float]:
+    """One `shoal paper` from ``source`` on empty caches, or on those in ``caches`` (a folder
+    kept from run to run): its wall time (s), and with ``timeline`` when the last compile ended
+    in this process and in the helper."""
     _clear_byte_code(source)
     with tempfile.TemporaryDirectory(prefix="shoal-first-run-") as scratch:
         folder = Path(scratch)
         paths = [str(source)]
-        env = dict(os.environ, NUMBA_CACHE_DIR=str(folder / "numba"))
-        env["MPLCONFIGDIR"] = str(folder / "matplotlib")
+        kept = caches if caches is not None else folder
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(kept / "numba"))
+        env["MPLCONFIGDIR"] = str(kept / "matplotlib")
         if timeline:
             hook = folder / "hook"
             hook.mkdir()
@@ -114,15 +118,25 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--before", type=Path, help="another source folder, run alternately")
     parser.add_argument("--timeline", action="store_true")
+    parser.add_argument("--warm", action="store_true", help="time the runs after the first")
     args = parser.parse_args()
+    if args.warm and args.timeline:
+        parser.error("--warm runs compile nothing: no timeline")
     sources = {"this source": HERE_SOURCE}
     if args.before is not None:
         sources = {"before": args.before.resolve(), **sources}
     rows: dict[str, list[dict[str, float]]] = {name: [] for name in sources}
-    for _ in range(args.runs):
-        for name, source in sources.items():
-            rows[name].append(first_run(source, args.timeline))
-            print(name, rows[name][-1], file=sys.stderr, flush=True)
+    with tempfile.TemporaryDirectory(prefix="shoal-warm-") as kept:
+        caches = {name: Path(kept) / str(k) for k, name in enumerate(sources)}
+        if args.warm:  # one untimed run each fills its caches
+            for name, source in sources.items():
+                first_run(source, False, caches[name])
+        for _ in range(args.runs):
+            for name, source in sources.items():
+                rows[name].append(
+                    first_run(source, args.timeline, caches[name] if args.warm else None)
+                )
+                print(name, rows[name][-1], file=sys.stderr, flush=True)
     print("| source | " + " | ".join(rows[next(iter(rows))][0]) + " |")
     print("|---" * (1 + len(rows[next(iter(rows))][0])) + "|")
     for name, runs in rows.items():
