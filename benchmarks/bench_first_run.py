@@ -34,31 +34,29 @@ from pathlib import Path
 HERE_SOURCE = Path(__file__).resolve().parent.parent / "src"
 
 _LISTENER = """
-import atexit, os, time
+import os, time
 from numba.core import event
 
 _start = float(os.environ["FIRST_RUN_T0"])
-_spans = []
+_began = [0.0]
 _depth = [0]
 
 class _Spans(event.Listener):
+    # each outermost compile, as it ends, appended to the file of the process compiling (a
+    # forked helper ends without running atexit hooks: it writes as it goes too)
     def on_start(self, ev):
         if not _depth[0]:
-            _spans.append(time.time() - _start)
+            _began[0] = time.time() - _start
         _depth[0] += 1
 
     def on_end(self, ev):
         _depth[0] -= 1
         if not _depth[0]:
-            _spans.append(time.time() - _start)
+            path = os.path.join(os.environ["FIRST_RUN_LOG"], f"{os.getpid()}.txt")
+            with open(path, "a") as out:
+                out.write(f"{_began[0]} {time.time() - _start}\\n")
 
 event.register("numba:compile", _Spans())
-
-@atexit.register
-def _write():
-    folder = os.environ["FIRST_RUN_LOG"]
-    with open(os.path.join(folder, f"{os.getpid()}.txt"), "w") as out:
-        out.write(" ".join(str(t) for t in [time.time() - _start, *_spans]) + "\\n")
 """
 
 
@@ -90,25 +88,25 @@ def first_run(source: Path, timeline: bool, caches: Path | None = None) -> dict[
         env["PYTHONPATH"] = os.pathsep.join(paths)
         env["FIRST_RUN_T0"] = repr(time.time())
         started = time.perf_counter()
-        subprocess.run(
+        run = subprocess.Popen(
             [sys.executable, "-m", "shoal", "paper", "--out", str(folder / "out")],
             env=env,
-            check=True,
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )
+        if run.wait() != 0:
+            raise SystemExit(f"shoal paper from {source} failed")
         times = {"wall": time.perf_counter() - started}
-        if timeline:  # the process that lived longest is the run's own; the other the helper
-            logs = sorted(
-                ([float(t) for t in p.read_text().split()] for p in (folder / "log").iterdir()),
-                key=lambda row: row[0],
-            )
-            helper = max(logs[0][1:], default=0.0) if len(logs) > 1 else 0.0
-            starts, ends = logs[-1][1::2], logs[-1][2::2]
+        if timeline:  # the run's own process's compiles, and those of any other (the helper)
+            spans = {
+                p.stem: [tuple(map(float, line.split())) for line in p.read_text().splitlines()]
+                for p in (folder / "log").iterdir()
+            }
+            own = spans.pop(str(run.pid), [])
+            helper = max((end for rows in spans.values() for _, end in rows), default=0.0)
             times["helper's compiles ended"] = helper
             times["this process's first compiles ended"] = max(
-                (end for start, end in zip(starts, ends, strict=False) if start <= helper),
-                default=0.0,
+                (end for start, end in own if start <= helper), default=0.0
             )
         return times
 
