@@ -8,7 +8,8 @@ Each run is ``python -m shoal paper`` in a new process with everything a fresh i
 an empty numba cache (``NUMBA_CACHE_DIR``), a new matplotlib configuration directory
 (``MPLCONFIGDIR``, so its font list is built again) and no byte code for shoal's own modules
 (its ``.pyc`` files are removed; an editable install has none). The figure is the
-run's wall time, imports included, as a user waits for it.
+run's wall time, imports included, as a user waits for it, and the CPU time of all its
+processes (user and system: on two cores, a first run is bound by it).
 
 With ``--before SRC`` (the ``src`` folder of another checkout, e.g. from ``git archive``), the
 runs alternate between that source and this one, so that both see the same host. With
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -87,6 +89,8 @@ def first_run(source: Path, timeline: bool, caches: Path | None = None) -> dict[
             env["FIRST_RUN_LOG"] = str(folder / "log")
         env["PYTHONPATH"] = os.pathsep.join(paths)
         env["FIRST_RUN_T0"] = repr(time.time())
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpu_before = before.ru_utime + before.ru_stime
         started = time.perf_counter()
         run = subprocess.Popen(
             [sys.executable, "-m", "shoal", "paper", "--out", str(folder / "out")],
@@ -96,7 +100,11 @@ def first_run(source: Path, timeline: bool, caches: Path | None = None) -> dict[
         )
         if run.wait() != 0:
             raise SystemExit(f"shoal paper from {source} failed")
-        times = {"wall": time.perf_counter() - started}
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        times = {
+            "wall": time.perf_counter() - started,
+            "CPU": after.ru_utime + after.ru_stime - cpu_before,
+        }
         if timeline:  # the run's own process's compiles, and those of any other (the helper)
             spans = {
                 p.stem: [tuple(map(float, line.split())) for line in p.read_text().splitlines()]
