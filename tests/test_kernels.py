@@ -382,17 +382,27 @@ def test_an_edit_to_a_kernel_another_file_calls_is_not_hidden_by_the_cache(tmp_p
 _INTERPRETED_RUN = """
 import sys, dataclasses, numpy as np, numba
 from shoal import Simulation
-from shoal.config import FormationSettings
+from shoal.config import CurrentSettings, FormationSettings
 from shoal.paper import paper_scenario
 from shoal.planning import plan_from_waypoints
 import shoal.sim.guard
 
-def record(kind):
+CASES = {
+    "fuzzy": ("fuzzy", CurrentSettings()),
+    "l-psi": ("l-psi", CurrentSettings()),
+    "l-psi in a vortex": (
+        "l-psi", CurrentSettings(kind="vortex", center=(9.0, 9.0), circulation=0.8, core_radius=2.0)
+    ),
+}
+
+def record(case):
+    kind, current = CASES[case]
     scenario = paper_scenario()
     scenario = dataclasses.replace(
         scenario,
         controller=dataclasses.replace(scenario.controller, kind=kind),
         formation=FormationSettings(shape="wedge", followers=3),
+        current=current,
     )
     points = np.asarray(scenario.mission.points, dtype=float)
     sim = Simulation(scenario, plan_from_waypoints(scenario, points[:3]))
@@ -406,13 +416,14 @@ def record(kind):
 
 if __name__ == "__main__":
     assert numba.config.DISABLE_JIT and not hasattr(shoal.sim.guard.guard, "py_func")
-    np.savez(sys.argv[1], **{kind: record(kind) for kind in ("fuzzy", "l-psi")})
+    np.savez(sys.argv[1], **{case: record(case) for case in CASES})
 """
 
 
 def test_a_run_under_numbas_interpreter_steps_as_the_compiled_one(tmp_path: Path) -> None:
     # NUMBA_DISABLE_JIT=1 (numba's switch for stepping through kernels in a debugger) runs the
-    # engine's kernels as Python: the same four fish, step for step, as the compiled kernels
+    # engine's kernels as Python: the same four fish, step for step, as the compiled kernels,
+    # in still water and in a current
     script = tmp_path / "interpreted.py"
     script.write_text(_INTERPRETED_RUN.replace("STEPS", "300"))
     environment = {**os.environ, "NUMBA_DISABLE_JIT": "1", "SHOAL_COMPILE_AHEAD": "0"}
@@ -428,10 +439,12 @@ def test_a_run_under_numbas_interpreter_steps_as_the_compiled_one(tmp_path: Path
     interpreted = np.load(tmp_path / "run.npz")
     record = namespace["record"]  # the same script's function, here with compiled kernels
     assert callable(record)
-    for kind in ("fuzzy", "l-psi"):
+    assert sorted(interpreted.files) == ["fuzzy", "l-psi", "l-psi in a vortex"]
+    for kind in interpreted.files:
         compiled = np.asarray(record(kind))
         assert compiled.shape == interpreted[kind].shape == (300, 4 * 3 + 4 * 3)
         # the same to the last bits (CPython's math.hypot is not the C library's, which
         # compiled code calls, so a long run could part by an ulp: not in these 300 steps)
         np.testing.assert_allclose(interpreted[kind], compiled, rtol=0.0, atol=1e-12)
         assert np.any(interpreted[kind][-1] != interpreted[kind][0])  # the fish moved
+    assert not np.array_equal(interpreted["l-psi in a vortex"], interpreted["l-psi"])  # it drifts
