@@ -424,8 +424,9 @@ def test_a_run_under_numbas_interpreter_steps_as_the_compiled_one(tmp_path: Path
     # NUMBA_DISABLE_JIT=1 (numba's switch for stepping through kernels in a debugger) runs the
     # engine's kernels as Python: the same four fish, step for step, as the compiled kernels,
     # in still water and in a current
+    source = _INTERPRETED_RUN.replace("STEPS", "300")
     script = tmp_path / "interpreted.py"
-    script.write_text(_INTERPRETED_RUN.replace("STEPS", "300"))
+    script.write_text(source)
     environment = {**os.environ, "NUMBA_DISABLE_JIT": "1", "SHOAL_COMPILE_AHEAD": "0"}
     done = subprocess.run(
         [sys.executable, str(script), str(tmp_path / "run.npz")],
@@ -435,14 +436,15 @@ def test_a_run_under_numbas_interpreter_steps_as_the_compiled_one(tmp_path: Path
     )
     assert done.returncode == 0, done.stderr
     namespace: dict[str, object] = {}
-    exec(compile(_INTERPRETED_RUN.replace("STEPS", "300"), "compiled", "exec"), namespace)
+    exec(compile(source, "compiled", "exec"), namespace)
     interpreted = np.load(tmp_path / "run.npz")
     record = namespace["record"]  # the same script's function, here with compiled kernels
     assert callable(record)
     assert sorted(interpreted.files) == ["fuzzy", "l-psi", "l-psi in a vortex"]
     for kind in interpreted.files:
         compiled = np.asarray(record(kind))
-        assert compiled.shape == interpreted[kind].shape == (300, 4 * 3 + 4 * 3)
+        # 4 fish: (x, y, heading), speed, speed gear, direction gear
+        assert compiled.shape == interpreted[kind].shape == (300, 4 * (3 + 1 + 1 + 1))
         # the same to the last bits (CPython's math.hypot is not the C library's, which
         # compiled code calls, so a long run could part by an ulp: not in these 300 steps)
         np.testing.assert_allclose(interpreted[kind], compiled, rtol=0.0, atol=1e-12)
