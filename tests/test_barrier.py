@@ -12,6 +12,7 @@ from scipy.optimize import minimize
 
 import shoal
 from conftest import EXAMPLES
+from shoal.compiling import call_compiled
 from shoal.fish import pku_fish
 from shoal.geometry import Circle
 from shoal.sim import simulate
@@ -45,7 +46,7 @@ def _barrier(pose, v, w, world, drift=None, speed=None, lag=0.0):
     pose = np.asarray(pose, dtype=float)
     n = len(pose)
     sweep = SweepIndex(np.arange(n), np.zeros(1, np.int64))
-    sweep_order(pose, sweep.order, sweep.axis)
+    call_compiled(sweep_order, pose, sweep.order, sweep.axis)
     changed = np.zeros(n, np.int64)
     speeds = np.zeros(n) if speed is None else np.asarray(speed, dtype=float)
     school = School(pose, speeds, np.zeros(n))
@@ -73,24 +74,24 @@ def _qp_reference(a, b, target):
 def test_nearest_feasible_leaves_a_feasible_target():
     a = np.array([[1.0, 0.0], [0.0, 1.0]])
     b = np.array([-1.0, -1.0])
-    assert nearest_feasible(a, b, 2, 0.3, -0.2) == (0.3, -0.2, True)
+    assert call_compiled(nearest_feasible, a, b, 2, 0.3, -0.2) == (0.3, -0.2, True)
 
 
 def test_nearest_feasible_projects_onto_one_line_and_into_a_corner():
     a = np.array([[1.0, 0.0], [0.0, 1.0]])
     b = np.array([1.0, 2.0])
     # only the first violated: the projection onto x = 1
-    x, y, found = nearest_feasible(a, b, 2, 0.0, 3.0)
+    x, y, found = call_compiled(nearest_feasible, a, b, 2, 0.0, 3.0)
     assert found and (x, y) == pytest.approx((1.0, 3.0))
     # both violated: the corner
-    x, y, found = nearest_feasible(a, b, 2, 0.0, 0.0)
+    x, y, found = call_compiled(nearest_feasible, a, b, 2, 0.0, 0.0)
     assert found and (x, y) == pytest.approx((1.0, 2.0))
 
 
 def test_nearest_feasible_says_when_nothing_is_feasible():
     a = np.array([[1.0, 0.0], [-1.0, 0.0]])
     b = np.array([1.0, 0.0])  # x >= 1 and x <= 0
-    assert not nearest_feasible(a, b, 2, 0.5, 0.0)[2]
+    assert not call_compiled(nearest_feasible, a, b, 2, 0.5, 0.0)[2]
 
 
 def test_nearest_feasible_matches_a_general_solver():
@@ -101,7 +102,7 @@ def test_nearest_feasible_matches_a_general_solver():
         a = np.column_stack([np.cos(angles), np.sin(angles)])
         b = -rng.uniform(0.05, 1.0, k)  # the origin is always feasible
         target = rng.uniform(-3, 3, 2)
-        x, y, found = nearest_feasible(a, b, k, *target)
+        x, y, found = call_compiled(nearest_feasible, a, b, k, *target)
         assert found
         assert np.all(a @ np.array([x, y]) >= b - 1e-9)
         np.testing.assert_allclose([x, y], _qp_reference(a, b, target), atol=1e-5)

@@ -13,6 +13,7 @@ from scipy.integrate import quad
 
 import shoal
 from conftest import EXAMPLES, run_cli
+from shoal.compiling import call_compiled
 from shoal.currents import (
     GriddedCurrent,
     ShearCurrent,
@@ -452,7 +453,10 @@ def test_followers_wait_where_the_current_cannot_carry_them_onto_a_wall_before_t
     assert settling_time(setup.fish) == pytest.approx(0.5 + math.pi / 0.75 + 1.5)
     slots = next(stage for stage in simulation.stages if stage.name == "slots")
     for x, y in slots.parking_places:  # the water runs straight at the wall
-        assert point_gap(x, y, setup.world)[0] - 0.15 * settling_time(setup.fish) >= setup.keep
+        assert (
+            call_compiled(point_gap, x, y, setup.world)[0] - 0.15 * settling_time(setup.fish)
+            >= setup.keep
+        )
     result = simulation.run()
     assert result.status == "completed" and not result.collisions
     # waiting in their slots (the still-water places) instead, they are carried onto the wall
@@ -606,7 +610,9 @@ def test_a_gear_driven_fish_holding_its_place_keeps_within_its_gears_dead_zone()
         pose, speed, turn = np.array([[0.0, 0.0, heading]]), np.zeros(1), np.zeros(1)
         points = []
         for _ in range(1200):
-            v, w = made_good_command(0.0, 0.0, pose[0, 2], speed[0], turn[0], *c, model, offset)
+            v, w = call_compiled(
+                made_good_command, 0.0, 0.0, pose[0, 2], speed[0], turn[0], *c, model, offset
+            )
             if nearest:
                 e = np.array([math.cos(pose[0, 2]), math.sin(pose[0, 2])])
                 along, across = -(c @ e), -(c[1] * e[0] - c[0] * e[1]) / offset
@@ -660,7 +666,9 @@ def test_a_gear_driven_fish_holding_at_an_angle_to_slow_water_faces_upstream(wat
         pose, speed, turn = np.array([[0.0, 0.0, upstream + off]]), np.zeros(1), np.zeros(1)
         across = []
         for _ in range(600):
-            v, w = made_good_command(0.0, 0.0, pose[0, 2], speed[0], turn[0], *c, model, offset)
+            v, w = call_compiled(
+                made_good_command, 0.0, 0.0, pose[0, 2], speed[0], turn[0], *c, model, offset
+            )
             new = (np.empty((1, 3)), np.empty(1), np.empty(1))
             commands = np.array([v]), np.array([w])
             advance(pose, speed, turn, *commands, model.speed_decay, model.turn_decay, dt, *new)
@@ -727,7 +735,7 @@ def test_the_guards_plan_in_moving_water_is_what_the_step_carries_out(seed):
         )
         v, w = 0.0, 0.0
     points, travel = np.zeros((len(holding) + 1, 2)), np.zeros(len(holding) + 1)
-    _plan_holding(0, school, v, w, True, model, rules, world, drift, points, travel)
+    call_compiled(_plan_holding, 0, school, v, w, True, model, rules, world, drift, points, travel)
 
     pose, speed, turn = school.pose.copy(), school.speed.copy(), school.turn_rate.copy()
     stepped = [pose[0, :2].copy()]
@@ -844,16 +852,18 @@ def test_a_fish_holding_its_place_facing_downstream_turns_round_at_its_full_rate
     fish, dt, flow = pku_fish(), 0.1, 0.02
     model = model_of(fish, dt)
     for heading, turn in [(0.0, 1), (0.3, 1), (-0.3, -1), (1.4, 1), (-1.4, -1)]:
-        v, w = made_good_command(0.0, 0.0, heading, 0.0, 0.0, flow, 0.0, model, 0.1)
+        v, w = call_compiled(made_good_command, 0.0, 0.0, heading, 0.0, 0.0, flow, 0.0, model, 0.1)
         assert v == 0.0 and w == turn * fish.turn_table[0]  # gear 7 (or -7): full rate
     # facing upstream it holds with the made-good law as before (not a full turn)
-    v, w = made_good_command(0.0, 0.0, math.pi - 0.3, 0.0, 0.0, flow, 0.0, model, 0.1)
+    v, w = call_compiled(
+        made_good_command, 0.0, 0.0, math.pi - 0.3, 0.0, 0.0, flow, 0.0, model, 0.1
+    )
     assert v > 0.0 and abs(w) < fish.turn_table[0]
     pose, speed, turn_rate = np.array([[0.0, 0.0, 0.05]]), np.zeros(1), np.zeros(1)
     turned = None
     for k in range(400):
-        v, w = made_good_command(
-            0.0, 0.0, pose[0, 2], speed[0], turn_rate[0], flow, 0.0, model, 0.1
+        v, w = call_compiled(
+            made_good_command, 0.0, 0.0, pose[0, 2], speed[0], turn_rate[0], flow, 0.0, model, 0.1
         )
         new = (np.empty((1, 3)), np.empty(1), np.empty(1))
         advance(pose, speed, turn_rate, np.array([v]), np.array([w]), model.speed_decay,
@@ -883,7 +893,7 @@ def test_a_fish_stopped_and_turning_in_slow_water_still_swims_against_it():
         pose, speed, turn_rate = np.array([[0.0, 0.0, math.pi]]), np.zeros(1), np.zeros(1)
         gears = set()
         for _ in range(30):
-            v, w = made_good_command(
+            v, w = call_compiled(made_good_command,
                 0.0, model.turn_table[gear + 7], pose[0, 2], speed[0], turn_rate[0], flow, 0.0,
                 model, fish.control_offset,
             )  # fmt: skip

@@ -14,6 +14,7 @@ from PIL import Image
 import shoal
 from conftest import EXAMPLES, run_cli
 from shoal import Circle, Polygon
+from shoal.compiling import call_compiled
 from shoal.controllers import CommandRows, Observation, relative_state
 from shoal.controllers.fuzzy import _inputs as fuzzy_inputs
 from shoal.controllers.fuzzy import create_fuzzy_controller
@@ -409,7 +410,9 @@ def test_fuzzy_controller_errors_rates_and_gears_are_their_definitions_bit_for_b
     rates = np.where(np.isnan(memory[:, :2]), 0.0, change / dt)
     assert np.any(np.abs(errors[:, 1] - memory[:, 1]) > 180.0)  # some wrapped
     rows, remembered = (np.empty((m, 2)), np.empty((m, 2))), np.empty((m, 4))
-    fuzzy_inputs(errors, slots, memory, dt, *rows, remembered)  # what the two systems are given
+    call_compiled(
+        fuzzy_inputs, errors, slots, memory, dt, *rows, remembered
+    )  # what the two systems are given
     assert np.array_equal(rows[0], np.stack([errors[:, 0], rates[:, 0]], axis=1))
     assert np.array_equal(rows[1], np.stack([errors[:, 1], rates[:, 1]], axis=1))
     assert np.array_equal(remembered, np.hstack([errors, slots]))
@@ -838,7 +841,7 @@ def _given_way(pose, speed, rank, order, brake_time=1.5, separation=0.3):
     cos, sin = np.cos(pose[:, 2]), np.sin(pose[:, 2])
     rules = GiveWayRules(rank, 1.0, brake_time, separation, 0.75, 0.03)
     sweep = SweepIndex(np.asarray(order, dtype=np.int64), np.zeros(1, np.int64))
-    give_way(pose, cos, sin, speed, speed, rules, sweep, v, w)
+    call_compiled(give_way, pose, cos, sin, speed, speed, rules, sweep, v, w)
     return v
 
 
@@ -1039,12 +1042,14 @@ def test_progress_on_an_out_and_back_leg_does_not_jump_to_the_way_back():
     # out to (10, 0) and back a hair to the left: near the start the way back is nearer, but
     # the leader has not been to the end yet; its progress stays within its window
     trail = _trail([[0.0, 0.0], [10.0, 0.0], [0.0, 0.002]])
-    progress = trail_project(trail, 1.0, 0.0015, 0.5, 2.0)
+    progress = call_compiled(trail_project, trail, 1.0, 0.0015, 0.5, 2.0)
     assert progress == pytest.approx(1.0)
     # past the turn, the way back is found as the window reaches it
-    assert trail_project(trail, 9.0, 0.0018, 10.5, 2.0) == pytest.approx(11.0, abs=1e-3)
+    assert call_compiled(trail_project, trail, 9.0, 0.0018, 10.5, 2.0) == pytest.approx(
+        11.0, abs=1e-3
+    )
     # never beyond the window, however near the point is to the path further on
-    assert trail_project(trail, 5.0, 0.0, 0.0, 2.0) == pytest.approx(2.0)
+    assert call_compiled(trail_project, trail, 5.0, 0.0, 0.0, 2.0) == pytest.approx(2.0)
 
 
 @pytest.mark.parametrize("followers", [0, 1, 2, 3, 9, 36, 37, 199])

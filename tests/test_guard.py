@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from shoal.compiling import call_compiled
 from shoal.fish import advance, decay, pku_fish
 from shoal.geometry import Circle, Polygon
 from shoal.sim.bundles import (
@@ -42,7 +43,7 @@ def _guard(pose, speed, turn, held, v, w, gear_v, gear_p, world, fish, dt, buffe
     the gears and ``memory`` are changed in place."""
     n = len(pose)
     sweep = SweepIndex(np.arange(n), np.zeros(1, np.int64))
-    sweep_order(pose, sweep.order, sweep.axis)
+    call_compiled(sweep_order, pose, sweep.order, sweep.axis)
     rules = GuardRules(
         buffer,
         np.arange(n),
@@ -352,7 +353,7 @@ def test_random_commands_in_a_uniform_current_never_make_a_fish_touch_anything(s
                 held = np.zeros(n, bool)
                 sent = Commands(v, w, gear_v, gear_p, v.copy(), w.copy(), np.ones(n, bool), held)
                 sweep = SweepIndex(np.arange(n), np.zeros(1, np.int64))
-                sweep_order(pose, sweep.order, sweep.axis)
+                call_compiled(sweep_order, pose, sweep.order, sweep.axis)
                 school = School(pose, speed, turn)
                 guard(school, sent, world, model, rules, memory, work, sweep, drift)
                 replaced = work.replaced | (work.margin <= 0.0)

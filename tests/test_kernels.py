@@ -16,7 +16,14 @@ import numpy as np
 import pytest
 
 import shoal
-from shoal.compiling import _CompileNotice, notify_compiling, package_stamp
+from shoal.compiling import (
+    InnerKernel,
+    _CompileNotice,
+    call_compiled,
+    entry_point,
+    notify_compiling,
+    package_stamp,
+)
 from shoal.fish import nearest_gear, nearest_in_order, wrap, wrap_angle
 from shoal.paper import paper_scenario
 from shoal.scenario import fish_model
@@ -103,11 +110,15 @@ def test_nearest_in_order_is_nearest_gears_scan_on_ordered_tables() -> None:
         )
         falling = table[::-1].copy()
         for value in values:
-            assert nearest_in_order(value, table, True) == nearest_gear(value, table), (
+            assert call_compiled(nearest_in_order, value, table, True) == call_compiled(
+                nearest_gear, value, table
+            ), (
                 table,
                 value,
             )
-            assert nearest_in_order(value, falling, False) == nearest_gear(value, falling), (
+            assert call_compiled(nearest_in_order, value, falling, False) == call_compiled(
+                nearest_gear, value, falling
+            ), (
                 falling,
                 value,
             )
@@ -118,8 +129,23 @@ def test_searches_match_numpy() -> None:
     for _ in range(300):
         arc = _breakpoints(rng)
         for x in [*rng.uniform(-1.0, 11.0, 5), *arc[:3], -np.inf, np.inf]:
-            assert search_left(arc, x) == np.searchsorted(arc, x, side="left")
-            assert search_right(arc, x) == np.searchsorted(arc, x, side="right")
+            assert call_compiled(search_left, arc, x) == np.searchsorted(arc, x, side="left")
+            assert call_compiled(search_right, arc, x) == np.searchsorted(arc, x, side="right")
+
+
+def test_an_inner_kernel_is_refused_from_python_and_runs_through_call_compiled() -> None:
+    """An inner kernel has no machine code for a call from Python: the call (and a request for
+    its entry point) raises, naming it and the way to call it, where numba's own dispatcher
+    would jump to address zero; :func:`call_compiled` runs the compiled code."""
+    arc = np.array([0.0, 1.0, 1.0, 2.5])
+    assert isinstance(search_right, InnerKernel)
+    with pytest.raises(TypeError, match=r"^shoal\.sim\.arrays\.search_right .*call_compiled"):
+        search_right(arc, 1.0)
+    with pytest.raises(TypeError, match="search_right"):
+        entry_point(search_right, (arc, 1.0))
+    assert call_compiled(search_right, arc, 1.0) == 3 == np.searchsorted(arc, 1.0, side="right")
+    with pytest.raises(TypeError, match="search_right"):  # and still refused once compiled
+        search_right(arc, 1.0)
 
 
 def test_interpolate_matches_numpy_bit_for_bit() -> None:
@@ -138,10 +164,10 @@ def test_spread_and_copies() -> None:
     values = rng.normal(size=(17, 3))
     assert spread(values[:, 1]) == np.ptp(values[:, 1])
     target = np.zeros(3)
-    copy_into(target, values[4])
+    call_compiled(copy_into, target, values[4])
     assert np.array_equal(target, values[4])
     rows = np.zeros((17, 3))
-    copy_rows_into(rows, values)
+    call_compiled(copy_rows_into, rows, values)
     assert np.array_equal(rows, values)
 
 
@@ -369,7 +395,7 @@ def test_an_edit_to_a_kernel_another_file_calls_is_not_hidden_by_the_cache(tmp_p
         return done.stdout.strip()
 
     before = int(run())
-    assert before == nearest_gear(0.1, fish_model(paper_scenario()).speed_table)
+    assert before == call_compiled(nearest_gear, 0.1, fish_model(paper_scenario()).speed_table)
     fish = source / "shoal" / "fish.py"
     edited = fish.read_text().replace(
         "        return left\n    return low\n", "        return left + 1\n    return low + 1\n"

@@ -11,6 +11,7 @@ import pytest
 
 import shoal
 from shoal import Polygon
+from shoal.compiling import call_compiled
 from shoal.planning import Plan, plan_from_waypoints
 from shoal.scenario import (
     FormationSettings,
@@ -56,7 +57,9 @@ def _run(scenario: Scenario) -> tuple[shoal.Simulation, list[float], list[bool]]
     while not sim.done:
         state = sim.step()
         narrowed.append(state.narrowing)
-        clear.append(all(point_gap(x, y, world)[0] >= keep - 1e-9 for x, y in state.slots))
+        clear.append(
+            all(call_compiled(point_gap, x, y, world)[0] >= keep - 1e-9 for x, y in state.slots)
+        )
     return sim, narrowed, clear
 
 
@@ -163,28 +166,33 @@ def test_a_parked_follower_waits_until_its_slot_comes_by_in_reach():
     world = sim.setup.world
     waiting = np.full(4, np.inf)
     answers = [
-        _still_waiting(world, layout, 0, 0.0, x, 10.0, waiting) for x in np.arange(16, 24.1, 0.5)
+        call_compiled(_still_waiting, world, layout, 0, 0.0, x, 10.0, waiting)
+        for x in np.arange(16, 24.1, 0.5)
     ]
     nearest = int(np.argmin(np.abs(np.arange(16, 24.1, 0.5) - 20.0)))
     assert answers == [True] * (nearest + 1) + [False] * (len(answers) - nearest - 1)
     assert waiting[0] == -1.0  # joined, for good
     # a slot within the formation's spacing is joined at once
-    assert not _still_waiting(world, layout, 1, 0.0, 20.0, 12.0 - 0.9 * layout.spacing, waiting)
+    assert not call_compiled(
+        _still_waiting, world, layout, 1, 0.0, 20.0, 12.0 - 0.9 * layout.spacing, waiting
+    )
     # a slot behind the wall of the gap (x 29-31) has not come by, however near
     layout = layout._replace(parking=np.array([[28.5, 5.0]] * 4))
-    assert _still_waiting(world, layout, 2, 0.0, 31.5, 5.0, waiting)
+    assert call_compiled(_still_waiting, world, layout, 2, 0.0, 31.5, 5.0, waiting)
     assert waiting[2] == np.inf  # and nothing about it was kept
     # ... until the slot has got further along the trail than the parking place is from the
     # start (and a spacing): then it joins, whatever it sees
     layout.waits_until[:] = 3.0
-    assert _still_waiting(world, layout, 2, 3.0, 31.5, 5.0, waiting)
-    assert not _still_waiting(world, layout, 2, 3.01, 31.5, 5.0, waiting)
+    assert call_compiled(_still_waiting, world, layout, 2, 3.0, 31.5, 5.0, waiting)
+    assert not call_compiled(_still_waiting, world, layout, 2, 3.01, 31.5, 5.0, waiting)
     assert waiting[2] == -1.0
     # a slot in view coming nearer is waited for on the path, and swum to at once in the
     # line-up behind the start
     fresh = np.full(4, np.inf)
-    assert _still_waiting(world, layout, 3, 0.5, 26.0, 5.0, fresh) and fresh[3] == 2.5
-    assert not _still_waiting(world, layout, 3, -0.5, 26.0, 5.0, np.full(4, np.inf))
+    assert (
+        call_compiled(_still_waiting, world, layout, 3, 0.5, 26.0, 5.0, fresh) and fresh[3] == 2.5
+    )
+    assert not call_compiled(_still_waiting, world, layout, 3, -0.5, 26.0, 5.0, np.full(4, np.inf))
 
 
 def test_segment_clear_agrees_with_the_exact_distance_to_the_obstacles():
@@ -226,4 +234,4 @@ def test_a_school_starts_as_narrowed_as_its_first_look_makes_for(shape):
     assert slots.memory.wanted[0] == slots.start_narrowing  # the first look agrees
     assert state.narrowing == slots.start_narrowing
     keep, world = sim.setup.keep, sim.setup.world
-    assert all(point_gap(x, y, world)[0] >= keep for x, y in slots.parking_places)
+    assert all(call_compiled(point_gap, x, y, world)[0] >= keep for x, y in slots.parking_places)

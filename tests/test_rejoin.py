@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import shoal
+from shoal.compiling import call_compiled
 from shoal.fish import pku_fish
 from shoal.geometry import Circle, build_free_space
 from shoal.metrics import evaluate
@@ -165,7 +166,7 @@ def test_the_way_out_opens_every_gap_as_fast_as_a_search_over_directions(seed):
         count, angles = 2, np.array([0.0, math.pi / 2])
     normals = np.zeros((8, 2))
     normals[:count] = np.column_stack([np.cos(angles), np.sin(angles)])
-    ux, uy, rate = _best_escape(normals, count)
+    ux, uy, rate = call_compiled(_best_escape, normals, count)
     directions, spacing = np.linspace(-math.pi, math.pi, 200_001, retstep=True)
     rates = np.min(np.cos(directions[:, None] - angles[None, :]), axis=1)
     # the least rate is 1-Lipschitz in the direction: the true optimum is no further above the

@@ -10,6 +10,7 @@ import pytest
 
 import shoal
 from conftest import EXAMPLES, REPO
+from shoal.compiling import call_compiled
 from shoal.controllers import Command
 from shoal.errors import ScenarioError
 from shoal.fish import pku_fish, step
@@ -614,7 +615,7 @@ def test_the_leader_takes_no_progress_from_the_far_side_of_a_wall() -> None:
     arcs = np.linspace(0.0, trail.length, 2001)
     at_gap = float(arcs[np.argmin([abs(trail_point(trail, a)[0] - 10.0) for a in arcs])])
     leader = np.array([9.5, 6.2, np.pi / 2])  # west of the wall, beside the path's far side
-    nearest = trail_project(trail, leader[0], leader[1], at_gap, 2.0 + 1e-9)
+    nearest = call_compiled(trail_project, trail, leader[0], leader[1], at_gap, 2.0 + 1e-9)
     far_side = trail_point(trail, nearest)
     assert far_side[0] > 10.2  # the nearest point of the path is on the wall's other side
     assert not segment_clear(*leader[:2], *far_side, pursuit.sight, setup.world)

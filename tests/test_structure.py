@@ -103,3 +103,59 @@ def test_simulation_functions_are_small_and_take_few_parameters() -> None:
 def test_simulate_is_a_thin_wrapper() -> None:
     sizes = {name: lines for name, lines, _ in _functions(SOURCE / "sim" / "loop.py")}
     assert sizes["simulate"] <= 60
+
+
+def _is_kernel(node: ast.FunctionDef) -> bool:
+    """Whether ``node`` is compiled: decorated with numba's ``njit`` or shoal's ``inner_kernel``."""
+    return any(
+        "njit" in ast.unparse(d) or "inner_kernel" in ast.unparse(d) for d in node.decorator_list
+    )
+
+
+def _inner_kernels() -> dict[str, set[str]]:
+    """For each module, the names it defines with ``@inner_kernel``."""
+    found: dict[str, set[str]] = {}
+    for path in SOURCE.rglob("*.py"):
+        for node in ast.parse(path.read_text()).body:
+            if isinstance(node, ast.FunctionDef):
+                if any(ast.unparse(d) == "inner_kernel" for d in node.decorator_list):
+                    found.setdefault(_module_name(path), set()).add(node.name)
+    return found
+
+
+def _python_uses(path: Path, local: set[str]) -> list[str]:
+    """Where the code of ``path`` that Python runs (outside its kernels) names one of ``local``."""
+    uses: list[str] = []
+
+    def visit(node: ast.AST) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.FunctionDef) and _is_kernel(child):
+                continue
+            if isinstance(child, ast.Name) and child.id in local:
+                uses.append(f"{path.name}:{child.lineno} {child.id}")
+            visit(child)
+
+    visit(ast.parse(path.read_text()))
+    return uses
+
+
+def test_no_python_code_of_shoal_calls_an_inner_kernel() -> None:
+    """An inner kernel (shoal.compiling.inner_kernel) has no entry point for Python: called from
+    Python it raises. No code of shoal outside its kernels names one, defined in its module or
+    imported into it, so no run of shoal can reach such a call."""
+    inner = _inner_kernels()
+    assert len({name for names in inner.values() for name in names}) >= 50  # the parse works
+    uses = []
+    for path in sorted(SOURCE.rglob("*.py")):
+        name = _module_name(path)
+        package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+        local = set(inner.get(name, set()))
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:
+                    anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+                    base = ".".join([*anchor, base] if base else anchor)
+                local |= {a.asname or a.name for a in node.names if a.name in inner.get(base, ())}
+        uses += _python_uses(path, local)
+    assert not uses, uses

@@ -12,6 +12,9 @@ into it, the kernels it calls and the constants it reads from other files: after
 cache with the old law in it. :func:`stamp_with_package_sources` makes every kernel of shoal
 stand for the whole package instead: any change to any of shoal's sources compiles them all
 again, once.
+
+A kernel's helper that only compiled code calls is an :func:`inner_kernel`: numba compiles it
+without the entry points Python and C would call it by, which is less to compile.
 """
 
 from __future__ import annotations
@@ -20,17 +23,23 @@ import functools
 import hashlib
 import os
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TextIO, cast
+from typing import Any, TextIO, TypeVar, cast
 
+import numba
 import numpy as np
 from numba import typeof
 from numba.core import caching, event
+from numba.core.registry import CPUDispatcher
 
 __all__ = [
     "BoundKernel",
     "FastKernel",
+    "InnerKernel",
+    "call_compiled",
     "entry_point",
+    "inner_kernel",
     "notify_compiling",
     "package_stamp",
     "stamp_with_package_sources",
@@ -194,6 +203,56 @@ def _bound_entry(kernel: Any, fixed: tuple[Any, ...], varying: tuple[Any, ...]) 
 _ENTRY_POINTS: dict[tuple[Any, tuple[object, ...]], Any] = {}
 
 
+_Function = TypeVar("_Function", bound=Callable[..., Any])
+
+
+class InnerKernel(CPUDispatcher):
+    """numba's dispatcher for an :func:`inner_kernel`: compiled kernels call it as numba's own
+    dispatcher lets them; a call from Python is refused, for there is no machine code to call
+    from Python (numba's would jump to address zero)."""
+
+    def add_overload(self, cres: Any) -> None:
+        """Keep the compiled result for compiled callers only (numba's own also enters it in
+        the table its calls from Python look in)."""
+        self.overloads[tuple(cres.signature.args)] = cres
+
+    def _compile_for_args(self, *args: Any, **kws: Any) -> Any:
+        raise TypeError(
+            f"{self.py_func.__module__}.{self.py_func.__qualname__} is called by shoal's "
+            "compiled kernels only: call it from Python with "
+            "shoal.compiling.call_compiled(kernel, *args)"
+        )
+
+
+def inner_kernel(function: _Function) -> _Function:
+    """Decorate a kernel that only other compiled kernels call, never Python: numba compiles it
+    (and caches it on disk, as ``numba.njit(cache=True)``) without a Python wrapper or a C
+    callback, the code that unboxes arguments for a call from Python or C. A first `shoal
+    paper` compiles some 3 s less for it (docs/benchmarks.md, session 26); the machine code a
+    kernel runs is the same. Called from Python it raises :class:`TypeError`. With numba's
+    JIT off (``NUMBA_DISABLE_JIT=1``) it is the Python function, as every kernel then is."""
+    options: dict[str, Any] = {"no_cpython_wrapper": True, "no_cfunc_wrapper": True}
+    compiled = numba.njit(cache=True, **options)(function)
+    if isinstance(compiled, CPUDispatcher):  # (not the Python function: the JIT is on)
+        compiled.__class__ = InnerKernel
+    return cast(_Function, compiled)
+
+
+@numba.njit
+def _trampoline(kernel: Any, *args: Any) -> Any:  # pragma: no cover - compiled
+    return kernel(*args)
+
+
+def call_compiled(kernel: Any, *args: Any) -> Any:
+    """``kernel(*args)`` run as compiled code, for an :func:`inner_kernel` (or any kernel) called
+    from Python, in a test or a notebook: through a compiled call that numba compiles once for
+    each kernel and argument types (not cached on disk). With numba's JIT off, the Python
+    function is called."""
+    if getattr(kernel, "compile", None) is None:  # numba's JIT is off: the Python function
+        return kernel(*args)
+    return _trampoline(kernel, *args)
+
+
 def entry_point(kernel: Any, args: tuple[Any, ...]) -> Any:
     """The machine code of the numba ``kernel`` for the types of ``args`` (loaded from the cache
     or compiled, not run). Found once for each :func:`type_key` of ``args``: numba's own
@@ -203,6 +262,8 @@ def entry_point(kernel: Any, args: tuple[Any, ...]) -> Any:
     its Python function, and that is what is returned."""
     if getattr(kernel, "compile", None) is None:  # numba's JIT is off: the Python function
         return kernel
+    if isinstance(kernel, InnerKernel):
+        kernel._compile_for_args()  # (it raises: an inner kernel has no entry for Python)
     key = (kernel, tuple(type_key(a) for a in args))
     found = _ENTRY_POINTS.get(key)
     if found is None:

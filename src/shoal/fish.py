@@ -20,6 +20,8 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from .compiling import inner_kernel
+
 __all__ = [
     "FishParams",
     "command_to_gears",
@@ -117,7 +119,7 @@ def wrap_angle(angle: FloatArray | float) -> FloatArray:
     return np.asarray(wrapped)
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def wrap(angle: float) -> float:  # pragma: no cover - compiled
     """One angle wrapped to (-pi, pi], for compiled code (:func:`wrap_angle` for arrays):
     ``pi - ((pi - angle) mod 2 pi)``. An angle already in range skips the modulo (a call into
@@ -135,7 +137,7 @@ def gears_to_command(
     return fish.speed_table[np.asarray(speed_gear)], fish.turn_table[np.asarray(direction_gear) + 7]
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def nearest_gear(value: float, table: FloatArray) -> int:  # pragma: no cover - compiled
     """Index into ``table`` of the entry nearest to ``value`` (the first on a tie)."""
     best = np.inf
@@ -148,7 +150,7 @@ def nearest_gear(value: float, table: FloatArray) -> int:  # pragma: no cover - 
     return found
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def nearest_in_order(value: float, table: FloatArray, rising: bool) -> int:  # pragma: no cover
     """:func:`nearest_gear`'s answer for a ``table`` that never falls (``rising``) or never
     rises, as a validated fish's gear tables are: found by bisection.

@@ -73,7 +73,7 @@ from typing import Any, ClassVar, Literal, NamedTuple, cast
 import numba
 import numpy as np
 
-from ..compiling import BoundKernel, FastKernel
+from ..compiling import BoundKernel, FastKernel, inner_kernel
 from ..config import ControllerSettings
 from ..errors import ScenarioError
 from ..fish import FishParams, wrap, wrap_angle
@@ -240,7 +240,7 @@ def _bearing_errors(
             errors[k, 0] *= math.cos(to_aim)
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _inputs(
     errors: FloatArray,
     slot: FloatArray,
@@ -268,7 +268,7 @@ def _inputs(
             rows[k, 1] = 0.0 if math.isnan(before) else change / dt
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _slot_speed_gears(
     slot: FloatArray,
     previous: FloatArray,
@@ -299,7 +299,7 @@ def _slot_speed_gears(
         shift[k] = gear - 8.0
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _gears(
     speed_value: FloatArray,
     shift: FloatArray,

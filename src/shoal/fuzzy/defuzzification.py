@@ -10,6 +10,8 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from ..compiling import inner_kernel
+
 __all__ = [
     "DEFUZZIFICATION_METHODS",
     "Defuzzification",
@@ -63,7 +65,7 @@ def defuzzify_curve(
     return float(universe[k - 1])
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def defuzzify_range(
     universe: FloatArray, curve: FloatArray, method: int, low: int, high: int
 ) -> float:  # pragma: no cover - compiled

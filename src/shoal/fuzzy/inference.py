@@ -23,6 +23,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from ..compiling import inner_kernel
 from .defuzzification import defuzzify_curve, defuzzify_range
 from .membership import membership
 
@@ -279,7 +280,7 @@ def _maxima_rows(
             out[row] = smallest if method == _SMALLEST_OF_MAXIMA else largest
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _firing(rows: FloatArray, tables: tuple[Any, ...]) -> FloatArray:  # pragma: no cover
     """The rules' strengths for each row of a batch, (N, n_output_sets): row by row, its input
     sets' degrees (:func:`_degrees`), then the rules fired (:func:`_strengths`)."""
@@ -302,7 +303,7 @@ def _firing(rows: FloatArray, tables: tuple[Any, ...]) -> FloatArray:  # pragma:
     return strength
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _defuzzify_rows(
     strength: FloatArray,
     universe: FloatArray,
@@ -333,7 +334,7 @@ def _defuzzify_rows(
         )
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def infer_range(
     inputs: FloatArray, tables: tuple[Any, ...], out: FloatArray, start: int, stop: int
 ) -> None:  # pragma: no cover - compiled

@@ -19,6 +19,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from ..compiling import inner_kernel
 from .order import open_path_penalty, open_to_closed
 
 __all__ = ["assignment_bound", "held_karp_bound", "tour_lower_bound"]
@@ -30,7 +31,7 @@ IntArray = NDArray[np.int64]
 ASCENT_ITERATIONS = 300
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _one_tree(costs: FloatArray, degree: IntArray) -> float:  # pragma: no cover - compiled
     """The cheapest 1-tree's cost (Prim's tree on points 1..n-1, O(n^2), plus the two cheapest
     edges at 0), and each point's degree in it into ``degree``."""

@@ -19,6 +19,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from ..compiling import inner_kernel
 from ..config import GridSettings
 from ..geometry import FreeSpace
 from .legs import JOINED, Legs, graph_legs
@@ -322,7 +323,7 @@ def _walk_all(
         out.lengths[k] = total_length
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _shortcut(
     walk: IntArray, size: int, indptr: IntArray, indices: IntArray, position: IntArray
 ) -> int:  # pragma: no cover - compiled

@@ -34,6 +34,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from ..compiling import inner_kernel
 from ..config import EXACT_MAX_POINTS, ColonySettings
 from ..errors import ScenarioError
 
@@ -248,7 +249,7 @@ def exact_order(lengths: FloatArray, closed: bool = True) -> TourOrder:
 # Local search
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _reverse(tour: IntArray, position: IntArray, i: int, j: int) -> None:  # pragma: no cover
     """Reverse the circular stretch tour[i..j] (inclusive), keeping ``position`` in step."""
     n = tour.shape[0]
@@ -329,7 +330,7 @@ def _two_opt(tour: IntArray, lengths: FloatArray, neighbours: IntArray) -> None:
             dont_look[a] = True
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _move_segment(
     tour: IntArray, start: int, size: int, after: int, buffer: IntArray
 ) -> None:  # pragma: no cover - compiled
@@ -402,7 +403,7 @@ def _or_opt(tour: IntArray, lengths: FloatArray) -> None:  # pragma: no cover - 
                     improved = True
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _or_opt_near(
     tour: IntArray, lengths: FloatArray, neighbours: IntArray
 ) -> None:  # pragma: no cover - compiled
@@ -453,7 +454,7 @@ def _or_opt_near(
                         position[tour[j]] = j
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _reverse_stretch(
     tour: IntArray, first: int, size: int, buffer: IntArray
 ) -> None:  # pragma: no cover - compiled

@@ -12,6 +12,7 @@ import math
 
 import numba
 
+from ..compiling import inner_kernel
 from .bundles import FloatArray
 
 __all__ = [
@@ -25,7 +26,7 @@ __all__ = [
 ]
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def search_left(a: FloatArray, x: float) -> int:  # pragma: no cover - compiled
     """The first index i of the sorted ``a`` with a[i] >= x (``np.searchsorted(a, x)``)."""
     low, high = 0, a.shape[0]
@@ -38,7 +39,7 @@ def search_left(a: FloatArray, x: float) -> int:  # pragma: no cover - compiled
     return low
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def search_right(a: FloatArray, x: float) -> int:  # pragma: no cover - compiled
     """The first index i of the sorted ``a`` with a[i] > x (``side="right"``)."""
     low, high = 0, a.shape[0]
@@ -97,14 +98,14 @@ def largest(values: FloatArray) -> float:  # pragma: no cover - compiled
     return float(best)
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def copy_into(target: FloatArray, source: FloatArray) -> None:  # pragma: no cover - compiled
     """target[:] = source, for 1-D arrays of the same length."""
     for k in range(target.shape[0]):
         target[k] = source[k]
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def copy_rows_into(target: FloatArray, source: FloatArray) -> None:  # pragma: no cover
     """target[:, :] = source, for 2-D arrays of the same shape."""
     for k in range(target.shape[0]):

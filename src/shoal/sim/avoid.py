@@ -11,7 +11,7 @@ from typing import Any, NamedTuple
 import numba
 import numpy as np
 
-from ..compiling import BoundKernel
+from ..compiling import BoundKernel, inner_kernel
 from ..fish import wrap
 from .arrays import copy_into
 from .bundles import FishModel, FloatArray, IntArray, School, SweepIndex
@@ -46,7 +46,7 @@ class GiveWayRules(NamedTuple):
     creep: float
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _probe_ahead(
     x: float,
     y: float,
@@ -75,7 +75,7 @@ def _probe_ahead(
     return gap_ahead, ahead_x, ahead_y, free
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _steer_clear(
     heading: float,
     w: float,
@@ -105,7 +105,7 @@ def _steer_clear(
     return min(max(2.0 * turn, -max_turn), max_turn)
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _avoid_obstacles(
     school: School,
     v: FloatArray,
@@ -222,7 +222,7 @@ def _turn_apart(
     v[high] = min(v[high], 0.5 * speed[high] + 0.5 * v[high])
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def give_way(
     pose: FloatArray,
     cos: FloatArray,

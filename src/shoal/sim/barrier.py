@@ -39,7 +39,7 @@ from typing import Any, NamedTuple
 import numba
 import numpy as np
 
-from ..compiling import BoundKernel
+from ..compiling import BoundKernel, inner_kernel
 from .bundles import FishModel, FloatArray, IntArray, School, SweepIndex
 from .state import Setup, Step
 from .world import ObstacleArrays, nearest_on_edge
@@ -94,7 +94,7 @@ def _meets_all(a: FloatArray, b: FloatArray, k: int, ux: float, uy: float) -> bo
     return True
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def nearest_feasible(
     a: FloatArray, b: FloatArray, k: int, tx: float, ty: float
 ) -> tuple[float, float, bool]:  # pragma: no cover - compiled
@@ -130,7 +130,7 @@ def nearest_feasible(
     return bx, by, best < np.inf
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _least_violation(
     a: FloatArray, b: FloatArray, barriers: int, k: int, tx: float, ty: float
 ) -> tuple[float, float]:  # pragma: no cover - compiled
@@ -169,7 +169,7 @@ def _add(a: FloatArray, b: FloatArray, k: int, ax: float, ay: float, rhs: float)
     return k + 1
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _obstacle_barriers(
     qx: float,
     qy: float,
@@ -223,7 +223,7 @@ def _obstacle_barriers(
     return k
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _pair_barriers(
     centres: FloatArray,
     q: FloatArray,

@@ -12,7 +12,7 @@ from typing import Any
 import numba
 import numpy as np
 
-from ..compiling import BoundKernel
+from ..compiling import BoundKernel, inner_kernel
 from .arrays import spread
 from .bundles import ContactMemory, FloatArray, IntArray, SweepIndex
 from .state import Setup, Step
@@ -21,7 +21,7 @@ from .world import ObstacleArrays, point_gap
 __all__ = ["ContactStage", "contacts", "sweep_order"]
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def sweep_order(pose: FloatArray, order: IntArray, axis: IntArray) -> None:  # pragma: no cover
     """Sort the fish along the school's longer axis, for sweep-and-prune pair tests, in place.
 
@@ -44,7 +44,7 @@ def sweep_order(pose: FloatArray, order: IntArray, axis: IntArray) -> None:  # p
         order[b + 1] = fish
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _obstacle_contacts(
     pose: FloatArray, radius: float, world: ObstacleArrays, memory: ContactMemory
 ) -> int:  # pragma: no cover - compiled
@@ -61,7 +61,7 @@ def _obstacle_contacts(
     return n_obstacle
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _pair_contacts(
     pose: FloatArray, radius: float, memory: ContactMemory, order: IntArray, axis: int
 ) -> int:  # pragma: no cover - compiled

@@ -31,6 +31,7 @@ from typing import Any, NamedTuple
 import numba
 import numpy as np
 
+from ..compiling import inner_kernel
 from ..controllers.fuzzy import FuzzyStep, _fuzzy_gears, _slot_errors
 from ..controllers.lpsi import LPsiStep, _lpsi
 from ..fish import advance
@@ -145,7 +146,7 @@ def handed_back(state: ExpressState, rules: ExpressRules) -> tuple[Any, ...] | N
     return None
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _leader_command(commands: Commands, v: float, w: float) -> None:  # pragma: no cover
     """The leader stage's command written (row 0), as :meth:`LeaderStage.take` writes it."""
     commands.v[0] = commands.requested_v[0] = v
@@ -153,7 +154,7 @@ def _leader_command(commands: Commands, v: float, w: float) -> None:  # pragma: 
     commands.gears_chosen[0] = False
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _followers_requested(commands: Commands, chosen: bool) -> None:  # pragma: no cover
     """The controller stage's Python after the controller: the followers' commands kept as
     requested, their gears ``chosen`` by it (the fuzzy controller's) or not (the l-psi law's)."""
@@ -176,7 +177,7 @@ class ExpressFuzzy(NamedTuple):
     dt: float
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _fuzzy_step(fuzzy: ExpressFuzzy) -> None:  # pragma: no cover - compiled
     """The fuzzy controller's step as :meth:`FuzzyStep.__call__` takes it: its slot errors
     and aim angles, then its gears, remembering into ``remembered`` what then becomes the

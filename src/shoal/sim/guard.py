@@ -68,7 +68,7 @@ from typing import Any, NamedTuple
 import numba
 import numpy as np
 
-from ..compiling import BoundKernel
+from ..compiling import BoundKernel, inner_kernel
 from ..fish import nearest_gear, wrap
 from .arrays import copy_into, copy_rows_into, largest
 from .bundles import (
@@ -122,14 +122,14 @@ def braking_profile(speed_time_constant: float, turn_time_constant: float) -> Fl
     return profile
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _braking(dt: float, speed_decay: float) -> float:  # pragma: no cover - compiled
     """The whole distance braking swims per unit of speed, as the fish model's steps add it
     up: the sum of dt (v_k + v_k+1) / 2 with v_k = a^k, i.e. (dt / 2) (1 + a) / (1 - a)."""
     return 0.5 * dt * (1.0 + speed_decay) / (1.0 - speed_decay)
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _turn_towards(dx: float, dy: float, heading: float) -> int:  # pragma: no cover - compiled
     """The hard direction gear (-7 left, 7 right) that turns a fish heading ``heading``
     towards the direction (dx, dy) the shorter way."""
@@ -148,7 +148,7 @@ def holding_samples(
     return np.arange(1, math.ceil(horizon / dt - 1e-9) + 1, dtype=np.int64)
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def made_good_command(
     v: float,
     w: float,
@@ -231,7 +231,7 @@ def _backing_distance(fish: FishModel, rules: GuardRules) -> float:  # pragma: n
     return fish.radius + 2.0 * max(rules.buffer, _LEAST_BUFFER * fish.radius)
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def leave_velocity(
     x: float, y: float, fish: FishModel, rules: GuardRules, world: ObstacleArrays
 ) -> tuple[float, float]:  # pragma: no cover - compiled
@@ -256,7 +256,7 @@ def leave_velocity(
     return speed * away_x, speed * away_y
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def holding_water(
     x: float,
     y: float,
@@ -273,7 +273,7 @@ def holding_water(
     return cx - ux, cy - uy
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _plan_holding(
     i: int,
     school: School,
@@ -349,7 +349,7 @@ def _water_at(
     )
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _extent(
     points: FloatArray, travel: FloatArray, left: float
 ) -> float:  # pragma: no cover - compiled
@@ -365,7 +365,7 @@ def _extent(
     return max(far, before + left)
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _plan(
     x: float,
     y: float,
@@ -407,7 +407,7 @@ def _plan(
     return float(reach * profile[2, 0])
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _summary(
     speed: float,
     turn_rate: float,
@@ -426,7 +426,7 @@ def _summary(
     return v1, turn, distance
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _margin(
     gaps: FloatArray, swum: FloatArray, left: float, keep: float, touching: float
 ) -> float:  # pragma: no cover - compiled
@@ -453,7 +453,7 @@ def _margin(
     return float(min(worst, gaps[-1] - left - limit))
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _obstacle_margin(
     points: FloatArray,
     travel: FloatArray,
@@ -469,7 +469,7 @@ def _obstacle_margin(
     return _margin(gaps, travel, left, clear_of, radius)
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _pair_margin(
     points_i: FloatArray,
     travel_i: FloatArray,
@@ -489,7 +489,7 @@ def _pair_margin(
     return _margin(gaps, swum, left_i + left_j, contact, touching)
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _best_escape(normals: FloatArray, count: int) -> tuple[float, float, float]:  # pragma: no cover
     """The unit direction u that opens every gap fastest, ``max_u min_k u . n_k`` over the
     first ``count`` unit normals ``n_k`` (rows of ``normals``), and that least rate. In the
@@ -522,7 +522,7 @@ def _add_normal(normals: FloatArray, count: int, dx: float, dy: float) -> int:  
     return count + 1
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _way_out(
     i: int, threat: int, pose: FloatArray, sweep: SweepIndex, step: GuardPass, world: ObstacleArrays
 ) -> int:  # pragma: no cover - compiled
@@ -638,7 +638,7 @@ def _begin(
     return GuardPass(brief, ranks, np.empty((k, 2)), np.empty((3, k)), limits, work)
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _hold_from_now(
     school: School,
     fish: FishModel,

@@ -8,7 +8,7 @@ from typing import Any, NamedTuple
 import numba
 import numpy as np
 
-from ..compiling import BoundKernel
+from ..compiling import BoundKernel, inner_kernel
 from ..fish import wrap
 from .bundles import FloatArray
 from .state import Overpowered, Setup, Step
@@ -50,7 +50,7 @@ class Pursuit(NamedTuple):
     sight: float
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _ground_speed(
     cx: float, cy: float, dx: float, dy: float, speed: float
 ) -> float:  # pragma: no cover - compiled
@@ -63,7 +63,7 @@ def _ground_speed(
     return max(cx * dx + cy * dy + math.sqrt(room), 0.0)
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def crab(
     current: FloatArray, dx: float, dy: float, cruise: float, top_speed: float
 ) -> tuple[float, float]:  # pragma: no cover - compiled
@@ -78,7 +78,7 @@ def crab(
     return math.atan2(dy, dx), 0.0
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def pursuit_command(
     alpha: float, distance: float, speed: float, slowing: bool, turn_speed: float, max_turn: float
 ) -> tuple[float, float]:  # pragma: no cover - compiled
@@ -93,7 +93,7 @@ def pursuit_command(
     return v, 2.0 * v * math.sin(alpha) / distance
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _aim_in_view(
     x: float,
     y: float,

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numba
 import numpy as np
 
-from ..compiling import BoundKernel
+from ..compiling import BoundKernel, inner_kernel
 from ..errors import ScenarioError
 from ..fish import wrap
 from .arrays import interpolate, largest
@@ -139,7 +139,7 @@ class SlotMemory(NamedTuple):
     clear_looks: IntArray
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _squeeze(
     trail: Trail,
     world: ObstacleArrays,
@@ -181,7 +181,7 @@ def _rigid_slot(
     return x, y
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _toward_single_file(
     trail: Trail,
     single_file: float,
@@ -293,7 +293,7 @@ def narrowing(
     return float(memory.narrowing[0])
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def _still_waiting(
     world: ObstacleArrays,
     layout: SlotLayout,

@@ -19,6 +19,7 @@ import scipy.spatial
 import shapely
 from numpy.typing import NDArray
 
+from ..compiling import inner_kernel
 from ..planning import Plan
 from .arrays import search_left, search_right
 
@@ -67,7 +68,7 @@ def trail_frame(trail: Trail, s: float) -> tuple[float, float, float]:  # pragma
     return x, y, math.atan2(ay - by, ax - bx)
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def trail_project(
     trail: Trail, x: float, y: float, near: float, window: float
 ) -> float:  # pragma: no cover - compiled

@@ -15,6 +15,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from ..compiling import inner_kernel
 from ..geometry import Circle, Obstacle
 
 if TYPE_CHECKING:
@@ -123,7 +124,7 @@ def nearest_on_edge(
     return px, py, math.hypot(x - px, y - py)
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def point_gap(x: float, y: float, world: ObstacleArrays) -> tuple[float, int]:  # pragma: no cover
     """Exact distance from (x, y) to the nearest obstacle or wall of ``world``, and which it is.
 
@@ -180,7 +181,7 @@ def segment_clear(
         done += max(gap - keep, 0.25 * keep)
 
 
-@numba.njit(cache=True)
+@inner_kernel
 def gap_gradient(
     x: float, y: float, here: float, step: float, world: ObstacleArrays
 ) -> tuple[float, float]:  # pragma: no cover - compiled
