@@ -3,6 +3,7 @@
 Run by hand::
 
     python benchmarks/bench_first_run.py [--runs 3] [--before SRC] [--timeline | --warm]
+        [--one-process]
 
 Each run is ``python -m shoal paper`` in a new process with everything a fresh install lacks:
 an empty numba cache (``NUMBA_CACHE_DIR``), a new matplotlib configuration directory
@@ -16,9 +17,13 @@ runs alternate between that source and this one, so that both see the same host.
 ``--timeline``, each run also logs when each kernel's compile began and ended in each process
 (a numba event listener, through ``sitecustomize``): the table gives when the helper's last
 compile ended, and when the run's own process ended the compiles it began before that (then
-it waits for the helper, if that is still compiling). With ``--warm``, the runs are the ones
-after the first instead: each source keeps its own numba cache and matplotlib directory
-through the benchmark, filled by one run that is not timed.
+it waits for the helper, if that is still compiling), and the seconds spent inside compiles,
+summed over the processes (the work of compiling, however the two cores shared it). With
+``--warm``, the runs are the ones after the first instead: each source keeps its own numba
+cache and matplotlib directory through the benchmark, filled by one run that is not timed.
+``--one-process`` runs without the helper (``SHOAL_COMPILE_AHEAD=0``): everything compiles in
+the run's own process, one function after another, which shows the work of compiling with
+less of the host's noise than two processes sharing two cores.
 """
 
 from __future__ import annotations
@@ -69,10 +74,13 @@ def _clear_byte_code(source: Path) -> None:
         compiled.unlink(missing_ok=True)
 
 
-def first_run(source: Path, timeline: bool, caches: Path | None = None) -> dict[str, float]:
+def first_run(
+    source: Path, timeline: bool, caches: Path | None = None, one_process: bool = False
+) -> dict[str, float]:
     """One `shoal paper` from ``source`` on empty caches, or on those in ``caches`` (a folder
-    kept from run to run): its wall time (s), and with ``timeline`` when the last compile ended
-    in this process and in the helper."""
+    kept from run to run), without the helper process if ``one_process``: its wall time (s),
+    and with ``timeline`` when the last compile ended in this process and in the helper, and
+    the seconds inside compiles in all processes."""
     _clear_byte_code(source)
     with tempfile.TemporaryDirectory(prefix="shoal-first-run-") as scratch:
         folder = Path(scratch)
@@ -80,6 +88,8 @@ def first_run(source: Path, timeline: bool, caches: Path | None = None) -> dict[
         kept = caches if caches is not None else folder
         env = dict(os.environ, NUMBA_CACHE_DIR=str(kept / "numba"))
         env["MPLCONFIGDIR"] = str(kept / "matplotlib")
+        if one_process:
+            env["SHOAL_COMPILE_AHEAD"] = "0"
         if timeline:
             hook = folder / "hook"
             hook.mkdir()
@@ -110,7 +120,10 @@ def first_run(source: Path, timeline: bool, caches: Path | None = None) -> dict[
                 p.stem: [tuple(map(float, line.split())) for line in p.read_text().splitlines()]
                 for p in (folder / "log").iterdir()
             }
+            times["compiling"] = sum(end - start for rows in spans.values() for start, end in rows)
             own = spans.pop(str(run.pid), [])
+            if one_process:  # (no helper: nothing to wait for)
+                return times
             helper = max((end for rows in spans.values() for _, end in rows), default=0.0)
             times["helper's compiles ended"] = helper
             times["this process's first compiles ended"] = max(
@@ -125,6 +138,7 @@ def main() -> None:
     parser.add_argument("--before", type=Path, help="another source folder, run alternately")
     parser.add_argument("--timeline", action="store_true")
     parser.add_argument("--warm", action="store_true", help="time the runs after the first")
+    parser.add_argument("--one-process", action="store_true", help="no helper process")
     args = parser.parse_args()
     if args.warm and args.timeline:
         parser.error("--warm runs compile nothing: no timeline")
@@ -140,7 +154,12 @@ def main() -> None:
         for _ in range(args.runs):
             for name, source in sources.items():
                 rows[name].append(
-                    first_run(source, args.timeline, caches[name] if args.warm else None)
+                    first_run(
+                        source,
+                        args.timeline,
+                        caches[name] if args.warm else None,
+                        args.one_process,
+                    )
                 )
                 print(name, rows[name][-1], file=sys.stderr, flush=True)
     print("| source | " + " | ".join(rows[next(iter(rows))][0]) + " |")
