@@ -98,22 +98,6 @@ def _start_in_background(job: Callable[[], None]) -> Callable[[], None]:
     return wait
 
 
-def _draw_in_background(run: _Run, out: Path, frames: int) -> None:
-    """What :func:`run_paper` draws of the paper's run beside the rest of its work: the
-    animation, the follower's errors and its gears (Fig. 13-14), some 2 s of drawing on a later
-    run, as much as the main process's share of the work after the paper's run."""
-    from .plotting import animate, plot_gears
-
-    animation = animate(run.scenario, run.plan, run.result, frames=frames)
-    save_animation(animation, out / "formation.gif")
-    errors = _errors_figure(run.result, run.scenario, run.plan)
-    save_figure(errors, out / "follower_errors.png")
-    for number, which in [(13, "speed"), (14, "direction")]:
-        figure = plot_gears(run.result, fish=1, which=which)
-        figure.axes[0].set_title(f"Fig. {number}: {which} gear of the follower")
-        save_figure(figure, out / f"fig{number}_{which}_gear.png")
-
-
 def _history_figure(
     values: FloatArray, paper: tuple[float, float], ylabel: str, title: str, unit: str
 ) -> Any:
@@ -323,7 +307,7 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
 
     Returns the numbers of the report.
     """
-    from .plotting import plot_trajectories
+    from .plotting import animate, plot_gears, plot_trajectories
     from .plotting.animation import check_frames
 
     check_frames(frames, error=ShoalError)  # the animation is drawn last: checked before the work
@@ -371,7 +355,11 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
     paper_run = _simulate(scenario, paper_plan)
 
     say(f"animating ({frames} frames) and writing figures")
-    animated = _start_in_background(lambda: _draw_in_background(paper_run, out, frames))
+    animated = _start_in_background(
+        lambda: save_animation(
+            animate(scenario, paper_plan, paper_run.result, frames=frames), out / "formation.gif"
+        )
+    )
     save_figure(
         plot_trajectories(
             scenario,
@@ -381,6 +369,11 @@ def run_paper(out: Path, frames: int = 80, progress: Any = None) -> dict[str, An
         ),
         out / "fig10_trajectory.png",
     )
+    save_figure(_errors_figure(paper_run.result, scenario, paper_plan), out / "follower_errors.png")
+    for number, which in [(13, "speed"), (14, "direction")]:
+        figure = plot_gears(paper_run.result, fish=1, which=which)
+        figure.axes[0].set_title(f"Fig. {number}: {which} gear of the follower")
+        save_figure(figure, out / f"fig{number}_{which}_gear.png")
     write_trajectory(out, paper_run.result, unit)
     write_json(
         out / "result.json", result_dict(scenario, paper_plan, paper_run.result, paper_run.metrics)
