@@ -217,6 +217,12 @@ class InnerKernel(CPUDispatcher):
         self.overloads[tuple(cres.signature.args)] = cres
 
     def _compile_for_args(self, *args: Any, **kws: Any) -> Any:
+        """Where numba's dispatcher goes for a call from Python that its table does not hold
+        (here: every such call)."""
+        self.refuse()
+
+    def refuse(self) -> None:
+        """Raise the :class:`TypeError` of a call from Python."""
         raise TypeError(
             f"{self.py_func.__module__}.{self.py_func.__qualname__} is called by shoal's "
             "compiled kernels only: call it from Python with "
@@ -226,14 +232,16 @@ class InnerKernel(CPUDispatcher):
 
 def inner_kernel(function: _Function) -> _Function:
     """Decorate a kernel that only other compiled kernels call, never Python: numba compiles it
-    (and caches it on disk, as ``numba.njit(cache=True)``) without a Python wrapper or a C
-    callback, the code that unboxes arguments for a call from Python or C. A first `shoal
-    paper` compiles some 3 s less for it (docs/benchmarks.md, session 26); the machine code a
-    kernel runs is the same. Called from Python it raises :class:`TypeError`. With numba's
-    JIT off (``NUMBA_DISABLE_JIT=1``) it is the Python function, as every kernel then is."""
+    (and caches it on disk, as ``numba.njit(cache=True)``) without the Python wrapper, which
+    unboxes every argument of a call from Python, or the C callback. A first `shoal paper`
+    compiles some 3 s less for it (docs/benchmarks.md, session 26); the machine code a kernel
+    runs is the same. Called from Python it raises :class:`TypeError`. With numba's JIT off
+    (``NUMBA_DISABLE_JIT=1``) it is the Python function, as every kernel then is."""
     options: dict[str, Any] = {"no_cpython_wrapper": True, "no_cfunc_wrapper": True}
     compiled = numba.njit(cache=True, **options)(function)
     if isinstance(compiled, CPUDispatcher):  # (not the Python function: the JIT is on)
+        # numba builds the dispatcher, its options and its cache; the subclass adds no state,
+        # only how a call from Python is taken
         compiled.__class__ = InnerKernel
     return cast(_Function, compiled)
 
@@ -262,8 +270,8 @@ def entry_point(kernel: Any, args: tuple[Any, ...]) -> Any:
     its Python function, and that is what is returned."""
     if getattr(kernel, "compile", None) is None:  # numba's JIT is off: the Python function
         return kernel
-    if isinstance(kernel, InnerKernel):
-        kernel._compile_for_args()  # (it raises: an inner kernel has no entry for Python)
+    if isinstance(kernel, InnerKernel):  # no machine code for a call from Python
+        kernel.refuse()
     key = (kernel, tuple(type_key(a) for a in args))
     found = _ENTRY_POINTS.get(key)
     if found is None:
