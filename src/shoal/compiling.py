@@ -234,8 +234,8 @@ def inner_kernel(function: _Function) -> _Function:
     """Decorate a kernel that only other compiled kernels call, never Python: numba compiles it
     (and caches it on disk, as ``numba.njit(cache=True)``) without the Python wrapper, which
     unboxes every argument of a call from Python, or the C callback. A first `shoal paper`
-    compiles some 3 s less for it (docs/benchmarks.md, session 26); the machine code a kernel
-    runs is the same. Called from Python it raises :class:`TypeError`. With numba's JIT off
+    compiles some 3 s less for it (docs/benchmarks.md, session 26); what the kernels compute
+    is the same, bit for bit. Called from Python it raises :class:`TypeError`. With numba's JIT off
     (``NUMBA_DISABLE_JIT=1``) it is the Python function, as every kernel then is."""
     options: dict[str, Any] = {"no_cpython_wrapper": True, "no_cfunc_wrapper": True}
     compiled = numba.njit(cache=True, **options)(function)
