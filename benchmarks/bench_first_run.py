@@ -121,9 +121,9 @@ def first_run(
                 for p in (folder / "log").iterdir()
             }
             times["compiling"] = sum(end - start for rows in spans.values() for start, end in rows)
-            own = spans.pop(str(run.pid), [])
             if one_process:  # (no helper: nothing to wait for)
                 return times
+            own = spans.pop(str(run.pid), [])
             helper = max((end for rows in spans.values() for _, end in rows), default=0.0)
             times["helper's compiles ended"] = helper
             times["this process's first compiles ended"] = max(

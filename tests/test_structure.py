@@ -18,6 +18,15 @@ def _module_name(path: Path) -> str:
     return ".".join(parts)
 
 
+def _imported_module(node: ast.ImportFrom, package: str) -> str:
+    """The absolute name of the module a ``from ... import`` in ``package`` imports from."""
+    base = node.module or ""
+    if node.level:
+        anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
+        base = ".".join([*anchor, base] if base else anchor)
+    return base
+
+
 def _top_level_imports(path: Path, modules: set[str]) -> set[str]:
     """The shoal modules that ``path`` imports at its top level, for running or for type
     checking (``if TYPE_CHECKING``); imports inside functions are left out."""
@@ -34,10 +43,7 @@ def _top_level_imports(path: Path, modules: set[str]) -> set[str]:
         elif isinstance(node, ast.Import):
             found |= {a.name for a in node.names if a.name in modules}
         elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:
-                anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
-                base = ".".join([*anchor, base] if base else anchor)
+            base = _imported_module(node, package)
             for alias in node.names:  # `from .pkg import module` imports the module itself
                 candidate = f"{base}.{alias.name}"
                 found.add(candidate if candidate in modules else base)
@@ -152,10 +158,7 @@ def test_no_python_code_of_shoal_calls_an_inner_kernel() -> None:
         local = set(inner.get(name, set()))
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom):
-                base = node.module or ""
-                if node.level:
-                    anchor = package.split(".")[: len(package.split(".")) - node.level + 1]
-                    base = ".".join([*anchor, base] if base else anchor)
+                base = _imported_module(node, package)
                 local |= {a.asname or a.name for a in node.names if a.name in inner.get(base, ())}
         uses += _python_uses(path, local)
     assert not uses, uses

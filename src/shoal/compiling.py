@@ -256,9 +256,14 @@ def call_compiled(kernel: Any, *args: Any) -> Any:
     from Python, in a test or a notebook: through a compiled call that numba compiles once for
     each kernel and argument types (not cached on disk). With numba's JIT off, the Python
     function is called."""
-    if getattr(kernel, "compile", None) is None:  # numba's JIT is off: the Python function
+    if _is_python(kernel):
         return kernel(*args)
     return _trampoline(kernel, *args)
+
+
+def _is_python(kernel: Any) -> bool:
+    """Whether ``kernel`` is its Python function (numba's JIT is off), not a dispatcher."""
+    return getattr(kernel, "compile", None) is None
 
 
 def entry_point(kernel: Any, args: tuple[Any, ...]) -> Any:
@@ -268,7 +273,7 @@ def entry_point(kernel: Any, args: tuple[Any, ...]) -> Any:
     take some 220 arrays: 3-5 ms a run). With numba's JIT switched off
     (``NUMBA_DISABLE_JIT=1``, numba's way to step through a kernel in a debugger), a kernel is
     its Python function, and that is what is returned."""
-    if getattr(kernel, "compile", None) is None:  # numba's JIT is off: the Python function
+    if _is_python(kernel):
         return kernel
     if isinstance(kernel, InnerKernel):  # no machine code for a call from Python
         kernel.refuse()
