@@ -5,6 +5,7 @@ from __future__ import annotations
 import collections
 import io
 import itertools
+import math
 import os
 import shutil
 import subprocess
@@ -18,9 +19,11 @@ import pytest
 import shoal
 from shoal.compiling import (
     InnerKernel,
+    _c_library_hypot,
     _CompileNotice,
     call_compiled,
     entry_point,
+    hypot,
     notify_compiling,
     package_stamp,
 )
@@ -471,8 +474,29 @@ def test_a_run_under_numbas_interpreter_steps_as_the_compiled_one(tmp_path: Path
         compiled = np.asarray(record(kind))
         # 4 fish: (x, y, heading), speed, speed gear, direction gear
         assert compiled.shape == interpreted[kind].shape == (300, 4 * (3 + 1 + 1 + 1))
-        # the same to the last bits (CPython's math.hypot is not the C library's, which
-        # compiled code calls, so a long run could part by an ulp: not in these 300 steps)
-        np.testing.assert_allclose(interpreted[kind], compiled, rtol=0.0, atol=1e-12)
+        # the same, bit for bit (kernels call the C library's hypot as Python too, as
+        # compiled code does: shoal.compiling.hypot)
+        np.testing.assert_array_equal(interpreted[kind], compiled)
         assert np.any(interpreted[kind][-1] != interpreted[kind][0])  # the fish moved
     assert not np.array_equal(interpreted["l-psi in a vortex"], interpreted["l-psi"])  # it drifts
+
+
+@numba.njit
+def _compiled_hypots(x, y):  # pragma: no cover - compiled
+    out = np.empty(x.size)
+    for i in range(x.size):
+        out[i] = hypot(x[i], y[i])
+    return out
+
+
+def test_hypot_as_python_is_the_compiled_one_bit_for_bit():
+    rng = np.random.default_rng(7)
+    x = rng.normal(size=200_000)
+    y = rng.normal(size=x.size) * rng.choice([1e-3, 1.0, 1e3], size=x.size)
+    compiled = _compiled_hypots(x, y)
+    as_python = np.array([_c_library_hypot(a, b) for a, b in zip(x, y, strict=True)])
+    assert np.array_equal(compiled, np.hypot(x, y))  # numba calls the C library's hypot
+    assert np.array_equal(as_python, compiled)
+    cpython = np.array([math.hypot(a, b) for a, b in zip(x, y, strict=True)])
+    assert np.any(cpython != compiled)  # why kernels do not call math.hypot as Python
+    np.testing.assert_allclose(cpython, compiled, rtol=3e-16, atol=0.0)  # (an ulp apart)

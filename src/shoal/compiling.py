@@ -15,12 +15,17 @@ again, once.
 
 A kernel's helper that only compiled code calls is an :func:`inner_kernel`: numba compiles it
 without the entry points Python and C would call it by, which is less to compile.
+
+Kernels run as Python (numba's JIT off, ``NUMBA_DISABLE_JIT=1``) compute what the compiled
+kernels compute, bit for bit, as long as both call the same C library: :data:`hypot` is the
+one function of theirs whose Python twin is CPython's own.
 """
 
 from __future__ import annotations
 
 import functools
 import hashlib
+import math
 import os
 import sys
 from collections.abc import Callable
@@ -39,6 +44,7 @@ __all__ = [
     "InnerKernel",
     "call_compiled",
     "entry_point",
+    "hypot",
     "inner_kernel",
     "notify_compiling",
     "package_stamp",
@@ -244,6 +250,21 @@ def inner_kernel(function: _Function) -> _Function:
         # only how a call from Python is taken
         compiled.__class__ = InnerKernel
     return cast(_Function, compiled)
+
+
+def _c_library_hypot(x: float, y: float) -> float:
+    """sqrt(x^2 + y^2) by the C library's ``hypot``, which numpy calls (and compiled code)."""
+    return float(np.hypot(x, y))
+
+
+hypot: Callable[[float, float], float] = (
+    _c_library_hypot if getattr(numba.config, "DISABLE_JIT", False) else math.hypot
+)
+"""The length sqrt(x^2 + y^2), for kernels: ``math.hypot`` where numba compiles them (its
+compiled ``math.hypot`` calls the C library's ``hypot``) and the C library's where they run as
+Python. CPython's ``math.hypot`` is its own, correctly rounded: it differs from the C library's
+in the last bit for some 0.2% of inputs (measured over 2 million), and a run of kernels as
+Python with it parts from the compiled run by an ulp here and there."""
 
 
 @numba.njit

@@ -32,7 +32,7 @@ from typing import ClassVar
 import numba
 import numpy as np
 
-from ..compiling import BoundKernel
+from ..compiling import BoundKernel, hypot
 from ..config import ControllerSettings
 from ..errors import ScenarioError
 from ..fish import FishParams, wrap
@@ -60,7 +60,7 @@ def _lpsi(
         cos_l, sin_l = math.cos(reference_pose[k, 2]), math.sin(reference_pose[k, 2])
         px = pose[k, 0] + offset * cos_f - reference_pose[k, 0]
         py = pose[k, 1] + offset * sin_f - reference_pose[k, 1]
-        distance = math.hypot(px, py)
+        distance = hypot(px, py)
         # psi and gamma from the relative vector turned into the leader's and the follower's
         # frames: cos(psi) = (P . e_L) / l, cos(gamma) = (P . e_f) / l, and so on
         along_l, across_l = cos_l * px + sin_l * py, cos_l * py - sin_l * px

@@ -39,7 +39,7 @@ from typing import Any, NamedTuple
 import numba
 import numpy as np
 
-from ..compiling import BoundKernel, inner_kernel
+from ..compiling import BoundKernel, hypot, inner_kernel
 from .bundles import FishModel, FloatArray, IntArray, School, SweepIndex
 from .state import Setup, Step
 from .world import ObstacleArrays, nearest_on_edge
@@ -201,7 +201,7 @@ def _obstacle_barriers(
     circles = world.circles
     for c in range(circles.shape[0]):
         dx, dy = qx - circles[c, 0], qy - circles[c, 1]
-        centre = math.hypot(dx, dy)
+        centre = hypot(dx, dy)
         gap = centre - circles[c, 2]
         if gap - keep < reach and centre > 0.0:
             nx, ny = dx / centre, dy / centre
@@ -265,7 +265,7 @@ def _pair_barriers(
             if dx * dx + dy * dy > beyond:
                 continue
             i, j = order[s], order[t]
-            d = math.hypot(dx, dy)
+            d = hypot(dx, dy)
             if d - keep >= reach or d == 0.0:
                 continue
             nx, ny = dx / d, dy / d

@@ -68,7 +68,7 @@ from typing import Any, NamedTuple
 import numba
 import numpy as np
 
-from ..compiling import BoundKernel, inner_kernel
+from ..compiling import BoundKernel, hypot, inner_kernel
 from ..fish import nearest_gear, wrap
 from .arrays import copy_into, copy_rows_into, largest
 from .bundles import (
@@ -248,7 +248,7 @@ def leave_velocity(
     if gap >= keep:
         return 0.0, 0.0
     away_x, away_y = gap_gradient(x, y, gap, 0.25 * fish.radius, world)
-    norm = math.hypot(away_x, away_y)
+    norm = hypot(away_x, away_y)
     if norm == 0.0:
         return 0.0, 0.0
     lag = max(fish.speed_time_constant, fish.dt)
@@ -327,13 +327,13 @@ def _plan_holding(
         dx, dy = sx + dt * cx, sy + dt * cy
         x, y, heading = x + dx, y + dy, heading + 0.5 * dt * (turn_rate + w1)
         speed, turn_rate = v1, w1
-        path += math.hypot(dx, dy)
-        swum += math.hypot(dx, dy)
+        path += hypot(dx, dy)
+        swum += hypot(dx, dy)
         if s + 1 == rules.holding[q - 1]:
             points[q, 0], points[q, 1], travel[q] = x, y, path
             path, q = 0.0, q + 1
     cx, cy = _water_at(x - x0, y - y0, drift)
-    ground = math.hypot(speed * math.cos(heading) + cx, speed * math.sin(heading) + cy)
+    ground = hypot(speed * math.cos(heading) + cx, speed * math.sin(heading) + cy)
     return ground * dt
 
 
@@ -359,7 +359,7 @@ def _extent(
     x0, y0 = points[0, 0], points[0, 1]
     before, far = 0.0, 0.0
     for q in range(1, points.shape[0]):
-        here = math.hypot(points[q, 0] - x0, points[q, 1] - y0)
+        here = hypot(points[q, 0] - x0, points[q, 1] - y0)
         far = max(far, 0.5 * (before + here + travel[q]))
         before = here
     return max(far, before + left)
@@ -484,7 +484,7 @@ def _pair_margin(
 ) -> float:  # pragma: no cover - compiled
     """:func:`_margin` of two plans at the same times (``gaps``, ``swum``: work space)."""
     for q in range(points_i.shape[0]):
-        gaps[q] = math.hypot(points_i[q, 0] - points_j[q, 0], points_i[q, 1] - points_j[q, 1])
+        gaps[q] = hypot(points_i[q, 0] - points_j[q, 0], points_i[q, 1] - points_j[q, 1])
         swum[q] = travel_i[q] + travel_j[q]
     return _margin(gaps, swum, left_i + left_j, contact, touching)
 
@@ -500,7 +500,7 @@ def _best_escape(normals: FloatArray, count: int) -> tuple[float, float, float]:
     for a in range(count):
         for b in range(a, count):
             ux, uy = normals[a, 0] + normals[b, 0], normals[a, 1] + normals[b, 1]
-            norm = math.hypot(ux, uy)
+            norm = hypot(ux, uy)
             if norm < 1e-12:
                 continue
             ux, uy = ux / norm, uy / norm
@@ -515,7 +515,7 @@ def _best_escape(normals: FloatArray, count: int) -> tuple[float, float, float]:
 @numba.njit(cache=True, inline="always")
 def _add_normal(normals: FloatArray, count: int, dx: float, dy: float) -> int:  # pragma: no cover
     """Append the unit vector along (dx, dy) to ``normals`` if there is room; the new count."""
-    norm = math.hypot(dx, dy)
+    norm = hypot(dx, dy)
     if norm < 1e-12 or count >= normals.shape[0]:
         return count
     normals[count, 0], normals[count, 1] = dx / norm, dy / norm
@@ -552,7 +552,7 @@ def _way_out(
                 break
             a += direction
             dx, dy = x - pose[j, 0], y - pose[j, 1]
-            apart = math.hypot(dx, dy) - contact
+            apart = hypot(dx, dy) - contact
             if apart < radius or j == threat:
                 count = _add_normal(normals, count, dx, dy)
             if apart < nearest and threat == -2:
@@ -767,7 +767,7 @@ def _bound_neighbours(
             across = abs(pose[j, 1 - axis] - pose[i, 1 - axis])
             if across - reach - brief[_REACH, j] > contact:
                 continue
-            apart = math.hypot(pose[j, 0] - x, pose[j, 1] - y)
+            apart = hypot(pose[j, 0] - x, pose[j, 1] - y)
             if apart - reach - brief[_REACH, j] > contact:
                 continue
             # the plans can part no more than their speeds and headings allow:

@@ -8,7 +8,7 @@ from typing import Any, NamedTuple
 import numba
 import numpy as np
 
-from ..compiling import BoundKernel, inner_kernel
+from ..compiling import BoundKernel, hypot, inner_kernel
 from ..fish import wrap
 from .bundles import FloatArray
 from .state import Overpowered, Setup, Step
@@ -149,8 +149,7 @@ def lead(
     x, y, heading = pose[0], pose[1], pose[2]
     targets, lookahead, cruise = pursuit.targets, pursuit.lookahead, pursuit.cruise
     while next_target < targets.shape[0] and (
-        math.hypot(x - targets[next_target, 0], y - targets[next_target, 1])
-        <= pursuit.target_radius
+        hypot(x - targets[next_target, 0], y - targets[next_target, 1]) <= pursuit.target_radius
     ):
         next_target += 1
     if next_target == targets.shape[0]:
@@ -163,7 +162,7 @@ def lead(
             progress_arc = nearest
     aim_x, aim_y = _aim_in_view(x, y, trail, progress_arc, lookahead, limit, pursuit, world)
     dx, dy = aim_x - x, aim_y - y
-    distance = math.hypot(dx, dy)
+    distance = hypot(dx, dy)
     if distance < 1e-12:
         return next_target, progress_arc, 0.0, 0.0
     if current[0] != 0.0 or current[1] != 0.0:

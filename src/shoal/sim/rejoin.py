@@ -35,7 +35,7 @@ import numpy as np
 import shapely
 import shapely.ops
 
-from ..compiling import BoundKernel
+from ..compiling import BoundKernel, hypot
 from ..fish import wrap
 from ..geometry import FreeSpace, build_free_space
 from ..planning.legs import visibility_legs
@@ -137,7 +137,7 @@ def pursue(
     ``v = speed max(0.2, cos(alpha))``), but an aim 90 degrees or more off the bow is turned to
     in place, and the turn is held to ``max_turn``."""
     dx, dy = aim_x - x, aim_y - y
-    distance = math.hypot(dx, dy)
+    distance = hypot(dx, dy)
     if distance < 1e-12:
         return 0.0, 0.0
     alpha = wrap(math.atan2(dy, dx) - heading)
@@ -213,7 +213,7 @@ def _moving_water_command(
     speed through turns too (slowing would hand the fish to the current); (0, 0) where even
     top speed makes no headway (the safety layers then hold it)."""
     dx, dy = aim_x - x, aim_y - y
-    distance = math.hypot(dx, dy)
+    distance = hypot(dx, dy)
     if distance < 1e-12:
         return 0.0, 0.0
     course, speed = crab(current, dx / distance, dy / distance, rules.top_speed, rules.top_speed)
@@ -236,7 +236,7 @@ def _clear_line(
 ) -> bool:  # pragma: no cover - compiled
     """Whether the segment (x0, y0)-(x1, y1), sampled every half ``clearance``, keeps
     ``clearance`` from every obstacle and wall."""
-    samples = int(math.hypot(x1 - x0, y1 - y0) / (0.5 * clearance)) + 1
+    samples = int(hypot(x1 - x0, y1 - y0) / (0.5 * clearance)) + 1
     for q in range(samples + 1):
         t = q / samples
         if point_gap(x0 + t * (x1 - x0), y0 + t * (y1 - y0), world)[0] < clearance:
@@ -289,7 +289,7 @@ def _moved_lately(
     memory.waited[k] += 1
     if memory.waited[k] % rules.patience != 0:
         return -1.0
-    moved = math.hypot(x - memory.anchor[k, 0], y - memory.anchor[k, 1])
+    moved = hypot(x - memory.anchor[k, 0], y - memory.anchor[k, 1])
     memory.anchor[k, 0], memory.anchor[k, 1] = x, y  # the next patience is judged from here
     return moved
 
@@ -314,7 +314,7 @@ def _within_lookahead(
     pursuit turns by ``2 sin(alpha) / distance``, and for a far aim (a slot across the water,
     a far corner of a route) that would be no turn at all."""
     dx, dy = aim_x - x, aim_y - y
-    distance = math.hypot(dx, dy)
+    distance = hypot(dx, dy)
     if distance <= lookahead:
         return aim_x, aim_y
     return x + dx * lookahead / distance, y + dy * lookahead / distance
@@ -329,7 +329,7 @@ def _aim(
     trail from its progress there (which is kept up to date), never past ``goal``."""
     route, corner = memory.route[k], memory.route_next[k]
     while corner < memory.route_length[k]:
-        if math.hypot(x - route[corner, 0], y - route[corner, 1]) > rules.lookahead:
+        if hypot(x - route[corner, 0], y - route[corner, 1]) > rules.lookahead:
             return route[corner, 0], route[corner, 1]
         corner += 1
         memory.route_next[k] = corner
@@ -349,7 +349,7 @@ def _slot_error(
     slot."""
     x, y, heading = pose[k + 1, 0], pose[k + 1, 1], pose[k + 1, 2]
     px, py = x + offset * math.cos(heading), y + offset * math.sin(heading)
-    return math.hypot(px - slot[k, 0], py - slot[k, 1])
+    return hypot(px - slot[k, 0], py - slot[k, 1])
 
 
 @numba.njit(cache=True)
@@ -371,7 +371,7 @@ def find_lost(
     rejoining = 0
     for k in range(slot.shape[0]):
         x, y = pose[k + 1, 0], pose[k + 1, 1]
-        near = math.hypot(x - slot[k, 0], y - slot[k, 1]) <= rules.enter - rules.offset
+        near = hypot(x - slot[k, 0], y - slot[k, 1]) <= rules.enter - rules.offset
         if near and not memory.rejoining[k]:  # within enter of its slot: nothing to count
             _start_waiting(k, x, y, rules.enter, memory)  # (any least error <= enter will do)
             continue

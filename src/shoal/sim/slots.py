@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numba
 import numpy as np
 
-from ..compiling import BoundKernel, inner_kernel
+from ..compiling import BoundKernel, hypot, inner_kernel
 from ..errors import ScenarioError
 from ..fish import wrap
 from .arrays import interpolate, largest
@@ -323,7 +323,7 @@ def _still_waiting(
     px, py = layout.parking[k, 0], layout.parking[k, 1]
     if not segment_clear(px, py, x, y, layout.keep, world):
         return True  # a slot behind a wall has not come by
-    gap = math.hypot(x - px, y - py)
+    gap = hypot(x - px, y - py)
     if along < 0.0 or gap <= layout.spacing or gap > waiting[k]:
         waiting[k] = -1.0
         return False
@@ -430,7 +430,7 @@ def _slot_ways(
     fastest = 2.0 * layout.max_speed * layout.dt
     for k in range(slot.shape[0]):
         dx, dy = slot[k, 0] - previous[k, 0], slot[k, 1] - previous[k, 1]
-        moved = math.hypot(dx, dy)
+        moved = hypot(dx, dy)
         if not first and not single_file and slowest < moved < fastest:
             way[k] = math.atan2(dy, dx)
         previous[k, 0], previous[k, 1] = slot[k, 0], slot[k, 1]
@@ -477,7 +477,7 @@ def formation_step(
     slot, reference, previous = out.slot, out.reference, memory.previous_headings
     for k in range(slot.shape[0]):
         dx, dy = slot[k, 0] - reference[k, 0], slot[k, 1] - reference[k, 1]
-        out.desired_distance[k] = max(math.hypot(dx, dy), 1e-9)
+        out.desired_distance[k] = max(hypot(dx, dy), 1e-9)
         out.desired_bearing[k] = math.atan2(dy, dx) - reference[k, 2]
         turned = reference[k, 2] - previous[k]
         out.reference_turn[k] = 0.0 if first else wrap(turned) / layout.dt

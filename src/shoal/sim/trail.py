@@ -19,7 +19,7 @@ import scipy.spatial
 import shapely
 from numpy.typing import NDArray
 
-from ..compiling import inner_kernel
+from ..compiling import hypot, inner_kernel
 from ..planning import Plan
 from .arrays import search_left, search_right
 
@@ -96,7 +96,7 @@ def trail_project(
             continue
         t = ((x - points[k, 0]) * dx + (y - points[k, 1]) * dy) / length2
         t = min(max(t, first), last)
-        d = math.hypot(points[k, 0] + t * dx - x, points[k, 1] + t * dy - y)
+        d = hypot(points[k, 0] + t * dx - x, points[k, 1] + t * dy - y)
         if d < best:
             best = d
             found = arc[k] + t * length

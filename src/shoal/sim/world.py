@@ -8,14 +8,13 @@ the distance to the nearest circle, polygon edge or wall, negative (or -1e-12) i
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING, NamedTuple
 
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from ..compiling import inner_kernel
+from ..compiling import hypot, inner_kernel
 from ..geometry import Circle, Obstacle
 
 if TYPE_CHECKING:
@@ -121,7 +120,7 @@ def nearest_on_edge(
     t = ((x - x0) * dx + (y - y0) * dy) / length2 if length2 > 0 else 0.0
     t = min(max(t, 0.0), 1.0)
     px, py = x0 + t * dx, y0 + t * dy
-    return px, py, math.hypot(x - px, y - py)
+    return px, py, hypot(x - px, y - py)
 
 
 @inner_kernel
@@ -136,7 +135,7 @@ def point_gap(x: float, y: float, world: ObstacleArrays) -> tuple[float, int]:  
     nearest = -1
     n_circles = circles.shape[0]
     for c in range(n_circles):
-        d = math.hypot(x - circles[c, 0], y - circles[c, 1]) - circles[c, 2]
+        d = hypot(x - circles[c, 0], y - circles[c, 1]) - circles[c, 2]
         if d < best:
             best = d
             nearest = c
@@ -169,7 +168,7 @@ def segment_clear(
     next ``gap - keep`` of the segment is clear (the distance field is 1-Lipschitz), and the
     walk steps at least a quarter of ``keep`` (so a stretch passing closer than that by less
     than a sixteenth of ``keep`` may be missed)."""
-    length = math.hypot(x1 - x0, y1 - y0)
+    length = hypot(x1 - x0, y1 - y0)
     done = 0.0
     while True:
         t = min(done / length, 1.0) if length > 0.0 else 1.0
