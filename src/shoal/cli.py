@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NoReturn
 
+from .coldstart import COLD_START, cache_lock, interpret_this_run, run_interpreted, start_filling
 from .compiling import notify_compiling
 from .errors import ShoalError
 from .io import prepare_output, write_json
@@ -386,6 +387,8 @@ def _paper(args: argparse.Namespace) -> int:
             "replay.html",
         ),
     )
+    if interpret_this_run():
+        return _paper_interpreted(out, args.frames)
     talk = (
         (lambda message: print(f"  {message} ...", file=sys.stderr))
         if sys.stderr.isatty()
@@ -398,6 +401,22 @@ def _paper(args: argparse.Namespace) -> int:
         f"trajectory) in {numbers['seconds']:.1f} s"
     )
     return 0 if numbers["fuzzy"]["status"] == "completed" else 1
+
+
+def _paper_interpreted(out: Path, frames: int) -> int:
+    """The first `shoal paper` on an empty cache: the command run again with its kernels as
+    Python while a process compiles them for later runs (:mod:`shoal.coldstart`)."""
+    lock = cache_lock()
+    assert lock is not None  # (interpret_this_run found it)
+    filler = start_filling(lock)
+    print(
+        "shoal: numba's cache is empty: this run's kernels run as Python (the same results), "
+        "while they compile in the background for later runs (once; "
+        f"{COLD_START}=compile to wait for them instead)",
+        file=sys.stderr,
+        flush=True,
+    )
+    return run_interpreted(["paper", "--out", str(out), "--frames", str(frames)], filler)
 
 
 def build_parser() -> argparse.ArgumentParser:
