@@ -3,7 +3,7 @@
 Run by hand::
 
     python benchmarks/bench_first_run.py [--runs 3] [--before SRC] [--timeline | --warm]
-        [--one-process]
+        [--one-process] [--compile]
 
 Each run is ``python -m shoal paper`` in a new process with everything a fresh install lacks:
 an empty numba cache (``NUMBA_CACHE_DIR``), a new matplotlib configuration directory
@@ -24,11 +24,19 @@ cache and matplotlib directory through the benchmark, filled by one run that is 
 ``--one-process`` runs without the helper (``SHOAL_COMPILE_AHEAD=0``): everything compiles in
 the run's own process, one function after another, which shows the work of compiling with
 less of the host's noise than two processes sharing two cores.
+
+On an empty cache, `shoal paper` runs its kernels as Python while a process it leaves behind
+fills numba's cache (:mod:`shoal.coldstart`). The benchmark adopts that process (Linux's
+``PR_SET_CHILD_SUBREAPER``: orphans become its children), waits for it and counts its CPU:
+``cache filled`` is when the last of the run's processes ended. ``--compile`` runs the first
+run as it was before (``SHOAL_COLD_START=compile``: compiled in the foreground, with the
+helper).
 """
 
 from __future__ import annotations
 
 import argparse
+import ctypes
 import os
 import resource
 import statistics
@@ -67,6 +75,25 @@ event.register("numba:compile", _Spans())
 """
 
 
+def _adopt_orphans() -> bool:
+    """Make this process the one the run's orphans (the cache's filling process) are handed to,
+    so that it can wait for them and count their CPU; False where the system cannot."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        return bool(libc.prctl(36, 1, 0, 0, 0) == 0)  # PR_SET_CHILD_SUBREAPER
+    except (OSError, AttributeError):
+        return False
+
+
+def _wait_for_descendants() -> None:
+    """Reap every process handed to this one until none is left."""
+    while True:
+        try:
+            os.waitpid(-1, 0)
+        except ChildProcessError:
+            return
+
+
 def _clear_byte_code(source: Path) -> None:
     """Remove shoal's byte code (only: the numba cache files beside it are the user's, and
     each run has its own ``NUMBA_CACHE_DIR``)."""
@@ -75,10 +102,15 @@ def _clear_byte_code(source: Path) -> None:
 
 
 def first_run(
-    source: Path, timeline: bool, caches: Path | None = None, one_process: bool = False
+    source: Path,
+    timeline: bool,
+    caches: Path | None = None,
+    one_process: bool = False,
+    compile_first: bool = False,
 ) -> dict[str, float]:
     """One `shoal paper` from ``source`` on empty caches, or on those in ``caches`` (a folder
-    kept from run to run), without the helper process if ``one_process``: its wall time (s),
+    kept from run to run), without the helper process if ``one_process``, compiled in the
+    foreground if ``compile_first``: its wall time (s), when the last of its processes ended,
     and with ``timeline`` when the last compile ended in this process and in the helper, and
     the seconds inside compiles in all processes."""
     _clear_byte_code(source)
@@ -90,6 +122,8 @@ def first_run(
         env["MPLCONFIGDIR"] = str(kept / "matplotlib")
         if one_process:
             env["SHOAL_COMPILE_AHEAD"] = "0"
+        if one_process or compile_first:
+            env["SHOAL_COLD_START"] = "compile"
         if timeline:
             hook = folder / "hook"
             hook.mkdir()
@@ -110,9 +144,12 @@ def first_run(
         )
         if run.wait() != 0:
             raise SystemExit(f"shoal paper from {source} failed")
+        wall = time.perf_counter() - started
+        _wait_for_descendants()
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         times = {
-            "wall": time.perf_counter() - started,
+            "wall": wall,
+            "cache filled": time.perf_counter() - started,
             "CPU": after.ru_utime + after.ru_stime - cpu_before,
         }
         if timeline:  # the run's own process's compiles, and those of any other (the helper)
@@ -121,7 +158,8 @@ def first_run(
                 for p in (folder / "log").iterdir()
             }
             times["compiling"] = sum(end - start for rows in spans.values() for start, end in rows)
-            if one_process:  # (no helper: nothing to wait for)
+            cold_start = (source / "shoal" / "coldstart.py").exists() and not compile_first
+            if one_process or cold_start:  # (no helper: nothing to wait for)
                 return times
             own = spans.pop(str(run.pid), [])
             helper = max((end for rows in spans.values() for _, end in rows), default=0.0)
@@ -139,7 +177,12 @@ def main() -> None:
     parser.add_argument("--timeline", action="store_true")
     parser.add_argument("--warm", action="store_true", help="time the runs after the first")
     parser.add_argument("--one-process", action="store_true", help="no helper process")
+    parser.add_argument(
+        "--compile", action="store_true", help="compile in the foreground (as before cold starts)"
+    )
     args = parser.parse_args()
+    if not _adopt_orphans():
+        print("cannot adopt orphans here: 'cache filled' and CPU miss the filler", file=sys.stderr)
     if args.warm and args.timeline:
         parser.error("--warm runs compile nothing: no timeline")
     sources = {"this source": HERE_SOURCE}
@@ -159,6 +202,7 @@ def main() -> None:
                         args.timeline,
                         caches[name] if args.warm else None,
                         args.one_process,
+                        args.compile,
                     )
                 )
                 print(name, rows[name][-1], file=sys.stderr, flush=True)

@@ -66,10 +66,11 @@ def _cache_is_cold() -> bool:
 
 
 def interpret_this_run() -> bool:
-    """Whether a `shoal paper` should run its kernels as Python now: numba's JIT on, the cache
-    cold, the cache's folder known, and not switched off (``SHOAL_COLD_START=compile``)."""
-    if os.environ.get(COLD_START, "interpret") == "compile":
-        return False
+    """Whether a `shoal paper` should run its kernels as Python now: on a POSIX system, numba's
+    JIT on, the cache cold, the cache's folder known, and not switched off
+    (``SHOAL_COLD_START=compile``)."""
+    if os.name != "posix" or os.environ.get(COLD_START, "interpret") == "compile":
+        return False  # (the filling process's lock and session are POSIX's)
     if getattr(numba.config, "DISABLE_JIT", False):  # (already: the run is the interpreted one)
         return False
     return _cache_is_cold() and cache_lock() is not None
@@ -88,21 +89,18 @@ def cache_lock() -> Path | None:
 def start_filling(lock: Path) -> subprocess.Popen[bytes] | None:
     """Start the process that fills numba's cache (:func:`fill_cache`), unless one holds
     ``lock``; returns it (None: one was running already, or it could not be started)."""
-    try:
-        import fcntl
-    except ImportError:  # (not POSIX: no lock; a second cold run may start a second filler)
-        fcntl = None  # type: ignore[assignment]
+    import fcntl  # (POSIX: interpret_this_run)
+
     try:
         lock.parent.mkdir(parents=True, exist_ok=True)
         handle = os.open(lock, os.O_CREAT | os.O_RDWR, 0o644)
     except OSError:
         return None
     try:
-        if fcntl is not None:
-            try:
-                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:  # a filler is at work
-                return None
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:  # a filler is at work
+            return None
         environment = dict(os.environ, **{COLD_START: "compile", "SHOAL_COMPILE_AHEAD": "0"})
         environment.pop("NUMBA_DISABLE_JIT", None)
         # the lock's descriptor passes to the filler, which holds the lock until it ends
