@@ -87,7 +87,7 @@ def test_no_helper_when_switched_off_or_cached(monkeypatch):
     monkeypatch.setenv("SHOAL_COMPILE_AHEAD", "0")
     assert ahead.compile_ahead(scenario).helper is None
     monkeypatch.delenv("SHOAL_COMPILE_AHEAD")
-    monkeypatch.setattr(ahead, "_cached", lambda: True)
+    monkeypatch.setattr(ahead, "kernels_cached", lambda: True)
     off = ahead.compile_ahead(scenario)
     assert off.helper is None
     off.finish()  # nothing to do, nothing to wait for

@@ -23,13 +23,24 @@ fcntl = pytest.importorskip("fcntl", reason="the filling process's lock is POSIX
 
 def test_a_cold_paper_is_interpreted_unless_switched_off_or_cached(monkeypatch):
     monkeypatch.delenv(coldstart.COLD_START, raising=False)
-    monkeypatch.setattr(coldstart, "_cache_is_cold", lambda: True)
+    monkeypatch.setattr(coldstart, "kernels_cached", lambda: False)
     assert coldstart.interpret_this_run()
     monkeypatch.setenv(coldstart.COLD_START, "compile")
     assert not coldstart.interpret_this_run()
     monkeypatch.setenv(coldstart.COLD_START, "interpret")
-    monkeypatch.setattr(coldstart, "_cache_is_cold", lambda: False)
+    monkeypatch.setattr(coldstart, "kernels_cached", lambda: True)
     assert not coldstart.interpret_this_run()
+
+
+def test_a_misspelt_choice_is_refused_in_one_line_before_any_work(tmp_path):
+    environment = dict(os.environ, **{coldstart.COLD_START: "compiled"})
+    out = tmp_path / "never"
+    done = _paper(out, environment)
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [
+        "shoal: error: SHOAL_COLD_START must be 'interpret' or 'compile', got 'compiled'"
+    ]
+    assert not out.exists()
 
 
 def test_one_filling_process_at_a_time(tmp_path, monkeypatch):

@@ -375,6 +375,7 @@ def _paper(args: argparse.Namespace) -> int:
     from .paper import run_paper
 
     check_frames(args.frames, "--frames", ShoalError)  # (the animation is drawn last)
+    interpreted = interpret_this_run()  # (SHOAL_COLD_START checked before the folder is made)
     out = args.out if args.out is not None else _fresh_folder("shoal-paper")
     prepare_output(
         out,
@@ -387,7 +388,7 @@ def _paper(args: argparse.Namespace) -> int:
             "replay.html",
         ),
     )
-    if interpret_this_run():
+    if interpreted:
         return _paper_interpreted(out, args.frames)
     talk = (
         (lambda message: print(f"  {message} ...", file=sys.stderr))

@@ -29,9 +29,11 @@ import sys
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, cast
 
 import numba
+
+from .errors import ShoalError
+from .sim.ahead import cache_folder, kernels_cached
 
 __all__ = [
     "COLD_START",
@@ -50,40 +52,31 @@ _LOCK_NAME = "shoal-filling.lock"
 _FILLER = "from shoal.coldstart import fill_cache; fill_cache()"
 
 
-def _guard_cache() -> Any:
-    """numba's disk cache of the guard's kernel (the largest: it stands for all of them)."""
-    from .sim import guard
-
-    return cast(Any, guard.guard)._cache
-
-
-def _cache_is_cold() -> bool:
-    """Whether numba's cache holds no guard kernel of these sources (see
-    :func:`shoal.sim.ahead.compile_ahead`, which asks the same)."""
-    from .sim.ahead import _cached
-
-    return not _cached()
-
-
 def interpret_this_run() -> bool:
     """Whether a `shoal paper` should run its kernels as Python now: on a POSIX system, numba's
     JIT on, the cache cold, the cache's folder known, and not switched off
-    (``SHOAL_COLD_START=compile``)."""
-    if os.name != "posix" or os.environ.get(COLD_START, "interpret") == "compile":
+    (``SHOAL_COLD_START=compile``).
+
+    Raises
+    ------
+    ShoalError
+        ``SHOAL_COLD_START`` is neither ``interpret`` nor ``compile``.
+    """
+    choice = os.environ.get(COLD_START, "interpret")
+    if choice not in ("interpret", "compile"):
+        raise ShoalError(f"{COLD_START} must be 'interpret' or 'compile', got {choice!r}")
+    if os.name != "posix" or choice == "compile":
         return False  # (the filling process's lock and session are POSIX's)
     if getattr(numba.config, "DISABLE_JIT", False):  # (already: the run is the interpreted one)
         return False
-    return _cache_is_cold() and cache_lock() is not None
+    return not kernels_cached() and cache_lock() is not None
 
 
 def cache_lock() -> Path | None:
     """The lock file of the process filling numba's cache, beside the cache's files (None
-    where numba keeps its cache otherwise than this module knows)."""
-    try:
-        folder = Path(_guard_cache()._cache_path)
-    except (AttributeError, TypeError):
-        return None
-    return folder / _LOCK_NAME
+    where numba keeps its cache otherwise than :func:`shoal.sim.ahead.cache_folder` knows)."""
+    folder = cache_folder()
+    return None if folder is None else folder / _LOCK_NAME
 
 
 def start_filling(lock: Path) -> subprocess.Popen[bytes] | None:

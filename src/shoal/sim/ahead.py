@@ -27,6 +27,7 @@ import pickle
 import subprocess
 import sys
 from collections.abc import Collection
+from pathlib import Path
 from typing import IO, Any, cast
 
 import numba
@@ -37,7 +38,15 @@ from ..planning import plan_from_waypoints
 from ..scenario import Scenario, check_scenario
 from .loop import Simulation
 
-__all__ = ["HELPER_STAGES", "KernelsAhead", "compile_ahead", "compile_stages", "usable_cores"]
+__all__ = [
+    "HELPER_STAGES",
+    "KernelsAhead",
+    "cache_folder",
+    "compile_ahead",
+    "compile_stages",
+    "kernels_cached",
+    "usable_cores",
+]
 
 HELPER_STAGES = frozenset({"guard", "barrier", "reactive", "fallback", "contacts", "leader"})
 """The stages whose kernels the helper process compiles: the guard, the safety layer, the
@@ -90,16 +99,30 @@ def _jit_off() -> bool:
     return bool(getattr(numba.config, "DISABLE_JIT", False))
 
 
-def _cached() -> bool:
-    """Whether numba's cache already holds the guard's kernel for this source (then the rest
-    is cached too, as far as a guess goes: a helper would only load what is there)."""
+def _guard_cache() -> Any:
+    """numba's disk cache of the guard's kernel, the largest: it stands for all of them."""
     from . import guard
 
+    return cast(Any, guard.guard)._cache
+
+
+def kernels_cached() -> bool:
+    """Whether numba's cache already holds the guard's kernel for this source (then the rest
+    is cached too, as far as a guess goes: a helper would only load what is there)."""
     try:
-        index = cast(Any, guard.guard)._cache._cache_file._load_index()
+        index = _guard_cache()._cache_file._load_index()
     except Exception:  # a numba whose cache is laid out otherwise: start the helper
         return False
     return bool(index)
+
+
+def cache_folder() -> Path | None:
+    """The folder of numba's cache files for the guard's kernel (None where numba keeps its
+    cache otherwise than this module knows)."""
+    try:
+        return Path(_guard_cache()._cache_path)
+    except (AttributeError, TypeError):
+        return None
 
 
 @dataclasses.dataclass
@@ -127,7 +150,7 @@ def compile_ahead(scenario: Scenario, stages: Collection[str] = HELPER_STAGES) -
     checked = check_scenario(scenario)
     names = frozenset(stages)
     wanted = os.environ.get("SHOAL_COMPILE_AHEAD", "1") != "0"
-    if not wanted or _jit_off() or usable_cores() < 2 or _cached():
+    if not wanted or _jit_off() or usable_cores() < 2 or kernels_cached():
         return KernelsAhead(checked, names, None)
     try:
         payload = pickle.dumps((alone(checked), names))
