@@ -6,9 +6,10 @@ about a second each of those runs takes with its kernels run as Python, numba's 
 stepping through a kernel in a debugger (``NUMBA_DISABLE_JIT=1``). So on an empty cache
 `shoal paper` does both at once: :func:`run_interpreted` runs the command again in a process
 with numba's JIT off, which writes the same report, numbers and figures (the kernels are the
-same code), while :func:`start_filling` starts a process, at a low priority and apart from the
-terminal's session, that runs the paper once compiled into a throwaway folder and so leaves
-numba's cache holding every kernel the paper calls; the runs after it load them.
+same code), while :func:`start_filling` starts a process, at a low priority and in a process
+group of its own (a Ctrl-C at the terminal is for the run), that runs the paper once compiled
+into a throwaway folder and so leaves numba's cache holding every kernel the paper calls; the
+runs after it load them.
 
 Only `shoal paper` does this: its missions are fixed and small (two and five fish). A
 mission a user writes may be large enough that its kernels as Python would take longer than
@@ -104,7 +105,11 @@ def start_filling(lock: Path) -> subprocess.Popen[bytes] | None:
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
             pass_fds=(handle,),
-            start_new_session=True,
+            # its own process group (a Ctrl-C at the terminal is not for it) in this session:
+            # a new session would be a scheduling group of its own, beside which its low
+            # priority counts for nothing (Linux's autogroups; measured: the first run 26 s,
+            # not 14, with another program busy on one of two cores)
+            process_group=0,
         )
     except OSError:
         return None
