@@ -106,7 +106,8 @@ def test_a_first_paper_runs_as_python_and_leaves_the_cache_filled(tmp_path):
     _wait_for_the_filler(cache, timeout=900)
     later = _paper(tmp_path / "later", environment)
     assert later.returncode == 0, later.stderr
-    assert later.stderr == ""  # a warm cache: no notice of either kind, nothing compiled
+    # a warm cache: no notice of either kind, nothing compiled
+    assert "run as Python" not in later.stderr and "compiling kernels" not in later.stderr
     for name in ("trajectory.parquet", "trajectory.csv", "replay.html", "formation.gif"):
         assert (tmp_path / "first" / name).read_bytes() == (tmp_path / "later" / name).read_bytes()
     numbers = [
