@@ -1,6 +1,6 @@
 """The first `shoal paper` after an install: its kernels run as Python while they compile.
 
-numba compiles shoal's kernels the first time they run, some 33 s of one core for the paper's
+numba compiles shoal's kernels the first time they run, some 31 s of one core for the paper's
 three runs (measured: ``benchmarks/bench_first_run.py --one-process --timeline``), against
 about a second each of those runs takes with its kernels run as Python, numba's own mode for
 stepping through a kernel in a debugger (``NUMBA_DISABLE_JIT=1``). So on an empty cache
