@@ -24,12 +24,12 @@ fcntl = pytest.importorskip("fcntl", reason="the filling process's lock is POSIX
 def test_a_cold_paper_is_interpreted_unless_switched_off_or_cached(monkeypatch):
     monkeypatch.delenv(coldstart.COLD_START, raising=False)
     monkeypatch.setattr(coldstart, "kernels_cached", lambda: False)
-    assert coldstart.interpret_this_run()
+    assert coldstart.cold_start_lock() is not None
     monkeypatch.setenv(coldstart.COLD_START, "compile")
-    assert not coldstart.interpret_this_run()
+    assert coldstart.cold_start_lock() is None
     monkeypatch.setenv(coldstart.COLD_START, "interpret")
     monkeypatch.setattr(coldstart, "kernels_cached", lambda: True)
-    assert not coldstart.interpret_this_run()
+    assert coldstart.cold_start_lock() is None
 
 
 def test_a_misspelt_choice_is_refused_in_one_line_before_any_work(tmp_path):

@@ -15,7 +15,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NoReturn
 
-from .coldstart import COLD_START, cache_lock, interpret_this_run, run_interpreted, start_filling
+from .coldstart import COLD_START, cold_start_lock, run_interpreted, start_filling
 from .compiling import notify_compiling
 from .errors import ShoalError
 from .io import prepare_output, write_json
@@ -375,7 +375,7 @@ def _paper(args: argparse.Namespace) -> int:
     from .paper import run_paper
 
     check_frames(args.frames, "--frames", ShoalError)  # (the animation is drawn last)
-    interpreted = interpret_this_run()  # (SHOAL_COLD_START checked before the folder is made)
+    lock = cold_start_lock()  # (SHOAL_COLD_START checked before the folder is made)
     out = args.out if args.out is not None else _fresh_folder("shoal-paper")
     prepare_output(
         out,
@@ -388,8 +388,8 @@ def _paper(args: argparse.Namespace) -> int:
             "replay.html",
         ),
     )
-    if interpreted:
-        return _paper_interpreted(out, args.frames)
+    if lock is not None:
+        return _paper_interpreted(out, args.frames, lock)
     talk = (
         (lambda message: print(f"  {message} ...", file=sys.stderr))
         if sys.stderr.isatty()
@@ -404,11 +404,10 @@ def _paper(args: argparse.Namespace) -> int:
     return 0 if numbers["fuzzy"]["status"] == "completed" else 1
 
 
-def _paper_interpreted(out: Path, frames: int) -> int:
+def _paper_interpreted(out: Path, frames: int, lock: Path) -> int:
     """The first `shoal paper` on an empty cache: the command run again with its kernels as
-    Python while a process compiles them for later runs (:mod:`shoal.coldstart`)."""
-    lock = cache_lock()
-    assert lock is not None  # (interpret_this_run found it)
+    Python while a process compiles them for later runs under ``lock``
+    (:mod:`shoal.coldstart`)."""
     filler = start_filling(lock)
     print(
         "shoal: numba's cache is empty: this run's kernels run as Python (the same results), "

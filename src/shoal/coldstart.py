@@ -31,16 +31,15 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
-import numba
-
+from .compiling import jit_is_off
 from .errors import ShoalError
 from .sim.ahead import cache_folder, kernels_cached
 
 __all__ = [
     "COLD_START",
     "cache_lock",
+    "cold_start_lock",
     "fill_cache",
-    "interpret_this_run",
     "run_interpreted",
     "start_filling",
 ]
@@ -53,10 +52,10 @@ _LOCK_NAME = "shoal-filling.lock"
 _FILLER = "from shoal.coldstart import fill_cache; fill_cache()"
 
 
-def interpret_this_run() -> bool:
-    """Whether a `shoal paper` should run its kernels as Python now: on a POSIX system, numba's
-    JIT on, the cache cold, the cache's folder known, and not switched off
-    (``SHOAL_COLD_START=compile``).
+def cold_start_lock() -> Path | None:
+    """The lock file to fill numba's cache under if this `shoal paper` should run its kernels
+    as Python: on a POSIX system, numba's JIT on, the cache cold, the cache's folder known, and
+    not switched off (``SHOAL_COLD_START=compile``); else None (the run compiles as it goes).
 
     Raises
     ------
@@ -67,10 +66,10 @@ def interpret_this_run() -> bool:
     if choice not in ("interpret", "compile"):
         raise ShoalError(f"{COLD_START} must be 'interpret' or 'compile', got {choice!r}")
     if os.name != "posix" or choice == "compile":
-        return False  # (the filling process's lock and session are POSIX's)
-    if getattr(numba.config, "DISABLE_JIT", False):  # (already: the run is the interpreted one)
-        return False
-    return not kernels_cached() and cache_lock() is not None
+        return None  # (the filling process's lock and process group are POSIX's)
+    if jit_is_off() or kernels_cached():  # (JIT off: this is the run as Python already)
+        return None
+    return cache_lock()
 
 
 def cache_lock() -> Path | None:
@@ -83,7 +82,7 @@ def cache_lock() -> Path | None:
 def start_filling(lock: Path) -> subprocess.Popen[bytes] | None:
     """Start the process that fills numba's cache (:func:`fill_cache`), unless one holds
     ``lock``; returns it (None: one was running already, or it could not be started)."""
-    import fcntl  # (POSIX: interpret_this_run)
+    import fcntl  # (POSIX: cold_start_lock)
 
     try:
         lock.parent.mkdir(parents=True, exist_ok=True)

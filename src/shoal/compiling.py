@@ -46,6 +46,7 @@ __all__ = [
     "entry_point",
     "hypot",
     "inner_kernel",
+    "jit_is_off",
     "notify_compiling",
     "package_stamp",
     "stamp_with_package_sources",
@@ -252,14 +253,18 @@ def inner_kernel(function: _Function) -> _Function:
     return cast(_Function, compiled)
 
 
+def jit_is_off() -> bool:
+    """Whether numba's JIT is switched off (``NUMBA_DISABLE_JIT=1``): then every kernel is its
+    Python function and nothing compiles."""
+    return bool(getattr(numba.config, "DISABLE_JIT", False))
+
+
 def _c_library_hypot(x: float, y: float) -> float:
     """sqrt(x^2 + y^2) by the C library's ``hypot``, which numpy calls (and compiled code)."""
     return float(np.hypot(x, y))
 
 
-hypot: Callable[[float, float], float] = (
-    _c_library_hypot if getattr(numba.config, "DISABLE_JIT", False) else math.hypot
-)
+hypot: Callable[[float, float], float] = _c_library_hypot if jit_is_off() else math.hypot
 """The length sqrt(x^2 + y^2), for kernels: ``math.hypot`` where numba compiles them (its
 compiled ``math.hypot`` calls the C library's ``hypot``) and the C library's where they run as
 Python. CPython's ``math.hypot`` is its own, correctly rounded: it differs from the C library's

@@ -30,9 +30,9 @@ from collections.abc import Collection
 from pathlib import Path
 from typing import IO, Any, cast
 
-import numba
 import numpy as np
 
+from ..compiling import jit_is_off
 from ..config import FormationSettings
 from ..planning import plan_from_waypoints
 from ..scenario import Scenario, check_scenario
@@ -93,12 +93,6 @@ def usable_cores() -> int:
     return len(affinity(0)) if affinity is not None else (os.cpu_count() or 1)
 
 
-def _jit_off() -> bool:
-    """Whether numba's JIT is switched off (``NUMBA_DISABLE_JIT=1``): then kernels run as
-    Python and there is nothing to compile."""
-    return bool(getattr(numba.config, "DISABLE_JIT", False))
-
-
 def _guard_cache() -> Any:
     """numba's disk cache of the guard's kernel, the largest: it stands for all of them."""
     from . import guard
@@ -150,7 +144,7 @@ def compile_ahead(scenario: Scenario, stages: Collection[str] = HELPER_STAGES) -
     checked = check_scenario(scenario)
     names = frozenset(stages)
     wanted = os.environ.get("SHOAL_COMPILE_AHEAD", "1") != "0"
-    if not wanted or _jit_off() or usable_cores() < 2 or kernels_cached():
+    if not wanted or jit_is_off() or usable_cores() < 2 or kernels_cached():
         return KernelsAhead(checked, names, None)
     try:
         payload = pickle.dumps((alone(checked), names))
